@@ -1,0 +1,541 @@
+//! One link's history: the samples of `parent_from_child` for one child frame.
+//!
+//! A link is either **static** (one value, valid at every stamp) or **dynamic** (a sorted ring
+//! of stamped samples, bounded by age and by count). The kind is a tag inside the same record
+//! rather than two types behind a pointer, so that switching kinds ("the latest call decides")
+//! is one write that readers see whole.
+//!
+//! # Concurrency: a seqlock per link
+//! Readers never write shared memory: a reader loads the link's sequence number, copies what it
+//! needs with relaxed atomic loads, and checks that the number did not move; if a writer was in
+//! between, it simply reads again. So readers never block each other or the writer, and never
+//! see a torn sample. Writers are serialised by the buffer's writer lock (a [`WriteToken`]
+//! proves it is held). Every field is an atomic, so a racing read is a stale value, never
+//! undefined behaviour; anything computed from it (indices) is clamped before use.
+//!
+//! The ring's storage is replaced when it grows (doubling, up to the count bound); the old
+//! storage is freed through `crossbeam-epoch` once no reader can still hold it.
+
+use std::sync::atomic::{AtomicI64, AtomicU8, AtomicU32, AtomicU64, AtomicUsize, Ordering, fence};
+use std::time::Duration;
+
+use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned};
+use nalgebra::{Complex, Isometry2, Translation2, Unit};
+
+use crate::error::Extrapolation;
+use crate::se2::Se2;
+use crate::time::Stamp;
+
+/// Proof that the caller holds the buffer's writer lock: only one writer mutates links.
+pub(crate) struct WriteToken(());
+
+impl WriteToken {
+    /// Only the buffer makes one, while it holds its writer lock.
+    pub(crate) fn new_under_lock() -> WriteToken {
+        WriteToken(())
+    }
+}
+
+/// The capacity a ring starts with when its first sample arrives.
+const INITIAL_CAPACITY: usize = 4;
+
+const KIND_DYNAMIC: u8 = 0;
+const KIND_STATIC: u8 = 1;
+
+/// A transform stored as four `f64` bit patterns: x, y, cos θ, sin θ.
+#[derive(Default)]
+struct AtomicSe2([AtomicU64; 4]);
+
+impl AtomicSe2 {
+    fn load(&self) -> [u64; 4] {
+        let [a, b, c, d] = &self.0;
+        [
+            a.load(Ordering::Relaxed),
+            b.load(Ordering::Relaxed),
+            c.load(Ordering::Relaxed),
+            d.load(Ordering::Relaxed),
+        ]
+    }
+
+    fn store(&self, bits: [u64; 4]) {
+        for (cell, v) in self.0.iter().zip(bits) {
+            cell.store(v, Ordering::Relaxed);
+        }
+    }
+}
+
+fn to_bits(t: &Se2) -> [u64; 4] {
+    [t.x().to_bits(), t.y().to_bits(), t.cos().to_bits(), t.sin().to_bits()]
+}
+
+fn from_bits(b: [u64; 4]) -> Se2 {
+    let [x, y, c, s] = b.map(f64::from_bits);
+    // The pair was a unit complex number when stored; keep it bit for bit.
+    let rotation = Unit::new_unchecked(Complex::new(c, s));
+    Se2::from_isometry(Isometry2::from_parts(Translation2::new(x, y), rotation))
+}
+
+/// One stored sample: 48 bytes.
+#[derive(Default)]
+struct Slot {
+    stamp: AtomicI64,
+    parent: AtomicU32,
+    value: AtomicSe2,
+}
+
+/// The ring's storage; its capacity is a power of two so that indices wrap with a mask.
+struct Ring {
+    slots: Box<[Slot]>,
+}
+
+impl Ring {
+    fn with_capacity(cap: usize) -> Ring {
+        Ring { slots: (0..cap).map(|_| Slot::default()).collect() }
+    }
+
+    fn mask(&self) -> usize {
+        self.slots.len() - 1
+    }
+}
+
+/// A raw sample copied out of a link: stamp, parent id, value bits.
+#[derive(Clone, Copy)]
+pub(crate) struct RawSample {
+    pub(crate) stamp: Stamp,
+    pub(crate) parent: u32,
+    bits: [u64; 4],
+}
+
+impl RawSample {
+    pub(crate) fn value(&self) -> Se2 {
+        from_bits(self.bits)
+    }
+}
+
+/// What a link says about one stamp.
+#[derive(Clone, Copy)]
+pub(crate) enum Sampled {
+    /// The link holds nothing: its frame is a root.
+    Root,
+    /// A static value.
+    Static(RawSample),
+    /// A sample exactly at the stamp, or the older one of two across a change of parent.
+    Exact(RawSample),
+    /// Two samples around the stamp, with the same parent: interpolate.
+    Between(RawSample, RawSample),
+    /// No data at the stamp.
+    Missing(Missing),
+}
+
+/// Why a link has no data at a stamp.
+#[derive(Clone, Copy)]
+pub(crate) struct Missing {
+    pub(crate) kind: Extrapolation,
+    pub(crate) oldest: Stamp,
+    pub(crate) newest: Stamp,
+    /// The parent of the newest sample.
+    pub(crate) parent: u32,
+}
+
+impl Sampled {
+    /// The parent and `parent_from_child` at `t`, `None` at a root, `Err` with the raw
+    /// extrapolation data when the link has no data at `t`.
+    #[inline]
+    pub(crate) fn resolve(self, t: Stamp) -> Result<Option<(u32, Se2)>, Missing> {
+        match self {
+            Sampled::Root => Ok(None),
+            Sampled::Static(s) | Sampled::Exact(s) => Ok(Some((s.parent, s.value()))),
+            Sampled::Between(a, b) => {
+                let span = b.stamp.nanos_since(a.stamp) as f64;
+                let ratio = t.nanos_since(a.stamp) as f64 / span;
+                Ok(Some((a.parent, a.value().interpolate(&b.value(), ratio))))
+            }
+            Sampled::Missing(missing) => Err(missing),
+        }
+    }
+}
+
+/// The newest state of a link: what the tree looks like now.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Newest {
+    /// No data: a root.
+    Root,
+    /// Static, with this parent.
+    Static { parent: u32 },
+    /// Dynamic, with the parent and stamp of its newest sample.
+    Dynamic { parent: u32, stamp: Stamp },
+}
+
+impl Newest {
+    pub(crate) fn parent(self) -> Option<u32> {
+        match self {
+            Newest::Root => None,
+            Newest::Static { parent } | Newest::Dynamic { parent, .. } => Some(parent),
+        }
+    }
+}
+
+/// A consistent summary of a link, for statistics and introspection.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Summary {
+    pub(crate) newest: Newest,
+    pub(crate) samples: usize,
+    pub(crate) oldest: Option<Stamp>,
+    /// The stamp a static link was inserted with.
+    pub(crate) static_stamp: Stamp,
+    pub(crate) inserts: u64,
+    pub(crate) pruned: u64,
+}
+
+/// How a dynamic insert went.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Inserted {
+    /// A new sample was stored.
+    Added,
+    /// A sample with the same stamp was replaced in place.
+    Replaced,
+}
+
+/// One link: the history of `parent_from_child` for one child frame.
+pub(crate) struct Link {
+    /// Even: stable; odd: a writer is in the middle of a change.
+    seq: AtomicU64,
+    kind: AtomicU8,
+    static_sample: Slot,
+    head: AtomicUsize,
+    len: AtomicUsize,
+    ring: Atomic<Ring>,
+    inserts: AtomicU64,
+    pruned: AtomicU64,
+}
+
+impl Default for Link {
+    fn default() -> Link {
+        Link {
+            seq: AtomicU64::new(0),
+            kind: AtomicU8::new(KIND_DYNAMIC),
+            static_sample: Slot::default(),
+            head: AtomicUsize::new(0),
+            len: AtomicUsize::new(0),
+            ring: Atomic::null(),
+            inserts: AtomicU64::new(0),
+            pruned: AtomicU64::new(0),
+        }
+    }
+}
+
+impl Drop for Link {
+    fn drop(&mut self) {
+        // SAFETY: `&mut self` means no reader or writer holds the link any more.
+        unsafe {
+            let ring = self.ring.load(Ordering::Relaxed, epoch::unprotected());
+            if !ring.is_null() {
+                drop(ring.into_owned());
+            }
+        }
+    }
+}
+
+/// A consistent view of the dynamic ring, valid for one read attempt.
+struct View<'g> {
+    ring: Option<&'g Ring>,
+    head: usize,
+    len: usize,
+}
+
+impl View<'_> {
+    fn slot(&self, i: usize) -> &Slot {
+        let ring = self.ring.expect("a non-empty view has a ring");
+        &ring.slots[(self.head + i) & ring.mask()]
+    }
+
+    fn stamp(&self, i: usize) -> Stamp {
+        Stamp::from_nanos(self.slot(i).stamp.load(Ordering::Relaxed))
+    }
+
+    fn raw(&self, i: usize) -> RawSample {
+        let slot = self.slot(i);
+        RawSample {
+            stamp: Stamp::from_nanos(slot.stamp.load(Ordering::Relaxed)),
+            parent: slot.parent.load(Ordering::Relaxed),
+            bits: slot.value.load(),
+        }
+    }
+
+    /// The index of the first sample newer than `t` (all before it are at or before `t`).
+    fn first_after(&self, t: Stamp) -> usize {
+        let (mut lo, mut hi) = (0, self.len);
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if self.stamp(mid) <= t { lo = mid + 1 } else { hi = mid }
+        }
+        lo
+    }
+
+    /// The index of the first sample at or after `t`.
+    fn first_at_or_after(&self, t: Stamp) -> usize {
+        let (mut lo, mut hi) = (0, self.len);
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if self.stamp(mid) < t { lo = mid + 1 } else { hi = mid }
+        }
+        lo
+    }
+}
+
+impl Link {
+    /// Runs `read` until it saw a state no writer touched meanwhile.
+    #[inline]
+    fn read<'g, R>(&self, guard: &'g Guard, read: impl Fn(&Link, View<'g>) -> R) -> R {
+        loop {
+            let before = self.seq.load(Ordering::Acquire);
+            if before & 1 == 1 {
+                std::hint::spin_loop();
+                continue;
+            }
+            let view = self.view(guard);
+            let result = read(self, view);
+            fence(Ordering::Acquire);
+            if self.seq.load(Ordering::Relaxed) == before {
+                return result;
+            }
+        }
+    }
+
+    /// The ring, head and length as currently stored; clamped so that even a racing read stays
+    /// in bounds (the seqlock then discards it).
+    fn view<'g>(&self, guard: &'g Guard) -> View<'g> {
+        // SAFETY: rings are only freed through `defer_destroy` after being unlinked, and the
+        // caller holds `guard`, so a ring loaded now stays alive while the guard lives.
+        let ring = unsafe { self.ring.load(Ordering::Acquire, guard).as_ref() };
+        let cap = ring.map_or(0, |r| r.slots.len());
+        let len = self.len.load(Ordering::Relaxed).min(cap);
+        View { ring, head: self.head.load(Ordering::Relaxed), len }
+    }
+
+    fn is_static(&self) -> bool {
+        self.kind.load(Ordering::Relaxed) == KIND_STATIC
+    }
+
+    fn static_raw(&self) -> RawSample {
+        RawSample {
+            stamp: Stamp::from_nanos(self.static_sample.stamp.load(Ordering::Relaxed)),
+            parent: self.static_sample.parent.load(Ordering::Relaxed),
+            bits: self.static_sample.value.load(),
+        }
+    }
+
+    /// What the link holds at `t`.
+    #[inline]
+    pub(crate) fn sample_at(&self, t: Stamp, guard: &Guard) -> Sampled {
+        self.read(guard, |link, view| {
+            if link.is_static() {
+                return Sampled::Static(link.static_raw());
+            }
+            if view.len == 0 {
+                return Sampled::Root;
+            }
+            let after = view.first_after(t);
+            if after > 0 && view.stamp(after - 1) == t {
+                return Sampled::Exact(view.raw(after - 1));
+            }
+            if after == 0 || after == view.len {
+                let (oldest, newest) = (view.stamp(0), view.stamp(view.len - 1));
+                let kind = if view.len == 1 {
+                    Extrapolation::SingleSample
+                } else if after == 0 {
+                    Extrapolation::Past
+                } else {
+                    Extrapolation::Future
+                };
+                let parent = view.slot(view.len - 1).parent.load(Ordering::Relaxed);
+                return Sampled::Missing(Missing { kind, oldest, newest, parent });
+            }
+            let (older, newer) = (view.raw(after - 1), view.raw(after));
+            if older.parent == newer.parent { Sampled::Between(older, newer) } else { Sampled::Exact(older) }
+        })
+    }
+
+    /// The newest state of the link.
+    #[inline]
+    pub(crate) fn newest(&self, guard: &Guard) -> Newest {
+        self.read(guard, |link, view| link.newest_in(&view))
+    }
+
+    fn newest_in(&self, view: &View<'_>) -> Newest {
+        if self.is_static() {
+            return Newest::Static { parent: self.static_sample.parent.load(Ordering::Relaxed) };
+        }
+        if view.len == 0 {
+            return Newest::Root;
+        }
+        let newest = view.raw(view.len - 1);
+        Newest::Dynamic { parent: newest.parent, stamp: newest.stamp }
+    }
+
+    /// A consistent summary for statistics.
+    pub(crate) fn summary(&self, guard: &Guard) -> Summary {
+        self.read(guard, |link, view| Summary {
+            newest: link.newest_in(&view),
+            samples: if link.is_static() { 1 } else { view.len },
+            oldest: (!link.is_static() && view.len > 0).then(|| view.stamp(0)),
+            static_stamp: link.static_raw().stamp,
+            inserts: link.inserts.load(Ordering::Relaxed),
+            pruned: link.pruned.load(Ordering::Relaxed),
+        })
+    }
+
+    // ---- writer side: every method takes a `WriteToken`, so only one runs at a time ----
+
+    fn begin_write(&self) -> u64 {
+        let seq = self.seq.load(Ordering::Relaxed);
+        self.seq.store(seq.wrapping_add(1), Ordering::Relaxed);
+        fence(Ordering::Release);
+        seq
+    }
+
+    fn end_write(&self, seq: u64) {
+        self.seq.store(seq.wrapping_add(2), Ordering::Release);
+    }
+
+    /// The newest state, read by the writer (no other writer can change it meanwhile).
+    pub(crate) fn newest_for_writer(&self, _w: &WriteToken, guard: &Guard) -> Newest {
+        self.newest_in(&self.view(guard))
+    }
+
+    /// Makes the link static with `parent_from_child = value` (the stamp is kept for stats).
+    pub(crate) fn set_static(&self, _w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2, guard: &Guard) {
+        let seq = self.begin_write();
+        self.kind.store(KIND_STATIC, Ordering::Relaxed);
+        self.static_sample.stamp.store(stamp.as_nanos(), Ordering::Relaxed);
+        self.static_sample.parent.store(parent, Ordering::Relaxed);
+        self.static_sample.value.store(to_bits(value));
+        self.head.store(0, Ordering::Relaxed);
+        self.len.store(0, Ordering::Relaxed);
+        let old = self.ring.swap(epoch::Shared::null(), Ordering::AcqRel, guard);
+        self.inserts.fetch_add(1, Ordering::Relaxed);
+        self.end_write(seq);
+        retire(old, guard);
+    }
+
+    /// Drops the dynamic history (a static value stays).
+    pub(crate) fn clear_dynamic(&self, _w: &WriteToken, guard: &Guard) {
+        if self.is_static() {
+            return;
+        }
+        let seq = self.begin_write();
+        self.head.store(0, Ordering::Relaxed);
+        self.len.store(0, Ordering::Relaxed);
+        let old = self.ring.swap(epoch::Shared::null(), Ordering::AcqRel, guard);
+        self.end_write(seq);
+        retire(old, guard);
+    }
+
+    /// The oldest stamp a dynamic insert is accepted at now: newest − `window`, or `None` when
+    /// any stamp is (empty or static link).
+    pub(crate) fn oldest_allowed(&self, w: &WriteToken, window: Duration, guard: &Guard) -> Option<Stamp> {
+        match self.newest_for_writer(w, guard) {
+            Newest::Dynamic { stamp, .. } => Some(stamp.saturating_sub(window)),
+            Newest::Root | Newest::Static { .. } => None,
+        }
+    }
+
+    /// Stores a dynamic sample (the caller checked it is not too old), then prunes samples
+    /// older than newest − `window` and beyond `max_samples`.
+    pub(crate) fn insert_dynamic(
+        &self,
+        _w: &WriteToken,
+        sample: (Stamp, u32, &Se2),
+        window: Duration,
+        max_samples: usize,
+        guard: &Guard,
+    ) -> Inserted {
+        let (stamp, parent, value) = sample;
+        let was_static = self.is_static();
+        let view = if was_static { View { ring: None, head: 0, len: 0 } } else { self.view(guard) };
+        let pos = view.first_at_or_after(stamp);
+        if pos < view.len && view.stamp(pos) == stamp {
+            let seq = self.begin_write();
+            write_slot(view.slot(pos), stamp, parent, value);
+            self.inserts.fetch_add(1, Ordering::Relaxed);
+            self.end_write(seq);
+            return Inserted::Replaced;
+        }
+
+        let max_samples = max_samples.max(1);
+        // At the count bound the oldest sample makes room (unless the new one is older still).
+        let evict = usize::from(view.len >= max_samples);
+        if evict == 1 && pos == 0 {
+            self.pruned.fetch_add(1, Ordering::Relaxed);
+            return Inserted::Added;
+        }
+        let needed = view.len - evict + 1;
+        let cap = view.ring.map_or(0, |r| r.slots.len());
+        let grown = (needed > cap).then(|| {
+            let new_cap = needed.next_power_of_two().max(INITIAL_CAPACITY);
+            let ring = Ring::with_capacity(new_cap);
+            for i in evict..view.len {
+                copy_slot(view.slot(i), &ring.slots[i - evict]);
+            }
+            Owned::new(ring)
+        });
+
+        let seq = self.begin_write();
+        if was_static {
+            self.kind.store(KIND_DYNAMIC, Ordering::Relaxed);
+        }
+        let (head, len) = match grown {
+            Some(ring) => {
+                let old = self.ring.swap(ring, Ordering::AcqRel, guard);
+                retire(old, guard);
+                (0, view.len - evict)
+            }
+            None => (view.head + evict, view.len - evict),
+        };
+        // SAFETY: as in `view`; the writer holds `guard` and the ring it just stored is live.
+        let ring = unsafe { self.ring.load(Ordering::Relaxed, guard).deref() };
+        let at = |i: usize| &ring.slots[(head + i) & ring.mask()];
+        let pos = pos - evict;
+        for i in (pos..len).rev() {
+            copy_slot(at(i), at(i + 1));
+        }
+        write_slot(at(pos), stamp, parent, value);
+        let len = len + 1;
+        // Prune by age: keep the samples at or after newest − window.
+        let newest = Stamp::from_nanos(at(len - 1).stamp.load(Ordering::Relaxed));
+        let limit = newest.saturating_sub(window);
+        let mut first = 0;
+        while len - first > 1 && Stamp::from_nanos(at(first).stamp.load(Ordering::Relaxed)) < limit {
+            first += 1;
+        }
+        let (head, len) = (head + first, len - first);
+        let dropped = (evict + first) as u64;
+        self.head.store(head & ring.mask(), Ordering::Relaxed);
+        self.len.store(len, Ordering::Relaxed);
+        self.inserts.fetch_add(1, Ordering::Relaxed);
+        self.pruned.fetch_add(dropped, Ordering::Relaxed);
+        self.end_write(seq);
+        Inserted::Added
+    }
+}
+
+fn write_slot(slot: &Slot, stamp: Stamp, parent: u32, value: &Se2) {
+    slot.stamp.store(stamp.as_nanos(), Ordering::Relaxed);
+    slot.parent.store(parent, Ordering::Relaxed);
+    slot.value.store(to_bits(value));
+}
+
+fn copy_slot(from: &Slot, to: &Slot) {
+    to.stamp.store(from.stamp.load(Ordering::Relaxed), Ordering::Relaxed);
+    to.parent.store(from.parent.load(Ordering::Relaxed), Ordering::Relaxed);
+    to.value.store(from.value.load());
+}
+
+/// Frees a ring once no reader can hold it any more.
+fn retire(old: epoch::Shared<'_, Ring>, guard: &Guard) {
+    if !old.is_null() {
+        // SAFETY: `old` was just unlinked from its link; readers that loaded it hold a guard,
+        // and the epoch scheme frees it only after all of those are gone.
+        unsafe { guard.defer_destroy(old) };
+    }
+}

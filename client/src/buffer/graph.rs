@@ -1,0 +1,320 @@
+//! The frame graph: the table of interned frames and their links, and the one walk that every
+//! query is built on (tf2's `walkToTopParent` with an accumulator).
+//!
+//! The walk climbs from the source towards its root, remembering each frame with what has been
+//! accumulated so far, then climbs from the target until it meets a remembered frame: the
+//! common ancestor. Links above the ancestor are never needed, so a link up there without data
+//! does not fail the lookup. What is accumulated is up to the [`Accumulator`]: transforms at a
+//! stamp (lookup), the newest stamps (latest common time), or visited frames (the chain).
+
+use std::sync::Arc;
+
+use crossbeam_epoch::Guard;
+use rustc_hash::FxHashMap;
+use smallvec::SmallVec;
+
+use super::cache::{Link, Missing, Newest};
+use crate::frame::{FrameId, FrameName};
+use crate::se2::Se2;
+use crate::time::Stamp;
+
+/// The interned frames and their links. Immutable once published: adding a frame publishes a
+/// new table (links are shared between tables, so their history is not copied).
+#[derive(Clone, Default)]
+pub(crate) struct Table {
+    ids: FxHashMap<Box<str>, FrameId>,
+    names: Vec<FrameName>,
+    links: Vec<Arc<Link>>,
+}
+
+impl Table {
+    pub(crate) fn id(&self, name: &str) -> Option<FrameId> {
+        self.ids.get(name).copied()
+    }
+
+    pub(crate) fn name(&self, id: u32) -> &FrameName {
+        &self.names[id as usize]
+    }
+
+    /// The link whose child is `id`.
+    pub(crate) fn link(&self, id: FrameId) -> &Link {
+        &self.links[id.index()]
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    pub(crate) fn iter(&self) -> impl Iterator<Item = (FrameId, &FrameName, &Link)> {
+        self.names.iter().zip(&self.links).enumerate().map(|(i, (n, l))| (FrameId(i as u32), n, &**l))
+    }
+
+    /// A copy of this table with `name` added (which must not be in it yet).
+    pub(crate) fn with_frame(&self, name: &str) -> (Table, FrameId) {
+        let mut table = self.clone();
+        let id = FrameId(table.names.len() as u32);
+        table.ids.insert(name.into(), id);
+        table.names.push(FrameName::new(name));
+        table.links.push(Arc::new(Link::default()));
+        (table, id)
+    }
+
+    /// The most steps a walk can take without repeating a frame.
+    fn max_steps(&self) -> usize {
+        self.names.len() + 1
+    }
+}
+
+/// How the path between target and source is shaped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum End {
+    /// Target and source are the same frame.
+    Identity,
+    /// The target is an ancestor of the source: only the source side was walked.
+    TargetIsAncestor,
+    /// The source is an ancestor of the target: only the target side was walked.
+    SourceIsAncestor,
+    /// Both sides were walked up to a common ancestor below both.
+    Full,
+}
+
+/// Which side of the path a step is on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Side {
+    Source,
+    Target,
+}
+
+/// What one walk accumulates along each side of the path.
+pub(crate) trait Accumulator {
+    /// The value accumulated from a side's start frame up to the current frame.
+    type Acc: Copy;
+    /// Why a step failed.
+    type Error;
+
+    /// The value at a side's start frame.
+    fn start(&self) -> Self::Acc;
+
+    /// Steps up from `frame` through its link: its parent and the value accumulated up to the
+    /// parent, or `None` when `frame` is a root.
+    fn step(
+        &mut self,
+        side: Side,
+        frame: FrameId,
+        link: &Link,
+        acc: Self::Acc,
+    ) -> Result<Option<(FrameId, Self::Acc)>, Self::Error>;
+}
+
+/// A finished walk: its shape, the common ancestor, and what each side accumulated from its
+/// start frame up to the ancestor.
+pub(crate) struct Walked<A> {
+    pub(crate) end: End,
+    pub(crate) ancestor: FrameId,
+    pub(crate) source_acc: A,
+    pub(crate) target_acc: A,
+    /// How many links the source side crossed to reach the ancestor.
+    pub(crate) source_steps: usize,
+}
+
+/// Why a walk did not meet.
+pub(crate) enum WalkError<E> {
+    /// The two sides reached different roots.
+    NotConnected { source_root: FrameId, target_root: FrameId },
+    /// A step failed on a link the path needs (or might need: the source side stopped there).
+    Step(E),
+    /// More steps than there are frames: the parents form a loop.
+    Loop { frame: FrameId },
+}
+
+/// The one walk from `source` and `target` to their common ancestor.
+pub(crate) fn walk<A: Accumulator>(
+    table: &Table,
+    acc: &mut A,
+    target: FrameId,
+    source: FrameId,
+) -> Result<Walked<A::Acc>, WalkError<A::Error>> {
+    let start = acc.start();
+    if target == source {
+        return Ok(Walked {
+            end: End::Identity,
+            ancestor: source,
+            source_acc: start,
+            target_acc: start,
+            source_steps: 0,
+        });
+    }
+    let max_steps = table.max_steps();
+
+    // Source side: up to the root, or to the first link without data (kept as `stuck`: it
+    // matters only if the target side does not meet the source side below it).
+    let mut chain: SmallVec<[(FrameId, A::Acc); 32]> = SmallVec::new();
+    let mut stuck = None;
+    let (mut frame, mut value) = (source, start);
+    loop {
+        chain.push((frame, value));
+        if frame == target {
+            let source_steps = chain.len() - 1;
+            return Ok(Walked {
+                end: End::TargetIsAncestor,
+                ancestor: target,
+                source_acc: value,
+                target_acc: start,
+                source_steps,
+            });
+        }
+        if chain.len() > max_steps {
+            return Err(WalkError::Loop { frame });
+        }
+        match acc.step(Side::Source, frame, table.link(frame), value) {
+            Ok(Some((parent, up))) => (frame, value) = (parent, up),
+            Ok(None) => break,
+            Err(e) => {
+                stuck = Some(e);
+                break;
+            }
+        }
+    }
+    let source_root = frame;
+
+    // Target side: up until a frame of the source chain.
+    let (mut frame, mut value) = (target, start);
+    for _ in 0..=max_steps {
+        if let Some(i) = chain.iter().position(|(f, _)| *f == frame) {
+            let end = if i == 0 { End::SourceIsAncestor } else { End::Full };
+            return Ok(Walked {
+                end,
+                ancestor: frame,
+                source_acc: chain[i].1,
+                target_acc: value,
+                source_steps: i,
+            });
+        }
+        match acc.step(Side::Target, frame, table.link(frame), value) {
+            Ok(Some((parent, up))) => (frame, value) = (parent, up),
+            Ok(None) => {
+                return Err(match stuck {
+                    Some(e) => WalkError::Step(e),
+                    None => WalkError::NotConnected { source_root, target_root: frame },
+                });
+            }
+            Err(e) => return Err(WalkError::Step(e)),
+        }
+    }
+    Err(WalkError::Loop { frame })
+}
+
+/// Composes transforms at one stamp: the lookup.
+pub(crate) struct AtStamp<'g> {
+    pub(crate) stamp: Stamp,
+    pub(crate) guard: &'g Guard,
+}
+
+/// A link without data at the stamp: its child, and what it holds.
+pub(crate) struct MissingAt {
+    pub(crate) child: FrameId,
+    pub(crate) missing: Missing,
+}
+
+impl Accumulator for AtStamp<'_> {
+    /// `frame_from_start` where `frame` is the current frame of the side.
+    type Acc = Se2;
+    type Error = MissingAt;
+
+    fn start(&self) -> Se2 {
+        Se2::identity()
+    }
+
+    #[inline]
+    fn step(
+        &mut self,
+        _: Side,
+        frame: FrameId,
+        link: &Link,
+        acc: Se2,
+    ) -> Result<Option<(FrameId, Se2)>, MissingAt> {
+        match link.sample_at(self.stamp, self.guard).resolve(self.stamp) {
+            Ok(Some((parent, parent_from_frame))) => Ok(Some((FrameId(parent), parent_from_frame * acc))),
+            Ok(None) => Ok(None),
+            Err(missing) => Err(MissingAt { child: frame, missing }),
+        }
+    }
+}
+
+/// Follows the newest parents and keeps the minimum newest stamp of the dynamic links: the
+/// latest common time, and the shape of the tree now.
+pub(crate) struct NewestStamps<'g> {
+    pub(crate) guard: &'g Guard,
+}
+
+impl Accumulator for NewestStamps<'_> {
+    /// The minimum newest stamp so far (`Stamp::MAX` while only static links were crossed).
+    type Acc = Stamp;
+    type Error = std::convert::Infallible;
+
+    fn start(&self) -> Stamp {
+        Stamp::MAX
+    }
+
+    fn step(
+        &mut self,
+        _: Side,
+        _: FrameId,
+        link: &Link,
+        acc: Stamp,
+    ) -> Result<Option<(FrameId, Stamp)>, Self::Error> {
+        Ok(match link.newest(self.guard) {
+            Newest::Root => None,
+            Newest::Static { parent } => Some((FrameId(parent), acc)),
+            Newest::Dynamic { parent, stamp } => Some((FrameId(parent), acc.min(stamp))),
+        })
+    }
+}
+
+/// Wraps another accumulator and records the frames each side visits: the frame chain.
+pub(crate) struct Visits<A> {
+    pub(crate) inner: A,
+    pub(crate) source: Vec<FrameId>,
+    pub(crate) target: Vec<FrameId>,
+}
+
+impl<A: Accumulator> Accumulator for Visits<A> {
+    type Acc = A::Acc;
+    type Error = A::Error;
+
+    fn start(&self) -> A::Acc {
+        self.inner.start()
+    }
+
+    fn step(
+        &mut self,
+        side: Side,
+        frame: FrameId,
+        link: &Link,
+        acc: A::Acc,
+    ) -> Result<Option<(FrameId, A::Acc)>, A::Error> {
+        let up = self.inner.step(side, frame, link, acc)?;
+        if let Some((parent, _)) = up {
+            match side {
+                Side::Source => self.source.push(parent),
+                Side::Target => self.target.push(parent),
+            }
+        }
+        Ok(up)
+    }
+}
+
+/// Whether `from` reaches `to` by following the newest parents (the loop check of inserts).
+pub(crate) fn reaches(table: &Table, from: FrameId, to: FrameId, guard: &Guard) -> bool {
+    let mut frame = from;
+    for _ in 0..=table.max_steps() {
+        if frame == to {
+            return true;
+        }
+        match table.link(frame).newest(guard).parent() {
+            Some(parent) => frame = FrameId(parent),
+            None => return false,
+        }
+    }
+    true
+}

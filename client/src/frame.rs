@@ -1,0 +1,281 @@
+//! Frame ids: the rules a name must follow ([`validate`]), [`FrameName`], the fixed-capacity
+//! name that results and messages carry without allocating, and [`FrameId`], the small integer
+//! a [`Buffer`](crate::Buffer) interns each name to.
+//!
+//! A valid frame id is 1 to [`MAX_FRAME_LEN`] bytes of UTF-8, does not start with `/` (tf2
+//! dropped the leading slash; accepting both spellings only makes two frames of one) and holds
+//! no whitespace or control character.
+
+use std::borrow::Borrow;
+use std::fmt;
+use std::hash::{Hash, Hasher};
+use std::ops::Deref;
+
+/// The longest valid frame id, in bytes of UTF-8.
+pub const MAX_FRAME_LEN: usize = 63;
+
+/// Why a frame id is not valid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FrameIdError {
+    /// The id is the empty string.
+    Empty,
+    /// The id is longer than [`MAX_FRAME_LEN`] bytes.
+    TooLong {
+        /// Its length in bytes.
+        len: usize,
+    },
+    /// The id starts with `/`.
+    LeadingSlash,
+    /// The id holds a whitespace character.
+    Whitespace {
+        /// The byte offset of the first one.
+        at: usize,
+    },
+    /// The id holds a control character.
+    Control {
+        /// The byte offset of the first one.
+        at: usize,
+    },
+}
+
+impl fmt::Display for FrameIdError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FrameIdError::Empty => f.write_str("it is empty"),
+            FrameIdError::TooLong { len } => {
+                write!(f, "it is {len} bytes long, more than the {MAX_FRAME_LEN} allowed")
+            }
+            FrameIdError::LeadingSlash => f.write_str("it starts with '/' (write 'map', not '/map')"),
+            FrameIdError::Whitespace { at } => write!(f, "it holds whitespace at byte {at}"),
+            FrameIdError::Control { at } => write!(f, "it holds a control character at byte {at}"),
+        }
+    }
+}
+
+impl std::error::Error for FrameIdError {}
+
+/// Checks that `id` is a valid frame id.
+///
+/// ```
+/// use frametree::{frame::validate, FrameIdError};
+/// assert_eq!(validate("base_link"), Ok(()));
+/// assert_eq!(validate(""), Err(FrameIdError::Empty));
+/// assert_eq!(validate("/map"), Err(FrameIdError::LeadingSlash));
+/// assert_eq!(validate("base link"), Err(FrameIdError::Whitespace { at: 4 }));
+/// assert_eq!(validate(&"x".repeat(64)), Err(FrameIdError::TooLong { len: 64 }));
+/// ```
+pub fn validate(id: &str) -> Result<(), FrameIdError> {
+    if id.is_empty() {
+        return Err(FrameIdError::Empty);
+    }
+    if id.len() > MAX_FRAME_LEN {
+        return Err(FrameIdError::TooLong { len: id.len() });
+    }
+    if id.starts_with('/') {
+        return Err(FrameIdError::LeadingSlash);
+    }
+    // Fast path: printable ASCII other than space is always fine.
+    if id.bytes().all(|b| b.is_ascii_graphic()) {
+        return Ok(());
+    }
+    for (at, c) in id.char_indices() {
+        if c.is_control() {
+            return Err(FrameIdError::Control { at });
+        }
+        if c.is_whitespace() {
+            return Err(FrameIdError::Whitespace { at });
+        }
+    }
+    Ok(())
+}
+
+/// A frame name held inline (up to [`MAX_FRAME_LEN`] bytes) so that copying it never
+/// allocates; a longer (and so invalid) name is kept on the heap so that it can still be
+/// reported in an error.
+///
+/// Compares with `&str` and `String`, and dereferences to `str`.
+///
+/// ```
+/// use frametree::FrameName;
+/// let name = FrameName::new("base_link");
+/// assert_eq!(name, "base_link");
+/// assert_eq!(name.len(), 9);
+/// assert_eq!(format!("{name}"), "base_link");
+/// ```
+#[derive(Clone)]
+pub struct FrameName(Repr);
+
+#[derive(Clone)]
+enum Repr {
+    Inline { len: u8, bytes: [u8; MAX_FRAME_LEN] },
+    Heap(Box<str>),
+}
+
+impl FrameName {
+    /// Copies `name` (inline when it fits, which every valid frame id does).
+    pub fn new(name: &str) -> FrameName {
+        if name.len() <= MAX_FRAME_LEN {
+            let mut bytes = [0u8; MAX_FRAME_LEN];
+            bytes[..name.len()].copy_from_slice(name.as_bytes());
+            FrameName(Repr::Inline { len: name.len() as u8, bytes })
+        } else {
+            FrameName(Repr::Heap(name.into()))
+        }
+    }
+
+    /// The name as a string slice.
+    pub fn as_str(&self) -> &str {
+        match &self.0 {
+            // The bytes were copied from a `str` up to `len`, so this never falls back.
+            Repr::Inline { len, bytes } => std::str::from_utf8(&bytes[..*len as usize]).unwrap_or_default(),
+            Repr::Heap(s) => s,
+        }
+    }
+}
+
+impl Deref for FrameName {
+    type Target = str;
+    fn deref(&self) -> &str {
+        self.as_str()
+    }
+}
+
+impl AsRef<str> for FrameName {
+    fn as_ref(&self) -> &str {
+        self.as_str()
+    }
+}
+
+impl Borrow<str> for FrameName {
+    fn borrow(&self) -> &str {
+        self.as_str()
+    }
+}
+
+impl From<&str> for FrameName {
+    fn from(s: &str) -> FrameName {
+        FrameName::new(s)
+    }
+}
+
+impl From<&String> for FrameName {
+    fn from(s: &String) -> FrameName {
+        FrameName::new(s)
+    }
+}
+
+impl From<FrameName> for String {
+    fn from(n: FrameName) -> String {
+        n.as_str().to_owned()
+    }
+}
+
+impl PartialEq for FrameName {
+    fn eq(&self, other: &FrameName) -> bool {
+        self.as_str() == other.as_str()
+    }
+}
+
+impl Eq for FrameName {}
+
+impl PartialEq<str> for FrameName {
+    fn eq(&self, other: &str) -> bool {
+        self.as_str() == other
+    }
+}
+
+impl PartialEq<&str> for FrameName {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+impl PartialEq<String> for FrameName {
+    fn eq(&self, other: &String) -> bool {
+        self.as_str() == other
+    }
+}
+
+impl PartialEq<FrameName> for &str {
+    fn eq(&self, other: &FrameName) -> bool {
+        *self == other.as_str()
+    }
+}
+
+impl PartialEq<FrameName> for str {
+    fn eq(&self, other: &FrameName) -> bool {
+        self == other.as_str()
+    }
+}
+
+impl PartialOrd for FrameName {
+    fn partial_cmp(&self, other: &FrameName) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for FrameName {
+    fn cmp(&self, other: &FrameName) -> std::cmp::Ordering {
+        self.as_str().cmp(other.as_str())
+    }
+}
+
+impl Hash for FrameName {
+    fn hash<H: Hasher>(&self, state: &mut H) {
+        self.as_str().hash(state)
+    }
+}
+
+impl fmt::Debug for FrameName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(self.as_str(), f)
+    }
+}
+
+impl fmt::Display for FrameName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.as_str())
+    }
+}
+
+/// The interned id of a frame in one [`Buffer`](crate::Buffer): an index into its frame table.
+/// Ids are only meaningful for the buffer that gave them out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct FrameId(pub(crate) u32);
+
+impl FrameId {
+    /// The index of the frame in its buffer's table.
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn control_and_unicode_whitespace_are_refused() {
+        assert_eq!(validate("a\tb"), Err(FrameIdError::Control { at: 1 }));
+        assert_eq!(validate("a\u{7f}"), Err(FrameIdError::Control { at: 1 }));
+        assert_eq!(validate("a\u{a0}b"), Err(FrameIdError::Whitespace { at: 1 }));
+        assert_eq!(validate("caméra_gauche"), Ok(()));
+    }
+
+    #[test]
+    fn long_names_survive_on_the_heap() {
+        let long = "y".repeat(100);
+        let name = FrameName::new(&long);
+        assert_eq!(name, long.as_str());
+        let exact = "z".repeat(MAX_FRAME_LEN);
+        assert_eq!(FrameName::new(&exact), exact.as_str());
+        assert_eq!(validate(&exact), Ok(()));
+    }
+
+    #[test]
+    fn multibyte_names_keep_their_bytes() {
+        let name = FrameName::new("rad_ü");
+        assert_eq!(name.as_str(), "rad_ü");
+        assert_eq!(name.len(), 6);
+    }
+}

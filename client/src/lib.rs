@@ -1,0 +1,54 @@
+//! # frametree
+//!
+//! A tf-like frame tree for planar robots: a time-stamped tree of SE(2) transforms that
+//! answers "the pose of frame A in frame B at time t" by composing and inverting the
+//! transforms along the path between them, interpolating between stamps and never
+//! extrapolating.
+//!
+//! - [`Se2`]: rigid motions of the plane, with `a_from_b` naming (`a_from_c = a_from_b * b_from_c`).
+//! - [`Stamp`] and [`At`]: time in nanoseconds, and what a lookup asks for (`At::Latest` is
+//!   tf2's "time 0").
+//! - [`Buffer`]: the in-process frame tree; lock-free for readers, `Send + Sync`.
+//!
+//! ```
+//! use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
+//! use std::f64::consts::FRAC_PI_2;
+//!
+//! let buffer = Buffer::new();
+//! let t = Stamp::from_secs_f64(1.0);
+//! // The robot stands at (2, 1) in odom, turned to face +y; its laser is 0.5 m ahead of it.
+//! buffer.insert(StampedTransform::new("odom", "base_link", t, Se2::new(2.0, 1.0, FRAC_PI_2)))?;
+//! buffer.insert_static(StampedTransform::new("base_link", "laser", t, Se2::new(0.5, 0.0, 0.0)))?;
+//!
+//! // lookup(target, source, time) returns target_from_source: the laser's pose in odom.
+//! let odom_from_laser = buffer.lookup("odom", "laser", At::Latest)?;
+//! assert_eq!(odom_from_laser.stamp, t);
+//! assert!(odom_from_laser.transform.approx_eq(&Se2::new(2.0, 1.5, FRAC_PI_2), 1e-12));
+//!
+//! // And the other way round: where odom's origin is, seen from the laser.
+//! let laser_from_odom = buffer.lookup("laser", "odom", At::Stamp(t))?;
+//! assert!((laser_from_odom.transform * odom_from_laser.transform).approx_eq(&Se2::identity(), 1e-12));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+#![warn(missing_docs)]
+
+mod buffer;
+mod error;
+pub mod frame;
+mod se2;
+mod stamped;
+mod time;
+
+pub use buffer::{Buffer, BufferConfig, LinkInfo, LinkKind};
+pub use error::{Extrapolation, InsertError, LookupError};
+pub use frame::{FrameId, FrameIdError, FrameName, MAX_FRAME_LEN};
+pub use nalgebra;
+pub use se2::Se2;
+pub use stamped::StampedTransform;
+pub use time::{At, Stamp};
+
+/// The names most programs need: `use frametree::prelude::*;`.
+pub mod prelude {
+    pub use crate::{At, Buffer, InsertError, LookupError, Se2, Stamp, StampedTransform};
+}
