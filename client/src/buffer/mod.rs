@@ -21,11 +21,15 @@ use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned, Shared};
 
 use self::cache::{Missing, Newest, WriteToken};
 use self::graph::{AtStamp, End, MissingAt, NewestStamps, Table, Visits, WalkError, Walked, walk};
-use crate::error::{InsertError, LookupError};
+use crate::error::{Extrapolation, InsertError, LookupError};
 use crate::frame::{self, FrameId, FrameName};
 use crate::se2::Se2;
 use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
+
+/// How often a lookup at [`At::Latest`] resolves the latest common time again when a writer
+/// pruned it between resolving and reading.
+const LATEST_RETRIES: u32 = 8;
 
 /// How much history a [`Buffer`] keeps per link.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -216,7 +220,10 @@ impl Buffer {
             if let Some(parent) = parent {
                 let reparents = newest.parent() != Some(parent.0);
                 if becomes_newest && reparents && graph::reaches(table, parent, child, &guard) {
-                    return Err(InsertError::Loop { parent: t.parent.to_string(), child: t.child.to_string() });
+                    return Err(InsertError::Loop {
+                        parent: t.parent.to_string(),
+                        child: t.child.to_string(),
+                    });
                 }
             }
         }
@@ -335,14 +342,24 @@ impl Buffer {
     pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
         let guard = epoch::pin();
         let (table, target_id, source_id) = self.resolve(target, source, &guard)?;
-        let stamp = self.resolve_at(table, target_id, source_id, at, &guard)?;
-        let transform = self.transform_at(table, target_id, source_id, stamp, &guard)?;
-        Ok(StampedTransform {
-            parent: FrameName::new(target),
-            child: FrameName::new(source),
-            stamp,
-            transform,
-        })
+        let mut attempts = 0;
+        loop {
+            let stamp = self.resolve_at(table, target_id, source_id, at, &guard)?;
+            match self.transform_at(table, target_id, source_id, stamp, &guard) {
+                Ok(transform) => {
+                    let (parent, child) = (FrameName::new(target), FrameName::new(source));
+                    return Ok(StampedTransform { parent, child, stamp, transform });
+                }
+                // The latest common time was pruned between the two walks by a writer racing
+                // ahead: resolve it again.
+                Err(LookupError::Extrapolation { kind: Extrapolation::Past, .. })
+                    if at == At::Latest && attempts < LATEST_RETRIES =>
+                {
+                    attempts += 1;
+                }
+                Err(e) => return Err(e),
+            }
+        }
     }
 
     /// tf2's time-travel lookup: the pose at `source_at` of `source`, in `target` as it was at
@@ -448,8 +465,9 @@ impl Buffer {
                 .map_err(|reason| LookupError::InvalidFrame { frame: frame.to_owned(), reason })?;
         }
         let table = self.table(guard);
-        let id =
-            |frame: &str| table.id(frame).ok_or_else(|| LookupError::UnknownFrame { frame: frame.to_owned() });
+        let id = |frame: &str| {
+            table.id(frame).ok_or_else(|| LookupError::UnknownFrame { frame: frame.to_owned() })
+        };
         if target == source {
             // Identity, even for a frame never seen: give it no id but the other's.
             let id = table.id(target).unwrap_or(FrameId(u32::MAX));
@@ -541,7 +559,9 @@ impl Buffer {
                     Err(e) => e,
                 }
             }
-            WalkError::Loop { frame } => LookupError::Loop { frame: table.name(frame.0).to_string(), at: stamp },
+            WalkError::Loop { frame } => {
+                LookupError::Loop { frame: table.name(frame.0).to_string(), at: stamp }
+            }
             WalkError::Step(MissingAt { child, missing: Missing { kind, oldest, newest, parent } }) => {
                 match self.walk_newest(table, target, source, guard) {
                     Err(e) => e,
