@@ -158,3 +158,43 @@ fn many_writers_and_readers_do_not_deadlock() {
     assert_eq!(buffer.frames().len(), 1 + 4 * 7);
     assert!(buffer.can_lookup("w0_c0", "w3_c6", At::Latest));
 }
+
+#[test]
+fn readers_follow_links_to_frames_added_after_they_started() {
+    // The writer hangs `moving` under a brand-new frame at every step, so readers keep reading
+    // parent ids newer than the frame table they started their lookup with.
+    let buffer = Arc::new(Buffer::new());
+    buffer.insert_static(StampedTransform::new("root", "p_0", Stamp::ZERO, Se2::new(0.0, 0.0, 0.0))).unwrap();
+    buffer.insert(StampedTransform::new("p_0", "moving", Stamp::ZERO, Se2::new(1.0, 0.0, 0.0))).unwrap();
+    let done = Arc::new(AtomicBool::new(false));
+    let readers: Vec<_> = (0..2)
+        .map(|_| {
+            let (buffer, done) = (Arc::clone(&buffer), Arc::clone(&done));
+            thread::spawn(move || {
+                let mut n = 0u64;
+                while !done.load(Ordering::Relaxed) {
+                    let r = buffer.lookup("root", "moving", At::Latest).expect("always connected");
+                    // p_k sits at (k, 0) and moving at (1, 0) in it, stamped k ns
+                    let k = r.stamp.as_nanos() as f64;
+                    assert!(r.transform.approx_eq(&Se2::new(k + 1.0, 0.0, 0.0), 1e-9), "{r:?}");
+                    let chain = buffer.chain("root", "moving", At::Latest).expect("chain");
+                    assert_eq!(chain.len(), 3);
+                    n += 1;
+                }
+                n
+            })
+        })
+        .collect();
+    for k in 1..3_000i64 {
+        let parent = format!("p_{k}");
+        let t = Stamp::from_nanos(k);
+        buffer
+            .insert_static(StampedTransform::new("root", &parent, t, Se2::new(k as f64, 0.0, 0.0)))
+            .unwrap();
+        buffer.insert(StampedTransform::new(&parent, "moving", t, Se2::new(1.0, 0.0, 0.0))).unwrap();
+    }
+    done.store(true, Ordering::Relaxed);
+    for r in readers {
+        assert!(r.join().expect("reader") > 0);
+    }
+}

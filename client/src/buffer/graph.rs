@@ -7,9 +7,11 @@
 //! does not fail the lookup. What is accumulated is up to the [`Accumulator`]: transforms at a
 //! stamp (lookup), the newest stamps (latest common time), or visited frames (the chain).
 
+use std::cell::Cell;
 use std::sync::Arc;
+use std::sync::atomic::Ordering;
 
-use crossbeam_epoch::Guard;
+use crossbeam_epoch::{Atomic, Guard};
 use rustc_hash::FxHashMap;
 use smallvec::SmallVec;
 
@@ -32,15 +34,6 @@ impl Table {
         self.ids.get(name).copied()
     }
 
-    pub(crate) fn name(&self, id: u32) -> &FrameName {
-        &self.names[id as usize]
-    }
-
-    /// The link whose child is `id`.
-    pub(crate) fn link(&self, id: FrameId) -> &Link {
-        &self.links[id.index()]
-    }
-
     pub(crate) fn len(&self) -> usize {
         self.names.len()
     }
@@ -58,11 +51,64 @@ impl Table {
         table.links.push(Arc::new(Link::default()));
         (table, id)
     }
+}
+
+/// The frame table as one reader sees it: the table it loaded, moved on to the current one when
+/// a link names a frame added since. Tables only grow (ids never change), and a writer
+/// publishes the table holding a new frame before any link names it, so the current table
+/// always covers every id a reader can have read from a link.
+pub(crate) struct Frames<'g> {
+    current: &'g Atomic<Table>,
+    guard: &'g Guard,
+    table: Cell<&'g Table>,
+}
+
+impl<'g> Frames<'g> {
+    /// The frames as published now.
+    pub(crate) fn load(current: &'g Atomic<Table>, guard: &'g Guard) -> Frames<'g> {
+        Frames { current, guard, table: Cell::new(load(current, guard)) }
+    }
+
+    /// The table this view started from: what `id` and `iter` see.
+    pub(crate) fn snapshot(&self) -> &'g Table {
+        self.table.get()
+    }
+
+    pub(crate) fn id(&self, name: &str) -> Option<FrameId> {
+        self.table.get().id(name)
+    }
+
+    fn covering(&self, id: u32) -> &'g Table {
+        let table = self.table.get();
+        if (id as usize) < table.len() {
+            return table;
+        }
+        let fresh = load(self.current, self.guard);
+        self.table.set(fresh);
+        fresh
+    }
+
+    /// The link whose child is `id`.
+    #[inline]
+    pub(crate) fn link(&self, id: FrameId) -> &'g Link {
+        &self.covering(id.0).links[id.index()]
+    }
+
+    pub(crate) fn name(&self, id: u32) -> &'g FrameName {
+        &self.covering(id).names[id as usize]
+    }
 
     /// The most steps a walk can take without repeating a frame.
     fn max_steps(&self) -> usize {
-        self.names.len() + 1
+        self.table.get().len() + 1
     }
+}
+
+/// The published table.
+pub(crate) fn load<'g>(current: &Atomic<Table>, guard: &'g Guard) -> &'g Table {
+    // SAFETY: the table is never null, and a replaced table is freed through `defer_destroy`,
+    // so it outlives every guard that could have loaded it.
+    unsafe { current.load(Ordering::Acquire, guard).deref() }
 }
 
 /// How the path between target and source is shaped.
@@ -129,7 +175,7 @@ pub(crate) enum WalkError<E> {
 
 /// The one walk from `source` and `target` to their common ancestor.
 pub(crate) fn walk<A: Accumulator>(
-    table: &Table,
+    frames: &Frames<'_>,
     acc: &mut A,
     target: FrameId,
     source: FrameId,
@@ -144,7 +190,6 @@ pub(crate) fn walk<A: Accumulator>(
             source_steps: 0,
         });
     }
-    let max_steps = table.max_steps();
 
     // Source side: up to the root, or to the first link without data (kept as `stuck`: it
     // matters only if the target side does not meet the source side below it).
@@ -163,10 +208,10 @@ pub(crate) fn walk<A: Accumulator>(
                 source_steps,
             });
         }
-        if chain.len() > max_steps {
+        if chain.len() > frames.max_steps() {
             return Err(WalkError::Loop { frame });
         }
-        match acc.step(Side::Source, frame, table.link(frame), value) {
+        match acc.step(Side::Source, frame, frames.link(frame), value) {
             Ok(Some((parent, up))) => (frame, value) = (parent, up),
             Ok(None) => break,
             Err(e) => {
@@ -179,7 +224,9 @@ pub(crate) fn walk<A: Accumulator>(
 
     // Target side: up until a frame of the source chain.
     let (mut frame, mut value) = (target, start);
-    for _ in 0..=max_steps {
+    let mut steps = 0;
+    while steps <= frames.max_steps() {
+        steps += 1;
         if let Some(i) = chain.iter().position(|(f, _)| *f == frame) {
             let end = if i == 0 { End::SourceIsAncestor } else { End::Full };
             return Ok(Walked {
@@ -190,7 +237,7 @@ pub(crate) fn walk<A: Accumulator>(
                 source_steps: i,
             });
         }
-        match acc.step(Side::Target, frame, table.link(frame), value) {
+        match acc.step(Side::Target, frame, frames.link(frame), value) {
             Ok(Some((parent, up))) => (frame, value) = (parent, up),
             Ok(None) => {
                 return Err(match stuck {
@@ -305,13 +352,13 @@ impl<A: Accumulator> Accumulator for Visits<A> {
 }
 
 /// Whether `from` reaches `to` by following the newest parents (the loop check of inserts).
-pub(crate) fn reaches(table: &Table, from: FrameId, to: FrameId, guard: &Guard) -> bool {
+pub(crate) fn reaches(frames: &Frames<'_>, from: FrameId, to: FrameId, guard: &Guard) -> bool {
     let mut frame = from;
-    for _ in 0..=table.max_steps() {
+    for _ in 0..=frames.max_steps() {
         if frame == to {
             return true;
         }
-        match table.link(frame).newest(guard).parent() {
+        match frames.link(frame).newest(guard).parent() {
             Some(parent) => frame = FrameId(parent),
             None => return false,
         }

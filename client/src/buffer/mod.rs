@@ -20,7 +20,7 @@ use std::time::Duration;
 use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned, Shared};
 
 use self::cache::{Missing, Newest, WriteToken};
-use self::graph::{AtStamp, End, MissingAt, NewestStamps, Table, Visits, WalkError, Walked, walk};
+use self::graph::{AtStamp, End, Frames, MissingAt, NewestStamps, Table, Visits, WalkError, Walked, walk};
 use crate::error::{Extrapolation, InsertError, LookupError};
 use crate::frame::{self, FrameId, FrameName};
 use crate::se2::Se2;
@@ -126,7 +126,7 @@ impl std::fmt::Debug for Buffer {
         let guard = epoch::pin();
         f.debug_struct("Buffer")
             .field("config", &self.config)
-            .field("frames", &self.table(&guard).len())
+            .field("frames", &self.view(&guard).snapshot().len())
             .finish()
     }
 }
@@ -152,10 +152,8 @@ impl Buffer {
         self.config
     }
 
-    fn table<'g>(&self, guard: &'g Guard) -> &'g Table {
-        // SAFETY: the table is never null, and a replaced table is freed through
-        // `defer_destroy`, so it outlives every guard that could have loaded it.
-        unsafe { self.table.load(Ordering::Acquire, guard).deref() }
+    fn view<'g>(&'g self, guard: &'g Guard) -> Frames<'g> {
+        Frames::load(&self.table, guard)
     }
 
     /// Stores a dynamic sample of `parent_from_child`.
@@ -196,10 +194,10 @@ impl Buffer {
         let _lock = self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         let w = WriteToken::new_under_lock();
         let guard = epoch::pin();
-        let table = self.table(&guard);
-        let (parent, child) = (table.id(&t.parent), table.id(&t.child));
+        let frames = self.view(&guard);
+        let (parent, child) = (frames.id(&t.parent), frames.id(&t.child));
         if let Some(child) = child {
-            let link = table.link(child);
+            let link = frames.link(child);
             let oldest_allowed = match kind {
                 LinkKind::Dynamic => link.oldest_allowed(&w, self.config.cache_duration, &guard),
                 LinkKind::Static => None,
@@ -219,7 +217,7 @@ impl Buffer {
             };
             if let Some(parent) = parent {
                 let reparents = newest.parent() != Some(parent.0);
-                if becomes_newest && reparents && graph::reaches(table, parent, child, &guard) {
+                if becomes_newest && reparents && graph::reaches(&frames, parent, child, &guard) {
                     return Err(InsertError::Loop {
                         parent: t.parent.to_string(),
                         child: t.child.to_string(),
@@ -229,10 +227,9 @@ impl Buffer {
         }
 
         // Every check passed: intern the new names, then write.
-        let mut table = table;
-        let parent = self.intern(&mut table, &t.parent, parent, &guard);
-        let child = self.intern(&mut table, &t.child, child, &guard);
-        let link = table.link(child);
+        let parent = self.intern(&t.parent, parent, &guard);
+        let child = self.intern(&t.child, child, &guard);
+        let link = self.view(&guard).link(child);
         match kind {
             LinkKind::Static => link.set_static(&w, parent.0, t.stamp, &t.transform, &guard),
             LinkKind::Dynamic => {
@@ -250,23 +247,15 @@ impl Buffer {
     }
 
     /// The id of `name`, adding it to the table (and publishing a new table) if it is new.
-    fn intern<'g>(
-        &self,
-        table: &mut &'g Table,
-        name: &str,
-        known: Option<FrameId>,
-        guard: &'g Guard,
-    ) -> FrameId {
+    /// Only called under the writer lock.
+    fn intern(&self, name: &str, known: Option<FrameId>, guard: &Guard) -> FrameId {
         if let Some(id) = known {
             return id;
         }
-        let (next, id) = table.with_frame(name);
-        let next = Owned::new(next).into_shared(guard);
-        let old: Shared<'_, Table> = self.table.swap(next, Ordering::AcqRel, guard);
+        let (next, id) = graph::load(&self.table, guard).with_frame(name);
+        let old: Shared<'_, Table> = self.table.swap(Owned::new(next), Ordering::AcqRel, guard);
         // SAFETY: `old` is unlinked; readers holding it hold a guard, and it is freed after.
         unsafe { guard.defer_destroy(old) };
-        // SAFETY: `next` was just published and is not retired while `guard` lives.
-        *table = unsafe { next.deref() };
         id
     }
 
@@ -276,7 +265,7 @@ impl Buffer {
         let _lock = self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         let w = WriteToken::new_under_lock();
         let guard = epoch::pin();
-        for (_, _, link) in self.table(&guard).iter() {
+        for (_, _, link) in self.view(&guard).snapshot().iter() {
             link.clear_dynamic(&w, &guard);
         }
     }
@@ -284,28 +273,25 @@ impl Buffer {
     /// The frames in the tree now (those with a link, or the parent of one), sorted.
     pub fn frames(&self) -> Vec<String> {
         let guard = epoch::pin();
-        let table = self.table(&guard);
-        let mut in_tree = vec![false; table.len()];
-        for (id, _, link) in table.iter() {
+        let frames = self.view(&guard);
+        let mut in_tree = std::collections::BTreeSet::new();
+        for (id, _, link) in frames.snapshot().iter() {
             if let Some(parent) = link.newest(&guard).parent() {
-                in_tree[id.index()] = true;
-                in_tree[parent as usize] = true;
+                in_tree.insert(id.0);
+                in_tree.insert(parent);
             }
         }
-        let mut frames: Vec<String> = table
-            .iter()
-            .filter(|(id, ..)| in_tree[id.index()])
-            .map(|(_, name, _)| name.to_string())
-            .collect();
-        frames.sort();
-        frames
+        let mut names: Vec<String> = in_tree.into_iter().map(|id| frames.name(id).to_string()).collect();
+        names.sort();
+        names
     }
 
     /// Every link with data, sorted by child frame.
     pub fn links(&self) -> Vec<LinkInfo> {
         let guard = epoch::pin();
-        let table = self.table(&guard);
-        let mut links: Vec<LinkInfo> = table
+        let frames = self.view(&guard);
+        let mut links: Vec<LinkInfo> = frames
+            .snapshot()
             .iter()
             .filter_map(|(_, child, link)| {
                 let summary = link.summary(&guard);
@@ -316,7 +302,7 @@ impl Buffer {
                 };
                 Some(LinkInfo {
                     child: child.clone(),
-                    parent: table.name(parent).clone(),
+                    parent: frames.name(parent).clone(),
                     kind,
                     samples: summary.samples,
                     oldest: summary.oldest,
@@ -341,11 +327,11 @@ impl Buffer {
     /// path without data at the time (never extrapolated), or a loop in old history.
     pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
         let guard = epoch::pin();
-        let (table, target_id, source_id) = self.resolve(target, source, &guard)?;
+        let (frames, target_id, source_id) = self.resolve(target, source, &guard)?;
         let mut attempts = 0;
         loop {
-            let stamp = self.resolve_at(table, target_id, source_id, at, &guard)?;
-            match self.transform_at(table, target_id, source_id, stamp, &guard) {
+            let stamp = self.resolve_at(&frames, target_id, source_id, at, &guard)?;
+            match self.transform_at(&frames, target_id, source_id, stamp, &guard) {
                 Ok(transform) => {
                     let (parent, child) = (FrameName::new(target), FrameName::new(source));
                     return Ok(StampedTransform { parent, child, stamp, transform });
@@ -412,8 +398,8 @@ impl Buffer {
     /// An invalid or unknown frame, or frames not connected.
     pub fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, LookupError> {
         let guard = epoch::pin();
-        let (table, target_id, source_id) = self.resolve(target, source, &guard)?;
-        self.resolve_at(table, target_id, source_id, At::Latest, &guard)
+        let (frames, target_id, source_id) = self.resolve(target, source, &guard)?;
+        self.resolve_at(&frames, target_id, source_id, At::Latest, &guard)
     }
 
     /// The frames the lookup from `source` to `target` at `at` passes through, from `source`
@@ -433,8 +419,8 @@ impl Buffer {
     /// As [`Buffer::lookup`].
     pub fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, LookupError> {
         let guard = epoch::pin();
-        let (table, target_id, source_id) = self.resolve(target, source, &guard)?;
-        let stamp = self.resolve_at(table, target_id, source_id, at, &guard)?;
+        let (frames, target_id, source_id) = self.resolve(target, source, &guard)?;
+        let stamp = self.resolve_at(&frames, target_id, source_id, at, &guard)?;
         if target_id == source_id {
             return Ok(vec![target.to_owned()]);
         }
@@ -443,9 +429,9 @@ impl Buffer {
             source: vec![source_id],
             target: vec![target_id],
         };
-        let walked = walk(table, &mut visits, target_id, source_id)
-            .map_err(|e| self.walk_error(table, e, target_id, source_id, stamp, &guard))?;
-        let name = |id: &FrameId| table.name(id.0).to_string();
+        let walked = walk(&frames, &mut visits, target_id, source_id)
+            .map_err(|e| self.walk_error(&frames, e, target_id, source_id, stamp, &guard))?;
+        let name = |id: &FrameId| frames.name(id.0).to_string();
         let up = visits.source[..=walked.source_steps].iter().map(name);
         let down_len =
             visits.target.iter().position(|f| *f == walked.ancestor).unwrap_or(visits.target.len());
@@ -455,31 +441,32 @@ impl Buffer {
 
     /// Validates and interns the two frames of a query.
     fn resolve<'g>(
-        &self,
+        &'g self,
         target: &str,
         source: &str,
         guard: &'g Guard,
-    ) -> Result<(&'g Table, FrameId, FrameId), LookupError> {
+    ) -> Result<(Frames<'g>, FrameId, FrameId), LookupError> {
         for frame in [target, source] {
             frame::validate(frame)
                 .map_err(|reason| LookupError::InvalidFrame { frame: frame.to_owned(), reason })?;
         }
-        let table = self.table(guard);
+        let frames = self.view(guard);
         let id = |frame: &str| {
-            table.id(frame).ok_or_else(|| LookupError::UnknownFrame { frame: frame.to_owned() })
+            frames.id(frame).ok_or_else(|| LookupError::UnknownFrame { frame: frame.to_owned() })
         };
         if target == source {
             // Identity, even for a frame never seen: give it no id but the other's.
-            let id = table.id(target).unwrap_or(FrameId(u32::MAX));
-            return Ok((table, id, id));
+            let id = frames.id(target).unwrap_or(FrameId(u32::MAX));
+            return Ok((frames, id, id));
         }
-        Ok((table, id(target)?, id(source)?))
+        let ids = (id(target)?, id(source)?);
+        Ok((frames, ids.0, ids.1))
     }
 
     /// The stamp a query at `at` uses.
     fn resolve_at(
         &self,
-        table: &Table,
+        frames: &Frames<'_>,
         target: FrameId,
         source: FrameId,
         at: At,
@@ -487,12 +474,12 @@ impl Buffer {
     ) -> Result<Stamp, LookupError> {
         match at {
             At::Stamp(stamp) => Ok(stamp),
-            At::Latest if target == source => Ok(match table_link(table, source).map(|l| l.newest(guard)) {
+            At::Latest if target == source => Ok(match table_link(frames, source).map(|l| l.newest(guard)) {
                 Some(Newest::Dynamic { stamp, .. }) => stamp,
                 _ => Stamp::ZERO,
             }),
             At::Latest => {
-                let walked = self.walk_newest(table, target, source, guard)?;
+                let walked = self.walk_newest(frames, target, source, guard)?;
                 let lct = walked.source_acc.min(walked.target_acc);
                 Ok(if lct == Stamp::MAX { Stamp::ZERO } else { lct })
             }
@@ -502,17 +489,17 @@ impl Buffer {
     /// The walk over the newest parents.
     fn walk_newest(
         &self,
-        table: &Table,
+        frames: &Frames<'_>,
         target: FrameId,
         source: FrameId,
         guard: &Guard,
     ) -> Result<Walked<Stamp>, LookupError> {
-        walk(table, &mut NewestStamps { guard }, target, source).map_err(|e| match e {
+        walk(frames, &mut NewestStamps { guard }, target, source).map_err(|e| match e {
             WalkError::NotConnected { source_root, target_root } => {
-                self.not_connected(table, target, source, target_root, source_root)
+                self.not_connected(frames, target, source, target_root, source_root)
             }
             WalkError::Loop { frame } => {
-                LookupError::Loop { frame: table.name(frame.0).to_string(), at: Stamp::MAX }
+                LookupError::Loop { frame: frames.name(frame.0).to_string(), at: Stamp::MAX }
             }
             WalkError::Step(never) => match never {},
         })
@@ -522,14 +509,14 @@ impl Buffer {
     #[inline]
     fn transform_at(
         &self,
-        table: &Table,
+        frames: &Frames<'_>,
         target: FrameId,
         source: FrameId,
         stamp: Stamp,
         guard: &Guard,
     ) -> Result<Se2, LookupError> {
-        let walked = walk(table, &mut AtStamp { stamp, guard }, target, source)
-            .map_err(|e| self.walk_error(table, e, target, source, stamp, guard))?;
+        let walked = walk(frames, &mut AtStamp { stamp, guard }, target, source)
+            .map_err(|e| self.walk_error(frames, e, target, source, stamp, guard))?;
         Ok(match walked.end {
             End::Identity => Se2::identity(),
             End::TargetIsAncestor => walked.source_acc,
@@ -544,7 +531,7 @@ impl Buffer {
     #[cold]
     fn walk_error(
         &self,
-        table: &Table,
+        frames: &Frames<'_>,
         error: WalkError<MissingAt>,
         target: FrameId,
         source: FrameId,
@@ -553,21 +540,21 @@ impl Buffer {
     ) -> LookupError {
         match error {
             WalkError::NotConnected { source_root, target_root } => {
-                match self.walk_newest(table, target, source, guard) {
+                match self.walk_newest(frames, target, source, guard) {
                     // Connected now, but not at `stamp` (a re-parent in between).
-                    Ok(_) => self.not_connected(table, target, source, target_root, source_root),
+                    Ok(_) => self.not_connected(frames, target, source, target_root, source_root),
                     Err(e) => e,
                 }
             }
             WalkError::Loop { frame } => {
-                LookupError::Loop { frame: table.name(frame.0).to_string(), at: stamp }
+                LookupError::Loop { frame: frames.name(frame.0).to_string(), at: stamp }
             }
             WalkError::Step(MissingAt { child, missing: Missing { kind, oldest, newest, parent } }) => {
-                match self.walk_newest(table, target, source, guard) {
+                match self.walk_newest(frames, target, source, guard) {
                     Err(e) => e,
                     Ok(_) => LookupError::Extrapolation {
-                        child: table.name(child.0).to_string(),
-                        parent: table.name(parent).to_string(),
+                        child: frames.name(child.0).to_string(),
+                        parent: frames.name(parent).to_string(),
                         kind,
                         requested: stamp,
                         oldest,
@@ -580,21 +567,21 @@ impl Buffer {
 
     fn not_connected(
         &self,
-        table: &Table,
+        frames: &Frames<'_>,
         target: FrameId,
         source: FrameId,
         target_root: FrameId,
         source_root: FrameId,
     ) -> LookupError {
         LookupError::NotConnected {
-            target: table.name(target.0).to_string(),
-            source: table.name(source.0).to_string(),
-            target_root: table.name(target_root.0).to_string(),
-            source_root: table.name(source_root.0).to_string(),
+            target: frames.name(target.0).to_string(),
+            source: frames.name(source.0).to_string(),
+            target_root: frames.name(target_root.0).to_string(),
+            source_root: frames.name(source_root.0).to_string(),
         }
     }
 }
 
-fn table_link(table: &Table, id: FrameId) -> Option<&cache::Link> {
-    (id.index() < table.len()).then(|| table.link(id))
+fn table_link<'g>(frames: &Frames<'g>, id: FrameId) -> Option<&'g cache::Link> {
+    (id.index() < frames.snapshot().len()).then(|| frames.link(id))
 }
