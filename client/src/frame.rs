@@ -126,8 +126,14 @@ impl FrameName {
     /// The name as a string slice.
     pub fn as_str(&self) -> &str {
         match &self.0 {
-            // The bytes were copied from a `str` up to `len`, so this never falls back.
-            Repr::Inline { len, bytes } => std::str::from_utf8(&bytes[..*len as usize]).unwrap_or_default(),
+            Repr::Inline { len, bytes } => {
+                let bytes = &bytes[..*len as usize];
+                debug_assert!(std::str::from_utf8(bytes).is_ok());
+                // SAFETY: `new` is the only constructor of `Inline`; it copied these bytes from a
+                // `&str`, all of it (`len` is its length), so they are valid UTF-8. Checking
+                // again on every use cost a fifth of an insert.
+                unsafe { std::str::from_utf8_unchecked(bytes) }
+            }
             Repr::Heap(s) => s,
         }
     }

@@ -9,6 +9,8 @@
 //! - [`Stamp`] and [`At`]: time in nanoseconds, and what a lookup asks for (`At::Latest` is
 //!   tf2's "time 0").
 //! - [`Buffer`]: the in-process frame tree; lock-free for readers, `Send + Sync`.
+//! - [`ipc`]: the daemon's [`ipc::Client`] and [`ipc::Publisher`] over iceoryx2 shared memory;
+//!   [`TransformSource`] is what a `Buffer` and a `Client` have in common.
 //!
 //! ```
 //! use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
@@ -36,15 +38,19 @@
 mod buffer;
 mod error;
 pub mod frame;
+pub mod ipc;
 mod se2;
+mod source;
 mod stamped;
 mod time;
+pub mod wire;
 
 pub use buffer::{Buffer, BufferConfig, LinkInfo, LinkKind};
 pub use error::{Extrapolation, InsertError, LookupError};
 pub use frame::{FrameId, FrameIdError, FrameName, MAX_FRAME_LEN};
 pub use nalgebra;
 pub use se2::Se2;
+pub use source::TransformSource;
 pub use stamped::StampedTransform;
 pub use time::{At, Stamp};
 

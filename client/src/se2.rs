@@ -21,12 +21,17 @@
 //! assert!((a_from_c.to_matrix() - a_from_b.to_matrix() * b_from_c.to_matrix()).norm() < 1e-12);
 //! ```
 //!
+//! The angle θ is also kept beside the rotation (both are updated by every operation), so that
+//! [`Se2::theta`], interpolation and composition never need `atan2`: lookups through a chain of
+//! interpolated links do no library trigonometry for the small turns between samples.
+//!
 //! # Interpolation
 //! [`Se2::interpolate`] is what tf2 does: the translation moves on the straight line between
 //! the two values and the rotation turns along the shortest arc. [`Se2::interpolate_geodesic`]
 //! instead follows the constant-twist screw motion between them (`a * exp(s · log(a⁻¹ b))`),
 //! the path a robot driving a constant (v, ω) takes.
 
+use std::f64::consts::{PI, TAU};
 use std::fmt;
 use std::ops::Mul;
 
@@ -34,10 +39,67 @@ use nalgebra::{Isometry2, Matrix3, Point2, Translation2, UnitComplex, Vector2, V
 
 /// A rigid motion of the plane: a rotation followed by a translation.
 ///
-/// `Copy`, 32 bytes. Equality is exact (compare with [`Se2::approx_eq`] after arithmetic).
+/// `Copy`, 40 bytes. Equality is exact (compare with [`Se2::approx_eq`] after arithmetic).
 #[derive(Clone, Copy, PartialEq)]
 pub struct Se2 {
     iso: Isometry2<f64>,
+    /// The angle of `iso.rotation`, in (-π, π].
+    theta: f64,
+}
+
+/// `a` (within (-3π, 3π]) brought into (-π, π].
+#[inline]
+fn wrap(a: f64) -> f64 {
+    if a > PI {
+        a - TAU
+    } else if a <= -PI {
+        a + TAU
+    } else {
+        a
+    }
+}
+
+/// Any finite angle brought into (-π, π].
+fn normalize(a: f64) -> f64 {
+    if a > -PI && a <= PI {
+        return a;
+    }
+    let r = a - TAU * (a / TAU).round();
+    if r <= -PI {
+        r + TAU
+    } else if r > PI {
+        r - TAU
+    } else {
+        r
+    }
+}
+
+/// `(cos x, sin x)`: Taylor polynomials for the small turns between samples (exact to the
+/// last bit or two for |x| ≤ 1/4: the first terms left out are below 5e-20), the library's
+/// `sin_cos` beyond.
+#[inline]
+fn cos_sin(x: f64) -> (f64, f64) {
+    if x.abs() > 0.25 {
+        let (s, c) = x.sin_cos();
+        return (c, s);
+    }
+    const C: [f64; 7] =
+        [1.0, -1.0 / 2.0, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40_320.0, -1.0 / 3_628_800.0, 1.0 / 479_001_600.0];
+    const S: [f64; 7] = [
+        1.0,
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5_040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+    ];
+    // Estrin's scheme: pairs of terms in parallel, joined by x^4 and x^8, for a short chain.
+    let (x2, x4) = (x * x, x * x * x * x);
+    let x8 = x4 * x4;
+    let estrin =
+        |k: &[f64; 7]| (k[0] + k[1] * x2) + x4 * (k[2] + k[3] * x2) + x8 * ((k[4] + k[5] * x2) + x4 * k[6]);
+    (estrin(&C), x * estrin(&S))
 }
 
 impl Se2 {
@@ -50,7 +112,8 @@ impl Se2 {
     /// assert!((t.theta() - std::f64::consts::FRAC_PI_4).abs() < 1e-15);
     /// ```
     pub fn new(x: f64, y: f64, theta: f64) -> Se2 {
-        Se2 { iso: Isometry2::new(Vector2::new(x, y), theta) }
+        let theta = if theta.is_finite() { normalize(theta) } else { theta };
+        Se2 { iso: Isometry2::new(Vector2::new(x, y), theta), theta }
     }
 
     /// The identity: no rotation, no translation.
@@ -61,7 +124,7 @@ impl Se2 {
     /// assert_eq!(Se2::identity() * t, t);
     /// ```
     pub fn identity() -> Se2 {
-        Se2 { iso: Isometry2::identity() }
+        Se2 { iso: Isometry2::identity(), theta: 0.0 }
     }
 
     /// Builds a motion from a translation and the cosine and sine of its rotation.
@@ -86,7 +149,15 @@ impl Se2 {
     /// assert_eq!(Se2::from_isometry(iso).as_isometry(), &iso);
     /// ```
     pub fn from_isometry(iso: Isometry2<f64>) -> Se2 {
-        Se2 { iso }
+        let angle = iso.rotation.angle();
+        Se2 { iso, theta: if angle == -PI { PI } else { angle } }
+    }
+
+    /// Builds a motion from parts already known to agree: `(cos, sin)` a unit vector and
+    /// `theta` its angle in (-π, π] (as stored by a buffer or received from the wire).
+    pub(crate) fn from_parts_unchecked(x: f64, y: f64, cos: f64, sin: f64, theta: f64) -> Se2 {
+        let rotation = UnitComplex::new_unchecked(nalgebra::Complex::new(cos, sin));
+        Se2 { iso: Isometry2::from_parts(Translation2::new(x, y), rotation), theta }
     }
 
     /// The underlying nalgebra isometry.
@@ -133,8 +204,7 @@ impl Se2 {
     /// assert!((Se2::new(0.0, 0.0, 3.0 * PI / 2.0).theta() + PI / 2.0).abs() < 1e-12);
     /// ```
     pub fn theta(&self) -> f64 {
-        let angle = self.iso.rotation.angle();
-        if angle == -std::f64::consts::PI { std::f64::consts::PI } else { angle }
+        self.theta
     }
 
     /// The inverse motion `[[Rᵀ, -Rᵀd], [0, 1]]`: `b_from_a` for `a_from_b`.
@@ -145,7 +215,7 @@ impl Se2 {
     /// assert!((a_from_b * a_from_b.inverse()).approx_eq(&Se2::identity(), 1e-12));
     /// ```
     pub fn inverse(&self) -> Se2 {
-        Se2 { iso: self.iso.inverse() }
+        Se2 { iso: self.iso.inverse(), theta: wrap(-self.theta) }
     }
 
     /// `self.inverse() * rhs`, computed without forming the inverse.
@@ -156,7 +226,7 @@ impl Se2 {
     /// assert!(a.inv_mul(&b).approx_eq(&(a.inverse() * b), 1e-12));
     /// ```
     pub fn inv_mul(&self, rhs: &Se2) -> Se2 {
-        Se2 { iso: self.iso.inv_mul(&rhs.iso) }
+        Se2 { iso: self.iso.inv_mul(&rhs.iso), theta: wrap(rhs.theta - self.theta) }
     }
 
     /// Maps a point given in the child frame into the parent frame: `R p + d`.
@@ -189,7 +259,11 @@ impl Se2 {
 
     /// Whether every component (translation, cos θ, sin θ) is finite.
     pub fn is_finite(&self) -> bool {
-        self.x().is_finite() && self.y().is_finite() && self.cos().is_finite() && self.sin().is_finite()
+        self.x().is_finite()
+            && self.y().is_finite()
+            && self.cos().is_finite()
+            && self.sin().is_finite()
+            && self.theta.is_finite()
     }
 
     /// Whether `self` and `other` differ by at most `eps` in translation and in rotation
@@ -212,10 +286,13 @@ impl Se2 {
     /// assert!(a.interpolate(&b, 0.0).approx_eq(&a, 1e-15));
     /// assert!(a.interpolate(&b, 1.0).approx_eq(&b, 1e-12));
     /// ```
+    #[inline]
     pub fn interpolate(&self, other: &Se2, s: f64) -> Se2 {
         let translation = self.translation().lerp(&other.translation(), s);
-        let rotation = self.iso.rotation.slerp(&other.iso.rotation, s);
-        Se2 { iso: Isometry2::from_parts(translation.into(), rotation) }
+        let turn = s * wrap(other.theta - self.theta);
+        let (c, si) = cos_sin(turn);
+        let rotation = self.iso.rotation * UnitComplex::new_unchecked(nalgebra::Complex::new(c, si));
+        Se2 { iso: Isometry2::from_parts(translation.into(), rotation), theta: wrap(self.theta + turn) }
     }
 
     /// Interpolates along the screw motion of constant twist from `self` to `other`:
@@ -249,7 +326,10 @@ impl Se2 {
     pub fn exp(twist: Vector3<f64>) -> Se2 {
         let half = twist.z / 2.0;
         let chord = UnitComplex::new(half) * (Vector2::new(twist.x, twist.y) * sinc(half));
-        Se2 { iso: Isometry2::from_parts(chord.into(), UnitComplex::new(twist.z)) }
+        let (c, s) = cos_sin(twist.z);
+        let rotation = UnitComplex::new_unchecked(nalgebra::Complex::new(c, s));
+        let theta = if twist.z.is_finite() { normalize(twist.z) } else { twist.z };
+        Se2 { iso: Isometry2::from_parts(chord.into(), rotation), theta }
     }
 
     /// The logarithm, inverse of [`Se2::exp`]: the twist `(v_x, v_y, ω)` with ω in (-π, π].
@@ -283,8 +363,9 @@ impl Mul for Se2 {
     type Output = Se2;
 
     /// Composition: `a_from_b * b_from_c == a_from_c`.
+    #[inline]
     fn mul(self, rhs: Se2) -> Se2 {
-        Se2 { iso: self.iso * rhs.iso }
+        Se2 { iso: self.iso * rhs.iso, theta: wrap(self.theta + rhs.theta) }
     }
 }
 
@@ -292,7 +373,7 @@ impl Mul<&Se2> for &Se2 {
     type Output = Se2;
 
     fn mul(self, rhs: &Se2) -> Se2 {
-        Se2 { iso: self.iso * rhs.iso }
+        *self * *rhs
     }
 }
 
@@ -307,7 +388,7 @@ impl Mul<Point2<f64>> for Se2 {
 
 impl From<Isometry2<f64>> for Se2 {
     fn from(iso: Isometry2<f64>) -> Se2 {
-        Se2 { iso }
+        Se2::from_isometry(iso)
     }
 }
 
@@ -345,6 +426,25 @@ mod tests {
         assert!((sinc(1e-300) - 1.0).abs() < 1e-15);
         assert!((sinc(1e-8) - 1.0).abs() < 1e-15);
         assert!((sinc(std::f64::consts::FRAC_PI_2) - 2.0 / std::f64::consts::PI).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_polynomial_agrees_with_the_library() {
+        for i in -1000..=1000 {
+            let x = i as f64 * 0.25 / 1000.0;
+            let (c, s) = cos_sin(x);
+            assert!((c - x.cos()).abs() <= 2.0 * f64::EPSILON, "cos {x}");
+            assert!((s - x.sin()).abs() <= 2.0 * f64::EPSILON * x.abs().max(f64::MIN_POSITIVE), "sin {x}");
+        }
+    }
+
+    #[test]
+    fn angles_wrap_into_minus_pi_exclusive_pi_inclusive() {
+        assert_eq!(normalize(-PI), PI);
+        assert_eq!(normalize(3.0 * PI), PI);
+        assert!((normalize(7.0) - (7.0 - TAU)).abs() < 1e-15);
+        assert_eq!(wrap(-PI), PI);
+        assert_eq!(Se2::new(0.0, 0.0, PI).inverse().theta(), PI);
     }
 
     #[test]

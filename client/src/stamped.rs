@@ -1,7 +1,8 @@
 //! [`StampedTransform`]: a transform between two named frames at a stamp, what publishers
 //! insert and what lookups return.
 
-use crate::frame::FrameName;
+use crate::error::InsertError;
+use crate::frame::{self, FrameName};
 use crate::se2::Se2;
 use crate::time::Stamp;
 
@@ -50,5 +51,33 @@ impl StampedTransform {
             stamp: self.stamp,
             transform: self.transform.inverse(),
         }
+    }
+
+    /// The checks an insert makes before it looks at the tree: valid frame ids, two different
+    /// frames, finite numbers.
+    ///
+    /// ```
+    /// use frametree::{InsertError, Se2, Stamp, StampedTransform};
+    /// let t = StampedTransform::new("a", "a", Stamp::ZERO, Se2::identity());
+    /// assert!(matches!(t.check(), Err(InsertError::SelfTransform { .. })));
+    /// ```
+    ///
+    /// # Errors
+    /// [`InsertError::InvalidFrame`], [`InsertError::SelfTransform`], [`InsertError::NonFinite`].
+    pub fn check(&self) -> Result<(), InsertError> {
+        for name in [&self.parent, &self.child] {
+            frame::validate(name)
+                .map_err(|reason| InsertError::InvalidFrame { frame: name.to_string(), reason })?;
+        }
+        if self.parent == self.child {
+            return Err(InsertError::SelfTransform { frame: self.child.to_string() });
+        }
+        if !self.transform.is_finite() {
+            return Err(InsertError::NonFinite {
+                parent: self.parent.to_string(),
+                child: self.child.to_string(),
+            });
+        }
+        Ok(())
     }
 }

@@ -20,7 +20,6 @@ use std::sync::atomic::{AtomicI64, AtomicU8, AtomicU32, AtomicU64, AtomicUsize, 
 use std::time::Duration;
 
 use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned};
-use nalgebra::{Complex, Isometry2, Translation2, Unit};
 
 use crate::error::Extrapolation;
 use crate::se2::Se2;
@@ -34,6 +33,15 @@ impl WriteToken {
     pub(crate) fn new_under_lock() -> WriteToken {
         WriteToken(())
     }
+
+    /// The guard writers load shared pointers with: none. Only writers ever retire a table or
+    /// a ring, and they hold the lock this token proves, so nothing a writer loads can be
+    /// freed while it uses it; the pin (a full fence) is saved on every insert. Retiring
+    /// pins ([`retire`]).
+    pub(crate) fn guard(&self) -> &'static Guard {
+        // SAFETY: see above: under the writer lock no loaded pointer can be retired by anyone.
+        unsafe { epoch::unprotected() }
+    }
 }
 
 /// The capacity a ring starts with when its first sample arrives.
@@ -42,40 +50,42 @@ const INITIAL_CAPACITY: usize = 4;
 const KIND_DYNAMIC: u8 = 0;
 const KIND_STATIC: u8 = 1;
 
-/// A transform stored as four `f64` bit patterns: x, y, cos θ, sin θ.
+/// A transform stored as five `f64` bit patterns: x, y, cos θ, sin θ, θ.
 #[derive(Default)]
-struct AtomicSe2([AtomicU64; 4]);
+struct AtomicSe2([AtomicU64; 5]);
 
 impl AtomicSe2 {
-    fn load(&self) -> [u64; 4] {
-        let [a, b, c, d] = &self.0;
+    #[inline]
+    fn load(&self) -> [u64; 5] {
+        let [a, b, c, d, e] = &self.0;
         [
             a.load(Ordering::Relaxed),
             b.load(Ordering::Relaxed),
             c.load(Ordering::Relaxed),
             d.load(Ordering::Relaxed),
+            e.load(Ordering::Relaxed),
         ]
     }
 
-    fn store(&self, bits: [u64; 4]) {
+    fn store(&self, bits: [u64; 5]) {
         for (cell, v) in self.0.iter().zip(bits) {
             cell.store(v, Ordering::Relaxed);
         }
     }
 }
 
-fn to_bits(t: &Se2) -> [u64; 4] {
-    [t.x().to_bits(), t.y().to_bits(), t.cos().to_bits(), t.sin().to_bits()]
+fn to_bits(t: &Se2) -> [u64; 5] {
+    [t.x().to_bits(), t.y().to_bits(), t.cos().to_bits(), t.sin().to_bits(), t.theta().to_bits()]
 }
 
-fn from_bits(b: [u64; 4]) -> Se2 {
-    let [x, y, c, s] = b.map(f64::from_bits);
-    // The pair was a unit complex number when stored; keep it bit for bit.
-    let rotation = Unit::new_unchecked(Complex::new(c, s));
-    Se2::from_isometry(Isometry2::from_parts(Translation2::new(x, y), rotation))
+#[inline]
+fn from_bits(b: [u64; 5]) -> Se2 {
+    let [x, y, c, s, theta] = b.map(f64::from_bits);
+    // The parts agreed when stored; keep them bit for bit.
+    Se2::from_parts_unchecked(x, y, c, s, theta)
 }
 
-/// One stored sample: 48 bytes.
+/// One stored sample: 56 bytes.
 #[derive(Default)]
 struct Slot {
     stamp: AtomicI64,
@@ -103,7 +113,7 @@ impl Ring {
 pub(crate) struct RawSample {
     pub(crate) stamp: Stamp,
     pub(crate) parent: u32,
-    bits: [u64; 4],
+    bits: [u64; 5],
 }
 
 impl RawSample {
@@ -112,20 +122,9 @@ impl RawSample {
     }
 }
 
-/// What a link says about one stamp.
-#[derive(Clone, Copy)]
-pub(crate) enum Sampled {
-    /// The link holds nothing: its frame is a root.
-    Root,
-    /// A static value.
-    Static(RawSample),
-    /// A sample exactly at the stamp, or the older one of two across a change of parent.
-    Exact(RawSample),
-    /// Two samples around the stamp, with the same parent: interpolate.
-    Between(RawSample, RawSample),
-    /// No data at the stamp.
-    Missing(Missing),
-}
+/// What a link says about one stamp: its parent and `parent_from_child` there (`None` at a
+/// root), or why it has no data there.
+pub(crate) type Sampled = Result<Option<(u32, Se2)>, Missing>;
 
 /// Why a link has no data at a stamp.
 #[derive(Clone, Copy)]
@@ -135,24 +134,6 @@ pub(crate) struct Missing {
     pub(crate) newest: Stamp,
     /// The parent of the newest sample.
     pub(crate) parent: u32,
-}
-
-impl Sampled {
-    /// The parent and `parent_from_child` at `t`, `None` at a root, `Err` with the raw
-    /// extrapolation data when the link has no data at `t`.
-    #[inline]
-    pub(crate) fn resolve(self, t: Stamp) -> Result<Option<(u32, Se2)>, Missing> {
-        match self {
-            Sampled::Root => Ok(None),
-            Sampled::Static(s) | Sampled::Exact(s) => Ok(Some((s.parent, s.value()))),
-            Sampled::Between(a, b) => {
-                let span = b.stamp.nanos_since(a.stamp) as f64;
-                let ratio = t.nanos_since(a.stamp) as f64 / span;
-                Ok(Some((a.parent, a.value().interpolate(&b.value(), ratio))))
-            }
-            Sampled::Missing(missing) => Err(missing),
-        }
-    }
 }
 
 /// The newest state of a link: what the tree looks like now.
@@ -183,6 +164,8 @@ pub(crate) struct Summary {
     pub(crate) oldest: Option<Stamp>,
     /// The stamp a static link was inserted with.
     pub(crate) static_stamp: Stamp,
+    /// The static value, or the newest sample's.
+    pub(crate) value: Se2,
     pub(crate) inserts: u64,
     pub(crate) pruned: u64,
 }
@@ -263,8 +246,39 @@ impl View<'_> {
     }
 
     /// The index of the first sample newer than `t` (all before it are at or before `t`).
+    ///
+    /// Publishers mostly send at a steady rate, so the index is first guessed from where `t`
+    /// falls between the oldest and the newest stamp; a binary search over the few samples
+    /// around the guess (or over all, when the guess is off) finishes it.
+    #[inline(always)]
     fn first_after(&self, t: Stamp) -> usize {
-        let (mut lo, mut hi) = (0, self.len);
+        let len = self.len;
+        if len == 0 {
+            return 0;
+        }
+        let (oldest, newest) = (self.stamp(0), self.stamp(len - 1));
+        if t >= newest {
+            return len;
+        }
+        if t < oldest {
+            return 0;
+        }
+        // oldest <= t < newest, so len >= 2 and the guess lies in 0..len - 1.
+        let span = newest.nanos_since(oldest) as f64;
+        let guess = ((t.nanos_since(oldest) as f64 / span) * (len - 1) as f64) as usize;
+        let guess = guess.min(len - 2);
+        // Evenly spaced stamps: the guess is right, and the two loads go out together.
+        let (at, next) = (self.stamp(guess), self.stamp(guess + 1));
+        if at <= t && t < next {
+            return guess + 1;
+        }
+        let (mut lo, mut hi) = if at <= t { (guess + 1, len) } else { (0, guess) };
+        // Nearly even: the answer is a few samples away.
+        let (a, b) =
+            if at <= t { (guess + 1, (guess + 4).min(len - 1)) } else { (guess.saturating_sub(3), guess) };
+        if self.stamp(a) <= t && t < self.stamp(b) {
+            (lo, hi) = (a + 1, b);
+        }
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
             if self.stamp(mid) <= t { lo = mid + 1 } else { hi = mid }
@@ -274,6 +288,10 @@ impl View<'_> {
 
     /// The index of the first sample at or after `t`.
     fn first_at_or_after(&self, t: Stamp) -> usize {
+        if self.len == 0 || self.stamp(self.len - 1) < t {
+            // The common case: a sample newer than all.
+            return self.len;
+        }
         let (mut lo, mut hi) = (0, self.len);
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
@@ -285,7 +303,7 @@ impl View<'_> {
 
 impl Link {
     /// Runs `read` until it saw a state no writer touched meanwhile.
-    #[inline]
+    #[inline(always)]
     fn read<'g, R>(&self, guard: &'g Guard, read: impl Fn(&Link, View<'g>) -> R) -> R {
         loop {
             let before = self.seq.load(Ordering::Acquire);
@@ -304,6 +322,7 @@ impl Link {
 
     /// The ring, head and length as currently stored; clamped so that even a racing read stays
     /// in bounds (the seqlock then discards it).
+    #[inline(always)]
     fn view<'g>(&self, guard: &'g Guard) -> View<'g> {
         // SAFETY: rings are only freed through `defer_destroy` after being unlinked, and the
         // caller holds `guard`, so a ring loaded now stays alive while the guard lives.
@@ -325,21 +344,20 @@ impl Link {
         }
     }
 
-    /// What the link holds at `t`.
-    #[inline]
+    /// What the link holds at `t`: the sample there, the older sample across a change of
+    /// parent, or the interpolation of the two around it.
+    #[inline(always)]
     pub(crate) fn sample_at(&self, t: Stamp, guard: &Guard) -> Sampled {
         self.read(guard, |link, view| {
             if link.is_static() {
-                return Sampled::Static(link.static_raw());
+                let s = link.static_raw();
+                return Ok(Some((s.parent, s.value())));
             }
             if view.len == 0 {
-                return Sampled::Root;
+                return Ok(None);
             }
             let after = view.first_after(t);
-            if after > 0 && view.stamp(after - 1) == t {
-                return Sampled::Exact(view.raw(after - 1));
-            }
-            if after == 0 || after == view.len {
+            if after == 0 || (after == view.len && view.stamp(view.len - 1) != t) {
                 let (oldest, newest) = (view.stamp(0), view.stamp(view.len - 1));
                 let kind = if view.len == 1 {
                     Extrapolation::SingleSample
@@ -349,10 +367,20 @@ impl Link {
                     Extrapolation::Future
                 };
                 let parent = view.slot(view.len - 1).parent.load(Ordering::Relaxed);
-                return Sampled::Missing(Missing { kind, oldest, newest, parent });
+                return Err(Missing { kind, oldest, newest, parent });
             }
-            let (older, newer) = (view.raw(after - 1), view.raw(after));
-            if older.parent == newer.parent { Sampled::Between(older, newer) } else { Sampled::Exact(older) }
+            let older = view.raw(after - 1);
+            if older.stamp == t || after == view.len {
+                return Ok(Some((older.parent, older.value())));
+            }
+            let newer = view.raw(after);
+            if older.parent != newer.parent {
+                return Ok(Some((older.parent, older.value())));
+            }
+            // A racing write can make the span anything; the seqlock discards the result then.
+            let span = newer.stamp.nanos_since(older.stamp) as f64;
+            let ratio = t.nanos_since(older.stamp) as f64 / span;
+            Ok(Some((older.parent, older.value().interpolate(&newer.value(), ratio))))
         })
     }
 
@@ -380,6 +408,13 @@ impl Link {
             samples: if link.is_static() { 1 } else { view.len },
             oldest: (!link.is_static() && view.len > 0).then(|| view.stamp(0)),
             static_stamp: link.static_raw().stamp,
+            value: if link.is_static() {
+                link.static_raw().value()
+            } else if view.len > 0 {
+                view.raw(view.len - 1).value()
+            } else {
+                Se2::identity()
+            },
             inserts: link.inserts.load(Ordering::Relaxed),
             pruned: link.pruned.load(Ordering::Relaxed),
         })
@@ -399,12 +434,12 @@ impl Link {
     }
 
     /// The newest state, read by the writer (no other writer can change it meanwhile).
-    pub(crate) fn newest_for_writer(&self, _w: &WriteToken, guard: &Guard) -> Newest {
-        self.newest_in(&self.view(guard))
+    pub(crate) fn newest_for_writer(&self, w: &WriteToken) -> Newest {
+        self.newest_in(&self.view(w.guard()))
     }
 
     /// Makes the link static with `parent_from_child = value` (the stamp is kept for stats).
-    pub(crate) fn set_static(&self, _w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2, guard: &Guard) {
+    pub(crate) fn set_static(&self, w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2) {
         let seq = self.begin_write();
         self.kind.store(KIND_STATIC, Ordering::Relaxed);
         self.static_sample.stamp.store(stamp.as_nanos(), Ordering::Relaxed);
@@ -412,44 +447,35 @@ impl Link {
         self.static_sample.value.store(to_bits(value));
         self.head.store(0, Ordering::Relaxed);
         self.len.store(0, Ordering::Relaxed);
-        let old = self.ring.swap(epoch::Shared::null(), Ordering::AcqRel, guard);
-        self.inserts.fetch_add(1, Ordering::Relaxed);
+        let old = self.ring.swap(epoch::Shared::null(), Ordering::AcqRel, w.guard());
+        bump(&self.inserts, 1);
         self.end_write(seq);
-        retire(old, guard);
+        retire(old);
     }
 
     /// Drops the dynamic history (a static value stays).
-    pub(crate) fn clear_dynamic(&self, _w: &WriteToken, guard: &Guard) {
+    pub(crate) fn clear_dynamic(&self, w: &WriteToken) {
         if self.is_static() {
             return;
         }
         let seq = self.begin_write();
         self.head.store(0, Ordering::Relaxed);
         self.len.store(0, Ordering::Relaxed);
-        let old = self.ring.swap(epoch::Shared::null(), Ordering::AcqRel, guard);
+        let old = self.ring.swap(epoch::Shared::null(), Ordering::AcqRel, w.guard());
         self.end_write(seq);
-        retire(old, guard);
-    }
-
-    /// The oldest stamp a dynamic insert is accepted at now: newest − `window`, or `None` when
-    /// any stamp is (empty or static link).
-    pub(crate) fn oldest_allowed(&self, w: &WriteToken, window: Duration, guard: &Guard) -> Option<Stamp> {
-        match self.newest_for_writer(w, guard) {
-            Newest::Dynamic { stamp, .. } => Some(stamp.saturating_sub(window)),
-            Newest::Root | Newest::Static { .. } => None,
-        }
+        retire(old);
     }
 
     /// Stores a dynamic sample (the caller checked it is not too old), then prunes samples
     /// older than newest − `window` and beyond `max_samples`.
     pub(crate) fn insert_dynamic(
         &self,
-        _w: &WriteToken,
+        w: &WriteToken,
         sample: (Stamp, u32, &Se2),
         window: Duration,
         max_samples: usize,
-        guard: &Guard,
     ) -> Inserted {
+        let guard = w.guard();
         let (stamp, parent, value) = sample;
         let was_static = self.is_static();
         let view = if was_static { View { ring: None, head: 0, len: 0 } } else { self.view(guard) };
@@ -457,7 +483,7 @@ impl Link {
         if pos < view.len && view.stamp(pos) == stamp {
             let seq = self.begin_write();
             write_slot(view.slot(pos), stamp, parent, value);
-            self.inserts.fetch_add(1, Ordering::Relaxed);
+            bump(&self.inserts, 1);
             self.end_write(seq);
             return Inserted::Replaced;
         }
@@ -466,7 +492,7 @@ impl Link {
         // At the count bound the oldest sample makes room (unless the new one is older still).
         let evict = usize::from(view.len >= max_samples);
         if evict == 1 && pos == 0 {
-            self.pruned.fetch_add(1, Ordering::Relaxed);
+            bump(&self.pruned, 1);
             return Inserted::Added;
         }
         let needed = view.len - evict + 1;
@@ -487,7 +513,7 @@ impl Link {
         let (head, len) = match grown {
             Some(ring) => {
                 let old = self.ring.swap(ring, Ordering::AcqRel, guard);
-                retire(old, guard);
+                retire(old);
                 (0, view.len - evict)
             }
             None => (view.head + evict, view.len - evict),
@@ -512,8 +538,8 @@ impl Link {
         let dropped = (evict + first) as u64;
         self.head.store(head & ring.mask(), Ordering::Relaxed);
         self.len.store(len, Ordering::Relaxed);
-        self.inserts.fetch_add(1, Ordering::Relaxed);
-        self.pruned.fetch_add(dropped, Ordering::Relaxed);
+        bump(&self.inserts, 1);
+        bump(&self.pruned, dropped);
         self.end_write(seq);
         Inserted::Added
     }
@@ -531,11 +557,18 @@ fn copy_slot(from: &Slot, to: &Slot) {
     to.value.store(from.value.load());
 }
 
-/// Frees a ring once no reader can hold it any more.
-fn retire(old: epoch::Shared<'_, Ring>, guard: &Guard) {
+/// Frees what was just unlinked (a ring, a table) once no reader can hold it any more.
+pub(crate) fn retire<T>(old: epoch::Shared<'_, T>) {
     if !old.is_null() {
-        // SAFETY: `old` was just unlinked from its link; readers that loaded it hold a guard,
-        // and the epoch scheme frees it only after all of those are gone.
+        let guard = epoch::pin();
+        // SAFETY: `old` was just unlinked; readers that loaded it hold a guard, and the epoch
+        // scheme frees it only after all of those are gone.
         unsafe { guard.defer_destroy(old) };
+        guard.flush();
     }
+}
+
+/// `counter += n` for a counter only the writer changes (no read-modify-write needed).
+fn bump(counter: &AtomicU64, n: u64) {
+    counter.store(counter.load(Ordering::Relaxed) + n, Ordering::Relaxed);
 }

@@ -174,6 +174,7 @@ pub(crate) enum WalkError<E> {
 }
 
 /// The one walk from `source` and `target` to their common ancestor.
+#[inline]
 pub(crate) fn walk<A: Accumulator>(
     frames: &Frames<'_>,
     acc: &mut A,
@@ -280,7 +281,7 @@ impl Accumulator for AtStamp<'_> {
         link: &Link,
         acc: Se2,
     ) -> Result<Option<(FrameId, Se2)>, MissingAt> {
-        match link.sample_at(self.stamp, self.guard).resolve(self.stamp) {
+        match link.sample_at(self.stamp, self.guard) {
             Ok(Some((parent, parent_from_frame))) => Ok(Some((FrameId(parent), parent_from_frame * acc))),
             Ok(None) => Ok(None),
             Err(missing) => Err(MissingAt { child: frame, missing }),

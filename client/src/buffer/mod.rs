@@ -17,7 +17,7 @@ use std::sync::Mutex;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned, Shared};
+use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned};
 
 use self::cache::{Missing, Newest, WriteToken};
 use self::graph::{AtStamp, End, Frames, MissingAt, NewestStamps, Table, Visits, WalkError, Walked, walk};
@@ -72,6 +72,8 @@ pub struct LinkInfo {
     pub oldest: Option<Stamp>,
     /// The newest stamp held; for a static link, the stamp it was inserted with.
     pub newest: Stamp,
+    /// The newest sample's `parent_from_child` (for a static link, its value).
+    pub value: Se2,
     /// Inserts accepted since the link was created (replacements included).
     pub inserts: u64,
     /// Samples pruned by age or by the count bound.
@@ -178,46 +180,33 @@ impl Buffer {
     }
 
     fn store(&self, t: &StampedTransform, kind: LinkKind) -> Result<(), InsertError> {
-        let invalid = |frame: &FrameName| {
-            frame::validate(frame)
-                .map_err(|reason| InsertError::InvalidFrame { frame: frame.to_string(), reason })
-        };
-        invalid(&t.parent)?;
-        invalid(&t.child)?;
-        if t.parent == t.child {
-            return Err(InsertError::SelfTransform { frame: t.child.to_string() });
-        }
-        if !t.transform.is_finite() {
-            return Err(InsertError::NonFinite { parent: t.parent.to_string(), child: t.child.to_string() });
-        }
+        t.check()?;
 
         let _lock = self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         let w = WriteToken::new_under_lock();
-        let guard = epoch::pin();
-        let frames = self.view(&guard);
+        let guard = w.guard();
+        let frames = self.view(guard);
         let (parent, child) = (frames.id(&t.parent), frames.id(&t.child));
         if let Some(child) = child {
-            let link = frames.link(child);
-            let oldest_allowed = match kind {
-                LinkKind::Dynamic => link.oldest_allowed(&w, self.config.cache_duration, &guard),
-                LinkKind::Static => None,
-            };
-            if let Some(oldest_allowed) = oldest_allowed.filter(|oldest| t.stamp < *oldest) {
-                return Err(InsertError::TooOld {
-                    parent: t.parent.to_string(),
-                    child: t.child.to_string(),
-                    stamp: t.stamp,
-                    oldest_allowed,
-                });
-            }
-            let newest = link.newest_for_writer(&w, &guard);
+            let newest = frames.link(child).newest_for_writer(&w);
             let becomes_newest = match newest {
-                Newest::Dynamic { stamp, .. } => kind == LinkKind::Static || t.stamp >= stamp,
-                Newest::Root | Newest::Static { .. } => true,
+                Newest::Dynamic { stamp, .. } if kind == LinkKind::Dynamic => {
+                    let oldest_allowed = stamp.saturating_sub(self.config.cache_duration);
+                    if t.stamp < oldest_allowed {
+                        return Err(InsertError::TooOld {
+                            parent: t.parent.to_string(),
+                            child: t.child.to_string(),
+                            stamp: t.stamp,
+                            oldest_allowed,
+                        });
+                    }
+                    t.stamp >= stamp
+                }
+                Newest::Root | Newest::Static { .. } | Newest::Dynamic { .. } => true,
             };
             if let Some(parent) = parent {
                 let reparents = newest.parent() != Some(parent.0);
-                if becomes_newest && reparents && graph::reaches(&frames, parent, child, &guard) {
+                if becomes_newest && reparents && graph::reaches(&frames, parent, child, guard) {
                     return Err(InsertError::Loop {
                         parent: t.parent.to_string(),
                         child: t.child.to_string(),
@@ -227,35 +216,27 @@ impl Buffer {
         }
 
         // Every check passed: intern the new names, then write.
-        let parent = self.intern(&t.parent, parent, &guard);
-        let child = self.intern(&t.child, child, &guard);
-        let link = self.view(&guard).link(child);
+        let parent = self.intern(&w, &t.parent, parent);
+        let child = self.intern(&w, &t.child, child);
+        let link = self.view(guard).link(child);
         match kind {
-            LinkKind::Static => link.set_static(&w, parent.0, t.stamp, &t.transform, &guard),
+            LinkKind::Static => link.set_static(&w, parent.0, t.stamp, &t.transform),
             LinkKind::Dynamic => {
-                let sample = (t.stamp, parent.0, &t.transform);
-                link.insert_dynamic(
-                    &w,
-                    sample,
-                    self.config.cache_duration,
-                    self.config.max_samples_per_link,
-                    &guard,
-                );
+                let (window, max) = (self.config.cache_duration, self.config.max_samples_per_link);
+                link.insert_dynamic(&w, (t.stamp, parent.0, &t.transform), window, max);
             }
         }
         Ok(())
     }
 
     /// The id of `name`, adding it to the table (and publishing a new table) if it is new.
-    /// Only called under the writer lock.
-    fn intern(&self, name: &str, known: Option<FrameId>, guard: &Guard) -> FrameId {
+    fn intern(&self, w: &WriteToken, name: &str, known: Option<FrameId>) -> FrameId {
         if let Some(id) = known {
             return id;
         }
-        let (next, id) = graph::load(&self.table, guard).with_frame(name);
-        let old: Shared<'_, Table> = self.table.swap(Owned::new(next), Ordering::AcqRel, guard);
-        // SAFETY: `old` is unlinked; readers holding it hold a guard, and it is freed after.
-        unsafe { guard.defer_destroy(old) };
+        let (next, id) = graph::load(&self.table, w.guard()).with_frame(name);
+        let old = self.table.swap(Owned::new(next), Ordering::AcqRel, w.guard());
+        cache::retire(old);
         id
     }
 
@@ -264,9 +245,8 @@ impl Buffer {
     pub fn clear(&self) {
         let _lock = self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         let w = WriteToken::new_under_lock();
-        let guard = epoch::pin();
-        for (_, _, link) in self.view(&guard).snapshot().iter() {
-            link.clear_dynamic(&w, &guard);
+        for (_, _, link) in self.view(w.guard()).snapshot().iter() {
+            link.clear_dynamic(&w);
         }
     }
 
@@ -307,6 +287,7 @@ impl Buffer {
                     samples: summary.samples,
                     oldest: summary.oldest,
                     newest,
+                    value: summary.value,
                     inserts: summary.inserts,
                     pruned: summary.pruned,
                 })
@@ -333,7 +314,12 @@ impl Buffer {
             let stamp = self.resolve_at(&frames, target_id, source_id, at, &guard)?;
             match self.transform_at(&frames, target_id, source_id, stamp, &guard) {
                 Ok(transform) => {
-                    let (parent, child) = (FrameName::new(target), FrameName::new(source));
+                    // The interned names: a fixed-size copy, no zeroing.
+                    let name = |id: FrameId, given: &str| match id.index() < frames.snapshot().len() {
+                        true => frames.name(id.0).clone(),
+                        false => FrameName::new(given),
+                    };
+                    let (parent, child) = (name(target_id, target), name(source_id, source));
                     return Ok(StampedTransform { parent, child, stamp, transform });
                 }
                 // The latest common time was pruned between the two walks by a writer racing

@@ -1,0 +1,601 @@
+//! [`Client`]: lookups through the daemon, with the same arguments and the same errors as the
+//! in-process [`Buffer`](crate::Buffer), plus transport errors.
+//!
+//! A client connects lazily and reconnects by itself: when the daemon is absent a call fails
+//! with [`ClientError::DaemonUnavailable`] at once; when it dies mid-call the call fails with
+//! [`ClientError::Timeout`] within the client's timeout; the next call after a daemon is back
+//! works again, with no user code. A request is answered through iceoryx2 request/response;
+//! the client spins for a short budget, then blocks on its own wake-up event until the
+//! daemon's answer arrives or the timeout passes.
+//!
+//! The iceoryx2 ports a client holds are bound to one thread, so `Client` is `!Send`: make one
+//! per thread that needs one (they are cheap).
+
+use std::cell::RefCell;
+use std::rc::Rc;
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::Node;
+use iceoryx2::port::client::Client as RpcPort;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::request_response::PortFactory as RpcFactory;
+
+use super::error::ClientError;
+use super::names::{self, Names, REQUESTS_IN_FLIGHT};
+use super::stream::PoseStream;
+use crate::buffer::{LinkInfo, LinkKind};
+use crate::error::LookupError;
+use crate::frame::{self, FrameName};
+use crate::stamped::StampedTransform;
+use crate::time::{At, Stamp};
+use crate::wire::{
+    self, DaemonStats, Decoded, PROTOCOL_VERSION, PublisherRecord, Record, Reply, Request, RequestKind,
+    Status, WireName, WireTransform,
+};
+
+/// How long a client waits for an answer unless told otherwise.
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// How long a client spins for an answer before it blocks, unless told otherwise.
+pub const DEFAULT_SPIN: Duration = Duration::from_micros(50);
+
+/// Builds a [`Client`].
+///
+/// ```no_run
+/// use frametree::ipc::ClientBuilder;
+/// use frametree::At;
+/// use std::time::Duration;
+/// let client = ClientBuilder::new().service("frametree").timeout(Duration::from_millis(200)).build()?;
+/// let map_from_base = client.lookup("map", "base_link", At::Latest)?;
+/// # Ok::<(), frametree::ipc::ClientError>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct ClientBuilder {
+    root: String,
+    timeout: Duration,
+    spin: Duration,
+}
+
+impl Default for ClientBuilder {
+    fn default() -> ClientBuilder {
+        ClientBuilder::new()
+    }
+}
+
+impl ClientBuilder {
+    /// A builder for the root named by `FRAMETREE_SERVICE` (or `frametree`), a 1 s timeout and
+    /// a 50 µs spin budget.
+    pub fn new() -> ClientBuilder {
+        ClientBuilder { root: names::root_from_env(), timeout: DEFAULT_TIMEOUT, spin: DEFAULT_SPIN }
+    }
+
+    /// The service root of the daemon to talk to.
+    pub fn service(mut self, root: &str) -> ClientBuilder {
+        self.root = root.to_owned();
+        self
+    }
+
+    /// How long one call may wait for the daemon.
+    pub fn timeout(mut self, timeout: Duration) -> ClientBuilder {
+        self.timeout = timeout;
+        self
+    }
+
+    /// How long a call spins for its answer before blocking (zero: block at once).
+    pub fn spin(mut self, spin: Duration) -> ClientBuilder {
+        self.spin = spin;
+        self
+    }
+
+    /// Makes the client; it connects on its first call, so no daemon is needed yet.
+    ///
+    /// # Errors
+    /// [`ClientError::Protocol`] when the root is not a valid service name or iceoryx2 cannot
+    /// make a node.
+    pub fn build(self) -> Result<Client, ClientError> {
+        let names = Names::new(&self.root).map_err(|e| ClientError::protocol(&self.root, e))?;
+        let node = NodeBuilder::new()
+            .name(&NodeName::new("frametree-client").map_err(|e| ClientError::protocol(&self.root, e))?)
+            .config(&names::config())
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| {
+                ClientError::protocol(&self.root, format!("cannot create an iceoryx2 node: {e:?}"))
+            })?;
+        let inner = Inner {
+            names,
+            timeout: self.timeout,
+            spin: self.spin,
+            id: names::random_id(),
+            node,
+            connection: RefCell::new(None),
+        };
+        Ok(Client { inner: Rc::new(inner) })
+    }
+
+    /// Makes the client and connects now: fails at once when no daemon serves the root.
+    ///
+    /// # Errors
+    /// As [`ClientBuilder::build`], and [`ClientError::DaemonUnavailable`], [`ClientError::Timeout`]
+    /// or [`ClientError::Protocol`] (another protocol version) from the first exchange.
+    pub fn connect(self) -> Result<Client, ClientError> {
+        let client = self.build()?;
+        client.hello()?;
+        Ok(client)
+    }
+}
+
+/// The ports of one connection to the daemon.
+struct Connection {
+    _rpc: RpcFactory<ipc::Service, Request, (), [Record], Reply>,
+    port: RpcPort<ipc::Service, Request, (), [Record], Reply>,
+    _daemon_wake: EventFactory<ipc::Service>,
+    wake_daemon: Notifier<ipc::Service>,
+    _my_wake: EventFactory<ipc::Service>,
+    woken: Listener<ipc::Service>,
+}
+
+pub(crate) struct Inner {
+    names: Names,
+    timeout: Duration,
+    spin: Duration,
+    id: u64,
+    node: Node<ipc::Service>,
+    connection: RefCell<Option<Connection>>,
+}
+
+/// A connection to the frametree daemon of one service root.
+///
+/// ```no_run
+/// use frametree::ipc::Client;
+/// use frametree::At;
+/// let client = Client::new()?; // FRAMETREE_SERVICE or "frametree"
+/// match client.lookup("map", "laser", At::Latest) {
+///     Ok(t) => println!("laser in map: {}", t.transform),
+///     Err(e) => eprintln!("{e}"),
+/// }
+/// # Ok::<(), frametree::ipc::ClientError>(())
+/// ```
+#[derive(Clone)]
+pub struct Client {
+    inner: Rc<Inner>,
+}
+
+impl std::fmt::Debug for Client {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Client").field("root", &self.root()).field("id", &self.inner.id).finish()
+    }
+}
+
+impl Client {
+    /// A client with the defaults of [`ClientBuilder::new`].
+    ///
+    /// # Errors
+    /// As [`ClientBuilder::build`].
+    pub fn new() -> Result<Client, ClientError> {
+        ClientBuilder::new().build()
+    }
+
+    /// A builder.
+    pub fn builder() -> ClientBuilder {
+        ClientBuilder::new()
+    }
+
+    /// The service root this client talks to.
+    pub fn root(&self) -> &str {
+        self.inner.names.root()
+    }
+
+    /// The timeout of one call.
+    pub fn timeout(&self) -> Duration {
+        self.inner.timeout
+    }
+
+    pub(crate) fn node(&self) -> &Node<ipc::Service> {
+        &self.inner.node
+    }
+
+    pub(crate) fn names(&self) -> &Names {
+        &self.inner.names
+    }
+
+    /// Checks that a daemon serves the root and speaks this protocol version.
+    ///
+    /// # Errors
+    /// [`ClientError::DaemonUnavailable`], [`ClientError::Timeout`], [`ClientError::Protocol`].
+    pub fn hello(&self) -> Result<(), ClientError> {
+        self.call(Request::new(RequestKind::Hello, self.inner.id), |reply, _| self.expect_ok(reply, "hello"))
+    }
+
+    /// The pose of `source` in `target` at `at`: `target_from_source`, as
+    /// [`Buffer::lookup`](crate::Buffer::lookup) answers it, computed by the daemon.
+    ///
+    /// # Errors
+    /// [`ClientError::Lookup`] with the buffer's error, or a transport error.
+    pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, ClientError> {
+        validate_lookup(&[target, source])?;
+        let mut req = Request::new(RequestKind::Lookup, self.inner.id);
+        (req.target, req.source, req.target_at) = (WireName::new(target), WireName::new(source), at.into());
+        self.call(req, |reply, records| self.transform_answer(reply, records, target, source))
+    }
+
+    /// tf2's time-travel lookup, as [`Buffer::lookup_between`](crate::Buffer::lookup_between).
+    ///
+    /// # Errors
+    /// As [`Client::lookup`].
+    pub fn lookup_between(
+        &self,
+        target: &str,
+        target_at: At,
+        source: &str,
+        source_at: At,
+        fixed: &str,
+    ) -> Result<StampedTransform, ClientError> {
+        validate_lookup(&[target, source, fixed])?;
+        let mut req = Request::new(RequestKind::LookupBetween, self.inner.id);
+        (req.target, req.source, req.fixed) =
+            (WireName::new(target), WireName::new(source), WireName::new(fixed));
+        (req.target_at, req.source_at) = (target_at.into(), source_at.into());
+        self.call(req, |reply, records| self.transform_answer(reply, records, target, source))
+    }
+
+    /// Whether the lookup would succeed now.
+    ///
+    /// # Errors
+    /// Only transport errors: a lookup that would fail is `Ok(false)`.
+    pub fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, ClientError> {
+        if validate_lookup(&[target, source]).is_err() {
+            return Ok(false);
+        }
+        let mut req = Request::new(RequestKind::CanLookup, self.inner.id);
+        (req.target, req.source, req.target_at) = (WireName::new(target), WireName::new(source), at.into());
+        self.call(req, |reply, _| self.expect_ok(reply, "can_lookup").map(|()| reply.value == 1))
+    }
+
+    /// The frames in the daemon's tree, sorted.
+    ///
+    /// # Errors
+    /// Transport errors.
+    pub fn frames(&self) -> Result<Vec<String>, ClientError> {
+        let links = self.links()?;
+        let mut frames: Vec<String> =
+            links.iter().flat_map(|l| [l.info.parent.to_string(), l.info.child.to_string()]).collect();
+        frames.sort();
+        frames.dedup();
+        Ok(frames)
+    }
+
+    /// Every link in the daemon's tree with its statistics, sorted by child.
+    ///
+    /// # Errors
+    /// Transport errors.
+    pub fn links(&self) -> Result<Vec<LinkStats>, ClientError> {
+        let req = Request::new(RequestKind::Links, self.inner.id);
+        self.call(req, |reply, records| {
+            self.expect_ok(reply, "links")?;
+            records.iter().map(|r| self.link_stats(r)).collect()
+        })
+    }
+
+    /// The daemon's counters, and each publisher's.
+    ///
+    /// # Errors
+    /// Transport errors.
+    pub fn stats(&self) -> Result<(DaemonStats, Vec<PublisherRecord>), ClientError> {
+        let req = Request::new(RequestKind::Stats, self.inner.id);
+        self.call(req, |reply, records| {
+            self.expect_ok(reply, "stats")?;
+            let stats = records.first().map(|r| r.stats).unwrap_or_default();
+            Ok((stats, records.iter().map(|r| r.publisher).filter(|p| p.publisher_id != 0).collect()))
+        })
+    }
+
+    /// Stores a dynamic sample in the daemon's buffer and waits until it is stored. For a
+    /// stream of updates use a [`Publisher`](super::Publisher), which does not wait.
+    ///
+    /// # Errors
+    /// [`ClientError::Insert`] with the buffer's error, or a transport error.
+    pub fn insert(&self, transform: &StampedTransform) -> Result<(), ClientError> {
+        self.insert_kind(transform, wire::kind::DYNAMIC)
+    }
+
+    /// Stores a static link in the daemon (which also saves it to its state file, if it has
+    /// one) and waits until it is stored.
+    ///
+    /// # Errors
+    /// As [`Client::insert`].
+    pub fn insert_static(&self, transform: &StampedTransform) -> Result<(), ClientError> {
+        self.insert_kind(transform, wire::kind::STATIC)
+    }
+
+    fn insert_kind(&self, transform: &StampedTransform, kind: u8) -> Result<(), ClientError> {
+        transform.check()?;
+        let mut req = Request::new(RequestKind::Insert, self.inner.id);
+        req.transform = WireTransform::new(transform, kind);
+        self.call(req, |reply, _| match wire::insert_error(reply).map_err(|e| self.wire_error(e))? {
+            Decoded::Ok => Ok(()),
+            Decoded::Failed(e) => Err(ClientError::Insert(e)),
+            Decoded::Other(status) => Err(self.unexpected(status, "insert")),
+        })
+    }
+
+    /// Opens the pose stream of `source` in `target`: the daemon recomputes the pose whenever
+    /// a link on the path changes and publishes it once for every reader.
+    ///
+    /// # Errors
+    /// [`ClientError::Lookup`] for invalid frame ids, or a transport error.
+    pub fn stream(&self, target: &str, source: &str) -> Result<PoseStream, ClientError> {
+        validate_lookup(&[target, source])?;
+        PoseStream::open(self.clone(), target, source)
+    }
+
+    /// Asks the daemon to open (or join) the stream of `target` ← `source`; its id.
+    pub(crate) fn open_stream(&self, target: &str, source: &str) -> Result<u64, ClientError> {
+        let mut req = Request::new(RequestKind::OpenStream, self.inner.id);
+        (req.target, req.source) = (WireName::new(target), WireName::new(source));
+        self.call(req, |reply, _| self.expect_ok(reply, "stream").map(|()| reply.value))
+    }
+
+    /// Waits until `target` ← `source` can be looked up at `at`, for at most `timeout`: the
+    /// future resolves with the transform as soon as it is available (tf2's
+    /// `waitForTransform`, as a future).
+    ///
+    /// The client is `!Send`, so the future is too: run it on a current-thread runtime or in
+    /// a `LocalSet`.
+    ///
+    /// # Errors
+    /// [`ClientError::NotAvailable`] with the last reason when the time is up; transport errors
+    /// other than a timeout end the wait at once.
+    pub async fn wait_for(
+        &self,
+        target: &str,
+        source: &str,
+        at: At,
+        timeout: Duration,
+    ) -> Result<StampedTransform, ClientError> {
+        let deadline = Instant::now() + timeout;
+        let mut pause = Duration::from_micros(500);
+        loop {
+            let last = match self.lookup(target, source, at) {
+                Ok(t) => return Ok(t),
+                Err(e @ ClientError::Lookup(LookupError::InvalidFrame { .. })) => return Err(e),
+                Err(
+                    e @ (ClientError::Lookup(_)
+                    | ClientError::Timeout { .. }
+                    | ClientError::DaemonUnavailable { .. }),
+                ) => e,
+                Err(e) => return Err(e),
+            };
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(ClientError::NotAvailable {
+                    target_frame: target.to_owned(),
+                    source_frame: source.to_owned(),
+                    after: timeout,
+                    last: Box::new(last),
+                });
+            }
+            tokio::time::sleep(pause.min(deadline - now)).await;
+            pause = (pause * 2).min(Duration::from_millis(10));
+        }
+    }
+
+    // ---- the exchange ----
+
+    fn connect(&self) -> Result<Connection, ClientError> {
+        let (names, node, root) = (&self.inner.names, &self.inner.node, self.root());
+        let transport =
+            |what: &str, e: &dyn std::fmt::Debug| ClientError::protocol(root, format!("{what}: {e:?}"));
+        let rpc = match node
+            .service_builder(&names.rpc())
+            .request_response::<Request, [Record]>()
+            .response_user_header::<Reply>()
+            .open()
+        {
+            Ok(rpc) => rpc,
+            Err(RequestResponseOpenError::DoesNotExist) => {
+                return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
+            }
+            Err(RequestResponseOpenError::IncompatibleRequestOrResponseType) => {
+                return Err(ClientError::protocol(root, "the daemon speaks another protocol version"));
+            }
+            Err(e) => return Err(transport("cannot open the daemon's request service", &e)),
+        };
+        let port = rpc
+            .client_builder()
+            .max_active_requests(REQUESTS_IN_FLIGHT)
+            .create()
+            .map_err(|e| transport("cannot create a request port (too many clients?)", &e))?;
+        let daemon_wake = node
+            .service_builder(&names.daemon_wake())
+            .event()
+            .open()
+            .map_err(|_| ClientError::DaemonUnavailable { root: root.to_owned() })?;
+        let wake_daemon =
+            daemon_wake.notifier_builder().create().map_err(|e| transport("cannot notify the daemon", &e))?;
+        let my_wake = node
+            .service_builder(&names.client_wake(self.inner.id))
+            .event()
+            .max_listeners(1)
+            .max_notifiers(2)
+            .max_nodes(3)
+            .open_or_create()
+            .map_err(|e| transport("cannot create the client's wake-up event", &e))?;
+        let woken =
+            my_wake.listener_builder().create().map_err(|e| transport("cannot listen for answers", &e))?;
+        Ok(Connection { _rpc: rpc, port, _daemon_wake: daemon_wake, wake_daemon, _my_wake: my_wake, woken })
+    }
+
+    /// Sends `req` and hands the answer to `read`; reconnects on the next call after any
+    /// transport failure.
+    pub(crate) fn call<R>(
+        &self,
+        mut req: Request,
+        read: impl FnOnce(&Reply, &[Record]) -> Result<R, ClientError>,
+    ) -> Result<R, ClientError> {
+        let deadline = Instant::now() + self.inner.timeout;
+        let mut slot = self.inner.connection.borrow_mut();
+        if slot.is_none() {
+            *slot = Some(self.connect()?);
+        }
+        let conn = slot.as_ref().expect("connected above");
+        req.client_id = self.inner.id;
+        let result = self.exchange(conn, req, deadline, read);
+        if matches!(&result, Err(e) if e.is_transport()) {
+            *slot = None;
+        }
+        result
+    }
+
+    fn exchange<R>(
+        &self,
+        conn: &Connection,
+        req: Request,
+        deadline: Instant,
+        read: impl FnOnce(&Reply, &[Record]) -> Result<R, ClientError>,
+    ) -> Result<R, ClientError> {
+        let root = self.root();
+        let pending = conn
+            .port
+            .send_copy(req)
+            .map_err(|e| ClientError::protocol(root, format!("cannot send a request: {e:?}")))?;
+        if pending.number_of_server_connections() == 0 {
+            return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
+        }
+        // A failed notify only costs latency: the daemon also wakes on its own interval.
+        let _ = conn.wake_daemon.notify();
+        let spin_until = Instant::now() + self.inner.spin;
+        loop {
+            let receive = || {
+                pending.receive().map_err(|e| ClientError::protocol(root, format!("cannot receive: {e:?}")))
+            };
+            if let Some(answer) = receive()? {
+                let reply = answer.user_header();
+                if reply.version != PROTOCOL_VERSION {
+                    return Err(self.wire_error(wire::WireError::Version { theirs: reply.version }));
+                }
+                return read(reply, answer.payload());
+            }
+            if !pending.is_connected() {
+                // The daemon let go of the request: answered just now, or gone.
+                if let Some(answer) = receive()? {
+                    return read(answer.user_header(), answer.payload());
+                }
+                return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(ClientError::Timeout { root: root.to_owned(), after: self.inner.timeout });
+            }
+            if now < spin_until {
+                std::hint::spin_loop();
+                continue;
+            }
+            let wait = (deadline - now).min(Duration::from_millis(20));
+            conn.woken
+                .timed_wait(|_| {}, wait)
+                .map_err(|e| ClientError::protocol(root, format!("cannot wait for the answer: {e:?}")))?;
+        }
+    }
+
+    // ---- reading answers ----
+
+    fn wire_error(&self, e: wire::WireError) -> ClientError {
+        ClientError::wire(self.root(), e)
+    }
+
+    fn unexpected(&self, status: Status, what: &str) -> ClientError {
+        match status {
+            Status::Exhausted => ClientError::Exhausted { root: self.root().to_owned(), what: "stream" },
+            Status::VersionMismatch => {
+                ClientError::protocol(self.root(), "the daemon speaks another protocol version")
+            }
+            other => ClientError::protocol(self.root(), format!("unexpected status {other:?} for {what}")),
+        }
+    }
+
+    pub(crate) fn lookup_outcome(&self, reply: &Reply, what: &str) -> Result<(), ClientError> {
+        match wire::lookup_error(reply).map_err(|e| self.wire_error(e))? {
+            Decoded::Ok => Ok(()),
+            Decoded::Failed(e) => Err(ClientError::Lookup(e)),
+            Decoded::Other(status) => Err(self.unexpected(status, what)),
+        }
+    }
+
+    fn expect_ok(&self, reply: &Reply, what: &str) -> Result<(), ClientError> {
+        self.lookup_outcome(reply, what)
+    }
+
+    fn transform_answer(
+        &self,
+        reply: &Reply,
+        records: &[Record],
+        target: &str,
+        source: &str,
+    ) -> Result<StampedTransform, ClientError> {
+        self.lookup_outcome(reply, "lookup")?;
+        let record = records
+            .first()
+            .ok_or_else(|| ClientError::protocol(self.root(), "an answer without its transform"))?;
+        let pose = record.link.transform.pose.decode().map_err(|e| self.wire_error(e))?;
+        Ok(StampedTransform {
+            parent: FrameName::new(target),
+            child: FrameName::new(source),
+            stamp: Stamp::from_nanos(record.link.transform.stamp_ns),
+            transform: pose,
+        })
+    }
+
+    fn link_stats(&self, r: &Record) -> Result<LinkStats, ClientError> {
+        let l = &r.link;
+        let t = l.transform.decode().map_err(|e| self.wire_error(e))?;
+        let kind = if l.transform.is_static().map_err(|e| self.wire_error(e))? {
+            LinkKind::Static
+        } else {
+            LinkKind::Dynamic
+        };
+        let info = LinkInfo {
+            child: t.child,
+            parent: t.parent,
+            kind,
+            samples: l.samples as usize,
+            oldest: (l.oldest_ns != i64::MIN).then(|| Stamp::from_nanos(l.oldest_ns)),
+            newest: t.stamp,
+            value: t.transform,
+            inserts: l.inserts,
+            pruned: l.pruned,
+        };
+        Ok(LinkStats {
+            info,
+            publisher_id: l.publisher_id,
+            rate_hz: l.rate_hz,
+            received: (l.received_ns != 0).then(|| Stamp::from_nanos(l.received_ns)),
+        })
+    }
+}
+
+/// A link as the daemon reports it: what the buffer holds, and how it is fed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinkStats {
+    /// What the buffer holds.
+    pub info: LinkInfo,
+    /// The publisher of the newest update (0: stored by a request or from the state file).
+    pub publisher_id: u64,
+    /// Updates per second over the daemon's last measuring window.
+    pub rate_hz: f64,
+    /// When the daemon last received an update of it (system clock).
+    pub received: Option<Stamp>,
+}
+
+/// The same checks `Buffer::lookup` makes first, so bad ids never cost a round trip.
+fn validate_lookup(frames: &[&str]) -> Result<(), LookupError> {
+    for frame in frames {
+        frame::validate(frame)
+            .map_err(|reason| LookupError::InvalidFrame { frame: (*frame).to_owned(), reason })?;
+    }
+    Ok(())
+}

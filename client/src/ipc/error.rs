@@ -1,0 +1,118 @@
+//! The errors of the IPC side: what a [`Client`](super::Client) or a
+//! [`Publisher`](super::Publisher) call can fail with besides the buffer's own errors.
+
+use std::time::Duration;
+
+use crate::error::{InsertError, LookupError};
+use crate::wire::WireError;
+
+/// Why a [`Client`](super::Client) call failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ClientError {
+    /// The daemon answered with the buffer's own error: exactly what `Buffer::lookup` returns.
+    #[error(transparent)]
+    Lookup(#[from] LookupError),
+    /// The daemon refused to store a transform: exactly what `Buffer::insert` returns.
+    #[error(transparent)]
+    Insert(#[from] InsertError),
+    /// No daemon serves the root (none started, or it died and no other took over yet).
+    #[error("no frametree daemon serves {root:?} (start one with `frametree serve --service {root}`)")]
+    DaemonUnavailable {
+        /// The service root.
+        root: String,
+    },
+    /// The daemon did not answer in time. The client reconnects on its next call.
+    #[error("the frametree daemon of {root:?} did not answer within {after:?}")]
+    Timeout {
+        /// The service root.
+        root: String,
+        /// The time waited.
+        after: Duration,
+    },
+    /// The daemon speaks another protocol version, sent something this build cannot decode, or
+    /// the shared-memory transport failed.
+    #[error("protocol error with the daemon of {root:?}: {detail}")]
+    Protocol {
+        /// The service root.
+        root: String,
+        /// What went wrong.
+        detail: String,
+    },
+    /// The daemon refused the request for lack of room (too many streams or clients).
+    #[error("the daemon of {root:?} has no room for this {what}")]
+    Exhausted {
+        /// The service root.
+        root: String,
+        /// What it had no room for.
+        what: &'static str,
+    },
+    /// `wait_for` gave up: the transform did not become available in time.
+    #[error("{target_frame:?} <- {source_frame:?} was still not available after {after:?}: {last}")]
+    NotAvailable {
+        /// Target frame.
+        target_frame: String,
+        /// Source frame.
+        source_frame: String,
+        /// The time waited.
+        after: Duration,
+        /// The last reason it was not available.
+        last: Box<ClientError>,
+    },
+}
+
+impl ClientError {
+    pub(crate) fn protocol(root: &str, detail: impl std::fmt::Display) -> ClientError {
+        ClientError::Protocol { root: root.to_owned(), detail: detail.to_string() }
+    }
+
+    pub(crate) fn wire(root: &str, e: WireError) -> ClientError {
+        ClientError::protocol(root, e)
+    }
+
+    /// Whether the error is about the daemon or the transport (worth retrying after a daemon
+    /// restart) rather than about the frames asked for.
+    pub fn is_transport(&self) -> bool {
+        matches!(
+            self,
+            ClientError::DaemonUnavailable { .. }
+                | ClientError::Timeout { .. }
+                | ClientError::Protocol { .. }
+        )
+    }
+}
+
+/// Why a [`Publisher`](super::Publisher) could not send.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PublisherError {
+    /// A transform of the batch would be refused by the buffer (checked before sending, so
+    /// nothing of the batch was sent).
+    #[error("transform {index} of the batch: {error}")]
+    Invalid {
+        /// Its index in the batch.
+        index: usize,
+        /// Why.
+        error: InsertError,
+    },
+    /// No daemon serves the root: the batch was not delivered.
+    #[error("no frametree daemon serves {root:?}: the batch was not delivered")]
+    DaemonUnavailable {
+        /// The service root.
+        root: String,
+    },
+    /// The daemon did not take the batch in time (its queue stayed full): not delivered.
+    #[error("the daemon of {root:?} did not take the batch within {after:?}: not delivered")]
+    Backpressure {
+        /// The service root.
+        root: String,
+        /// The time waited.
+        after: Duration,
+    },
+    /// The shared-memory transport failed.
+    #[error("transport error towards the daemon of {root:?}: {detail}")]
+    Transport {
+        /// The service root.
+        root: String,
+        /// What went wrong.
+        detail: String,
+    },
+}

@@ -1,0 +1,54 @@
+//! The iceoryx2 side of frametree: talk to the daemon that holds a robot host's frame tree.
+//!
+//! - [`Client`]: lookups with the same arguments and errors as the in-process
+//!   [`Buffer`](crate::Buffer), introspection, acknowledged inserts, [`PoseStream`]s, and
+//!   [`Client::wait_for`] as a future.
+//! - [`Publisher`]: pushes updates (one or a batch per zero-copy sample), never waiting for
+//!   an answer, never losing a batch silently.
+//!
+//! Everything is addressed by a service root (`FRAMETREE_SERVICE`, default `frametree`), so
+//! several daemons and parallel tests never collide. The ports of `ipc::Service` are bound to
+//! one thread: clients, publishers and streams are `!Send`.
+
+mod client;
+mod error;
+pub mod names;
+mod publisher;
+mod stream;
+
+pub use client::{Client, ClientBuilder, DEFAULT_SPIN, DEFAULT_TIMEOUT, LinkStats};
+pub use error::{ClientError, PublisherError};
+pub use publisher::{DEFAULT_SEND_TIMEOUT, Publisher, PublisherBuilder};
+pub use stream::PoseStream;
+
+impl crate::source::TransformSource for Client {
+    type Error = ClientError;
+
+    fn lookup(
+        &self,
+        target: &str,
+        source: &str,
+        at: crate::At,
+    ) -> Result<crate::StampedTransform, ClientError> {
+        Client::lookup(self, target, source, at)
+    }
+
+    fn lookup_between(
+        &self,
+        target: &str,
+        target_at: crate::At,
+        source: &str,
+        source_at: crate::At,
+        fixed: &str,
+    ) -> Result<crate::StampedTransform, ClientError> {
+        Client::lookup_between(self, target, target_at, source, source_at, fixed)
+    }
+
+    fn can_lookup(&self, target: &str, source: &str, at: crate::At) -> Result<bool, ClientError> {
+        Client::can_lookup(self, target, source, at)
+    }
+
+    fn frames(&self) -> Result<Vec<String>, ClientError> {
+        Client::frames(self)
+    }
+}

@@ -1,0 +1,170 @@
+//! The iceoryx2 services of one frametree root, their names and their limits, in one place so
+//! that the daemon and every client agree on them.
+//!
+//! Under a root `R` (default `frametree`, or `FRAMETREE_SERVICE`):
+//! - `R/rpc`: request/response; lookups, inserts, introspection. One server: the daemon.
+//! - `R/updates`: publish/subscribe; batches of transforms from publishers to the daemon.
+//! - `R/daemon/wake`: event; publishers and clients wake the daemon after sending.
+//! - `R/client/<id>`: event, one per client; the daemon wakes the client when its answer is ready.
+//! - `R/stream/<id>` and `R/stream/<id>/wake`: publish/subscribe and event, one per pose stream.
+
+use iceoryx2::config::Config;
+use iceoryx2::prelude::ServiceName;
+
+/// The root used when neither `--service` nor `FRAMETREE_SERVICE` names one.
+pub const DEFAULT_ROOT: &str = "frametree";
+
+/// The environment variable that names the service root.
+pub const ROOT_ENV: &str = "FRAMETREE_SERVICE";
+
+/// The root from the environment, or the default.
+pub fn root_from_env() -> String {
+    std::env::var(ROOT_ENV).ok().filter(|r| !r.is_empty()).unwrap_or_else(|| DEFAULT_ROOT.to_owned())
+}
+
+/// How many of each peer the daemon's services are created for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Clients at once (each also holds a notifier on the daemon's wake-up event).
+    pub clients: usize,
+    /// Publishers at once.
+    pub publishers: usize,
+    /// Update batches the daemon's queue holds before publishers wait.
+    pub update_queue: usize,
+    /// Pose streams open at once.
+    pub streams: usize,
+    /// Subscribers of one pose stream.
+    pub stream_subscribers: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Limits {
+        Limits { clients: 128, publishers: 64, update_queue: 512, streams: 256, stream_subscribers: 64 }
+    }
+}
+
+impl Limits {
+    /// Processes that may attach to one service: every client and publisher, the daemon, and
+    /// some room for tools.
+    pub fn nodes(&self) -> usize {
+        self.clients + self.publishers + 8
+    }
+}
+
+/// Requests one client may have in flight.
+pub const REQUESTS_IN_FLIGHT: usize = 2;
+
+/// The configuration every frametree process uses: iceoryx2's defaults, built in code so that
+/// no config file is searched for (and no warning printed) and all processes agree.
+pub fn config() -> Config {
+    Config::default()
+}
+
+/// The service names under one root.
+#[derive(Clone, Debug)]
+pub struct Names {
+    root: String,
+}
+
+/// A root or a name built from it is not a valid iceoryx2 service name.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{name:?} is not a valid service name (printable ASCII, at most 200 characters)")]
+pub struct BadServiceName {
+    /// The name.
+    pub name: String,
+}
+
+impl Names {
+    /// The names under `root`.
+    pub fn new(root: &str) -> Result<Names, BadServiceName> {
+        let bad = || BadServiceName { name: root.to_owned() };
+        if root.is_empty() || root.len() > 200 || !root.bytes().all(|b| b.is_ascii_graphic()) {
+            return Err(bad());
+        }
+        ServiceName::new(root).map_err(|_| bad())?;
+        Ok(Names { root: root.to_owned() })
+    }
+
+    /// The root.
+    pub fn root(&self) -> &str {
+        &self.root
+    }
+
+    fn name(&self, suffix: &str) -> ServiceName {
+        // The root was checked, and every suffix is short ASCII.
+        ServiceName::new(&format!("{}/{suffix}", self.root)).expect("a checked root makes valid names")
+    }
+
+    /// `R/rpc`.
+    pub fn rpc(&self) -> ServiceName {
+        self.name("rpc")
+    }
+
+    /// `R/updates`.
+    pub fn updates(&self) -> ServiceName {
+        self.name("updates")
+    }
+
+    /// `R/daemon/wake`.
+    pub fn daemon_wake(&self) -> ServiceName {
+        self.name("daemon/wake")
+    }
+
+    /// `R/client/<id>`.
+    pub fn client_wake(&self, client_id: u64) -> ServiceName {
+        self.name(&format!("client/{client_id:016x}"))
+    }
+
+    /// `R/stream/<id>`.
+    pub fn stream(&self, stream_id: u64) -> ServiceName {
+        self.name(&format!("stream/{stream_id}"))
+    }
+
+    /// `R/stream/<id>/wake`.
+    pub fn stream_wake(&self, stream_id: u64) -> ServiceName {
+        self.name(&format!("stream/{stream_id}/wake"))
+    }
+}
+
+/// A random id for a client or publisher (not cryptographic; unique enough among peers).
+pub fn random_id() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u32(std::process::id());
+    h.write_u128(
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_nanos(),
+    );
+    h.finish() | 1
+}
+
+/// `CLOCK_MONOTONIC` now, in nanoseconds: one clock for every process on the host, so that
+/// stamps taken in two processes can be subtracted.
+pub fn monotonic_ns() -> i64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec * 1_000_000_000 + ts.tv_nsec
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roots_are_checked() {
+        assert!(Names::new("frametree").is_ok());
+        assert!(Names::new("test/run_1").is_ok());
+        assert!(Names::new("").is_err());
+        assert!(Names::new("has space").is_err());
+        assert!(Names::new(&"x".repeat(201)).is_err());
+        let names = Names::new("r").unwrap();
+        assert_eq!(names.client_wake(255).as_str(), "r/client/00000000000000ff");
+    }
+
+    #[test]
+    fn monotonic_clock_moves_forward() {
+        let a = monotonic_ns();
+        let b = monotonic_ns();
+        assert!(a > 0 && b >= a);
+    }
+}

@@ -1,0 +1,60 @@
+//! The subcommands of the `frametree` binary: their arguments (clap) and what each does.
+
+mod echo;
+mod serve;
+mod static_link;
+
+use clap::{Args, Parser, Subcommand};
+
+/// frametree: a frame tree for planar robots, served over zero-copy shared memory.
+#[derive(Debug, Parser)]
+#[command(name = "frametree", version, about, propagate_version = true)]
+pub struct Cli {
+    /// More log output (-v debug, -vv trace).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Less log output (-q warnings only, -qq errors only).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub quiet: u8,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+impl Cli {
+    /// The log verbosity: -2 (errors) ..= 2 (trace).
+    pub fn verbosity(&self) -> i8 {
+        (self.verbose.min(2) as i8) - (self.quiet.min(2) as i8)
+    }
+}
+
+/// Which daemon to talk to.
+#[derive(Debug, Clone, Args)]
+pub struct Service {
+    /// The service root of the daemon.
+    #[arg(long = "service", env = "FRAMETREE_SERVICE", default_value = "frametree", value_name = "ROOT")]
+    pub root: String,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the daemon in the foreground (SIGINT/SIGTERM stop it).
+    Serve(serve::ServeArgs),
+    /// Store a static transform PARENT -> CHILD in the daemon, and exit once it is stored.
+    Static(static_link::StaticArgs),
+    /// Print the pose of SOURCE in TARGET (tf2_echo's argument order).
+    Echo(echo::EchoArgs),
+}
+
+/// Runs a subcommand.
+///
+/// # Errors
+/// Whatever the subcommand failed with, to be printed with `{:#}`.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Serve(args) => serve::run(args),
+        Command::Static(args) => static_link::run(args),
+        Command::Echo(args) => echo::run(args),
+    }
+}

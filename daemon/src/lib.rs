@@ -1,0 +1,14 @@
+//! The frametree daemon and its tools, as a library so that tests and benchmarks can run them
+//! in process: [`server`] (the one iceoryx2 thread), [`handler`] (pure request handling),
+//! [`streams`], [`stats`], [`persist`] (the state file), and [`cli`] (the subcommands of the
+//! `frametree` binary).
+
+pub mod cli;
+pub mod handler;
+pub mod logging;
+pub mod persist;
+pub mod server;
+pub mod stats;
+pub mod streams;
+
+pub use server::{ServeError, ServeOptions, Server};

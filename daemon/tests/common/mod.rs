@@ -1,0 +1,142 @@
+//! Helpers of the multi-process tests: a daemon child process on a unique service root that is
+//! stopped (SIGTERM, then SIGKILL) when dropped, and polling with a deadline.
+
+#![allow(dead_code)] // each test file uses its own part
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+use frametree::ipc::{Client, ClientBuilder};
+
+/// The built `frametree` binary.
+pub fn binary() -> &'static str {
+    env!("CARGO_BIN_EXE_frametree")
+}
+
+/// A service root no other test (or test run) uses.
+pub fn unique_root(name: &str) -> String {
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    let n = NEXT.fetch_add(1, Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+    format!("ft-test/{name}/{}-{n}-{nanos}", std::process::id())
+}
+
+/// A client of `root` with a short timeout.
+pub fn client(root: &str) -> Client {
+    ClientBuilder::new().service(root).timeout(Duration::from_millis(500)).build().expect("client")
+}
+
+/// Runs `frametree ARGS...` to completion.
+pub fn run(args: &[&str]) -> Output {
+    Command::new(binary()).args(args).env_remove("FRAMETREE_SERVICE").output().expect("run frametree")
+}
+
+/// Polls `f` until it returns `Some`, for at most `within`.
+pub fn eventually<T>(within: Duration, mut f: impl FnMut() -> Option<T>) -> Option<T> {
+    let deadline = Instant::now() + within;
+    loop {
+        if let Some(v) = f() {
+            return Some(v);
+        }
+        if Instant::now() >= deadline {
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// A daemon child process.
+pub struct Daemon {
+    child: Option<Child>,
+    pub root: String,
+    args: Vec<String>,
+}
+
+impl Daemon {
+    /// Starts `frametree serve --service ROOT EXTRA...` and waits until it answers.
+    pub fn start(root: &str, extra: &[&str]) -> Daemon {
+        let mut d = Daemon {
+            child: None,
+            root: root.to_owned(),
+            args: extra.iter().map(|s| s.to_string()).collect(),
+        };
+        d.spawn();
+        d
+    }
+
+    fn spawn(&mut self) {
+        let child = Command::new(binary())
+            .args(["serve", "-q", "--service", &self.root])
+            .args(&self.args)
+            .stdin(Stdio::null())
+            .spawn()
+            .expect("spawn the daemon");
+        self.child = Some(child);
+        let client = client(&self.root);
+        let up = eventually(Duration::from_secs(10), || client.hello().ok());
+        assert!(up.is_some(), "the daemon of {} did not come up", self.root);
+    }
+
+    /// The daemon's pid.
+    pub fn pid(&self) -> i32 {
+        self.child.as_ref().expect("running").id() as i32
+    }
+
+    /// Kills it with SIGKILL (no cleanup at all).
+    pub fn kill9(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            child.kill().expect("kill");
+            child.wait().expect("reap");
+        }
+    }
+
+    /// Starts it again with the same arguments.
+    pub fn restart(&mut self) {
+        self.stop();
+        self.spawn();
+    }
+
+    /// Stops it with SIGTERM and waits for a clean exit (SIGKILL after 5 s).
+    pub fn stop(&mut self) -> Option<std::process::ExitStatus> {
+        let mut child = self.child.take()?;
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            if let Some(status) = child.try_wait().expect("wait") {
+                return Some(status);
+            }
+            if Instant::now() >= deadline {
+                let _ = child.kill();
+                return child.wait().ok();
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// A temporary directory removed on drop.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(name: &str) -> TempDir {
+        let dir = std::env::temp_dir().join(unique_root(name).replace('/', "_"));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        TempDir(dir)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}

@@ -1,0 +1,206 @@
+//! What goes wrong in the field: a daemon killed and restarted, a publisher killed, a second
+//! daemon on a taken root, and garbage on the wire. The daemon survives all of it, cleans up
+//! after the dead, and clients recover with no user code.
+
+mod common;
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{Daemon, TempDir, client, eventually, run, unique_root};
+use frametree::ipc::names::{self, Names};
+use frametree::ipc::{ClientError, PublisherBuilder};
+use frametree::wire::{
+    PROTOCOL_VERSION, Record, Reply, Request, RequestKind, Status, UpdateHeader, WireAt, WireName,
+    WireTransform, kind,
+};
+use frametree::{At, Se2, Stamp, StampedTransform};
+use iceoryx2::prelude::*;
+
+#[test]
+fn a_killed_daemon_comes_back_with_its_statics_and_the_same_client_works_again() {
+    let dir = TempDir::new("restart");
+    let state = dir.0.join("state.json");
+    let mut daemon = Daemon::start(&unique_root("restart"), &["--state", state.to_str().unwrap()]);
+    let client = client(&daemon.root);
+    let laser = StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.25, 0.0, 0.5));
+    client.insert_static(&laser).unwrap();
+    assert!(state.exists(), "saved when it changed");
+
+    daemon.kill9();
+    let started = Instant::now();
+    let err = client.lookup("base_link", "laser", At::Latest).unwrap_err();
+    assert!(err.is_transport(), "{err:?}");
+    assert!(started.elapsed() < client.timeout() + Duration::from_millis(200), "within the timeout");
+
+    daemon.restart();
+    let back = eventually(Duration::from_secs(5), || client.lookup("base_link", "laser", At::Latest).ok());
+    let back = back.expect("the same client works again");
+    assert!(back.transform.approx_eq(&laser.transform, 1e-12), "the static is back");
+}
+
+#[test]
+fn a_corrupt_state_file_stops_the_daemon_with_a_clear_message_and_is_kept() {
+    let dir = TempDir::new("corrupt");
+    let state = dir.0.join("state.json");
+    std::fs::write(&state, "{ not json").unwrap();
+    let out = run(&["serve", "--service", &unique_root("corrupt"), "--state", state.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(msg.contains("is corrupt") && msg.contains("left as it is"), "{msg}");
+    assert_eq!(std::fs::read_to_string(&state).unwrap(), "{ not json");
+}
+
+#[test]
+fn a_second_daemon_on_the_same_root_is_refused() {
+    let daemon = Daemon::start(&unique_root("twice"), &[]);
+    let started = Instant::now();
+    let out = run(&["serve", "--service", &daemon.root]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("another frametree daemon already serves"));
+    assert!(started.elapsed() < Duration::from_secs(5));
+    assert!(client(&daemon.root).hello().is_ok(), "the first one still serves");
+}
+
+/// Entry point of the publisher child process of the next test (run only when asked to).
+#[test]
+#[ignore = "a child process of a_killed_publisher_is_cleaned_up, not a test"]
+fn child_publisher_process() {
+    let Ok(root) = std::env::var("FRAMETREE_TEST_CHILD_ROOT") else { return };
+    let mut publisher = PublisherBuilder::new().service(&root).build().unwrap();
+    for i in 0.. {
+        let t = StampedTransform::new("odom", "base", Stamp::from_nanos(i), Se2::new(i as f64, 0.0, 0.0));
+        publisher.send(&t).unwrap();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
+    let daemon = Daemon::start(&unique_root("killed-pub"), &[]);
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .args(["child_publisher_process", "--exact", "--ignored", "--nocapture"])
+        .env("FRAMETREE_TEST_CHILD_ROOT", &daemon.root)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let client = client(&daemon.root);
+    let flowing = eventually(Duration::from_secs(10), || {
+        client.lookup("odom", "base", At::Latest).ok().filter(|t| t.stamp.as_nanos() > 10)
+    });
+    assert!(flowing.is_some(), "the child publishes");
+    child.kill().unwrap();
+    child.wait().unwrap();
+
+    let cleaned =
+        eventually(Duration::from_secs(5), || client.stats().ok().filter(|(s, _)| s.dead_nodes_cleaned >= 1));
+    assert!(cleaned.is_some(), "the daemon removed the dead publisher's resources");
+    // and it keeps serving: lookups, and a new publisher gets a slot
+    let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
+    publisher
+        .send(&StampedTransform::new("odom", "base", Stamp::from_nanos(1 << 40), Se2::identity()))
+        .unwrap();
+    let newest = eventually(Duration::from_secs(2), || {
+        client.lookup("odom", "base", At::Latest).ok().filter(|t| t.stamp.as_nanos() == 1 << 40)
+    });
+    assert!(newest.is_some());
+    let (stats, _) = client.stats().unwrap();
+    assert_eq!(stats.gaps, 0, "the killed publisher lost nothing it had sent");
+}
+
+type RawClient = iceoryx2::port::client::Client<ipc::Service, Request, (), [Record], Reply>;
+
+fn raw_request(port: &RawClient, req: Request) -> Reply {
+    let pending = port.send_copy(req).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(2);
+    loop {
+        if let Some(answer) = pending.receive().unwrap() {
+            return *answer.user_header();
+        }
+        assert!(Instant::now() < deadline, "the daemon answers every request");
+        std::thread::sleep(Duration::from_micros(200));
+    }
+}
+
+#[test]
+fn garbage_on_the_wire_gets_error_statuses_and_never_hurts_the_daemon() {
+    let daemon = Daemon::start(&unique_root("garbage"), &["--spin-us", "0"]);
+    let names = Names::new(&daemon.root).unwrap();
+    let node = NodeBuilder::new().config(&names::config()).create::<ipc::Service>().unwrap();
+    let rpc = node
+        .service_builder(&names.rpc())
+        .request_response::<Request, [Record]>()
+        .response_user_header::<Reply>()
+        .open()
+        .unwrap();
+    let port = rpc.client_builder().create().unwrap();
+
+    let mut lookup = Request::new(RequestKind::Lookup, 0);
+    (lookup.target, lookup.source, lookup.target_at) =
+        (WireName::new("a"), WireName::new("b"), WireAt::from(At::Latest));
+    let mut unterminated = lookup;
+    unterminated.target = WireName { bytes: [b'x'; 64] };
+    let mut not_utf8 = lookup;
+    not_utf8.source.bytes = [0xff; 64];
+    not_utf8.source.bytes[5] = 0;
+    let mut old_version = lookup;
+    old_version.version = PROTOCOL_VERSION + 7;
+    let mut unknown_kind = lookup;
+    unknown_kind.kind = 0xee;
+    let mut nan = Request::new(RequestKind::Insert, 0);
+    nan.transform =
+        WireTransform::new(&StampedTransform::new("a", "b", Stamp::ZERO, Se2::identity()), kind::DYNAMIC);
+    nan.transform.pose.y = f64::NAN;
+    let mut invalid_id = nan;
+    invalid_id.transform.pose.y = 0.0;
+    invalid_id.transform.child = WireName::new("has space");
+
+    let cases = [
+        (unterminated, Status::BadRequest),
+        (not_utf8, Status::BadRequest),
+        (old_version, Status::VersionMismatch),
+        (unknown_kind, Status::BadRequest),
+        (nan, Status::BadRequest),
+        (invalid_id, Status::InvalidFrame),
+        (lookup, Status::UnknownFrame),
+    ];
+    for (req, expected) in cases {
+        let reply = raw_request(&port, req);
+        assert_eq!(Status::decode(reply.status).unwrap(), expected, "{req:?}");
+    }
+
+    // garbage update batches: counted as refused or bad, nothing stored
+    let updates = node
+        .service_builder(&names.updates())
+        .publish_subscribe::<[WireTransform]>()
+        .user_header::<UpdateHeader>()
+        .open()
+        .unwrap();
+    let publisher = updates.publisher_builder().initial_max_slice_len(4).create().unwrap();
+    let good =
+        WireTransform::new(&StampedTransform::new("p", "q", Stamp::ZERO, Se2::identity()), kind::DYNAMIC);
+    let mut bad_name = good;
+    bad_name.parent = WireName { bytes: [b'z'; 64] };
+    let mut bad_kind = good;
+    bad_kind.kind = 3;
+    let mut bad_pose = good;
+    bad_pose.pose.cos = f64::INFINITY;
+    let header =
+        UpdateHeader { version: PROTOCOL_VERSION, publisher_id: 77, seq: 0, ..UpdateHeader::default() };
+    let mut sample = publisher.loan_slice_uninit(3).unwrap();
+    *sample.user_header_mut() = header;
+    sample.write_from_slice(&[bad_name, bad_kind, bad_pose]).send().unwrap();
+    let mut sample = publisher.loan_slice_uninit(1).unwrap();
+    *sample.user_header_mut() = UpdateHeader { version: 99, ..header };
+    sample.write_from_slice(&[good]).send().unwrap();
+
+    let client = client(&daemon.root);
+    let counted = eventually(Duration::from_secs(3), || {
+        client.stats().ok().filter(|(s, _)| s.refused == 3 && s.bad_batches == 1)
+    });
+    let (stats, publishers) = counted.expect("refusals and bad batches are counted");
+    assert_eq!(stats.bad_requests, 5);
+    assert_eq!(publishers.iter().find(|p| p.publisher_id == 77).unwrap().refused, 3);
+    assert!(matches!(client.lookup("p", "q", At::Latest), Err(ClientError::Lookup(_))), "nothing stored");
+    assert!(client.hello().is_ok(), "still serving");
+}

@@ -1,0 +1,219 @@
+//! Through the daemon, across processes: the answers equal the in-process `Buffer`'s, the CLI
+//! stores and prints, streams follow updates, `wait_for` resolves or times out, and a missing
+//! daemon is an error within the timeout.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::{Daemon, client, eventually, run, unique_root};
+use frametree::ipc::{ClientError, PublisherBuilder};
+use frametree::{At, Buffer, LookupError, Se2, Stamp, StampedTransform};
+
+fn s(secs: f64) -> Stamp {
+    Stamp::from_secs_f64(secs)
+}
+
+/// The same updates, for the daemon and for a local buffer.
+fn robot_updates() -> (Vec<StampedTransform>, Vec<StampedTransform>) {
+    let statics = vec![
+        StampedTransform::new("map", "odom", Stamp::ZERO, Se2::new(10.0, -3.0, 1.2)),
+        StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.3, 0.0, std::f64::consts::PI)),
+    ];
+    let dynamic = (0..50)
+        .flat_map(|i| {
+            let t = i as f64 * 0.02;
+            [
+                StampedTransform::new("odom", "base_link", s(t), Se2::new(t, 0.5 * t, 0.3 * t - 3.0)),
+                StampedTransform::new("base_link", "arm", s(t + 0.01), Se2::new(0.1, 0.0, 2.0 * t)),
+            ]
+        })
+        .collect();
+    (statics, dynamic)
+}
+
+#[test]
+fn lookups_through_the_daemon_equal_the_in_process_buffer() {
+    let daemon = Daemon::start(&unique_root("equal"), &[]);
+    let (statics, dynamic) = robot_updates();
+    let local = Buffer::new();
+    let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
+    publisher.send_static_batch(&statics).unwrap();
+    for chunk in dynamic.chunks(7) {
+        publisher.send_batch(chunk).unwrap();
+    }
+    for t in &statics {
+        local.insert_static(t.clone()).unwrap();
+    }
+    for t in &dynamic {
+        local.insert(t.clone()).unwrap();
+    }
+
+    let client = client(&daemon.root);
+    let newest = s(0.99);
+    let arrived = eventually(Duration::from_secs(5), || {
+        client.lookup("base_link", "arm", At::Latest).ok().filter(|t| t.stamp == newest)
+    });
+    assert!(arrived.is_some(), "all updates arrived");
+
+    let queries = [
+        ("map", "laser", At::Latest),
+        ("map", "arm", At::Stamp(s(0.503))),
+        ("laser", "map", At::Stamp(s(0.25))),
+        ("arm", "laser", At::Latest),
+        ("odom", "odom", At::Stamp(s(7.0))),
+        ("map", "arm", At::Stamp(s(5.0))),
+        ("map", "arm", At::Stamp(s(-1.0))),
+        ("map", "gripper", At::Latest),
+        ("map", "bad frame", At::Latest),
+    ];
+    for (target, source, at) in queries {
+        let expected = local.lookup(target, source, at);
+        let got = client.lookup(target, source, at);
+        match (&expected, &got) {
+            (Ok(e), Ok(g)) => {
+                assert_eq!((&g.parent, &g.child, g.stamp), (&e.parent, &e.child, e.stamp));
+                assert_eq!(g.transform, e.transform, "{target} <- {source} at {at}: bit for bit");
+            }
+            (Err(e), Err(ClientError::Lookup(g))) => assert_eq!(g, e),
+            _ => panic!("{target} <- {source} at {at}: local {expected:?}, daemon {got:?}"),
+        }
+        assert_eq!(client.can_lookup(target, source, at).unwrap(), expected.is_ok());
+    }
+    let between = client.lookup_between("laser", At::Latest, "laser", At::Stamp(s(0.5)), "odom").unwrap();
+    let expected = local.lookup_between("laser", At::Latest, "laser", At::Stamp(s(0.5)), "odom").unwrap();
+    assert_eq!((between.stamp, between.transform), (expected.stamp, expected.transform));
+    assert_eq!(client.frames().unwrap(), local.frames());
+
+    let links = client.links().unwrap();
+    let base = links.iter().find(|l| l.info.child == "base_link").unwrap();
+    assert_eq!((base.info.samples, base.publisher_id), (50, publisher.id()));
+    let (stats, publishers) = client.stats().unwrap();
+    assert_eq!((stats.updates, stats.refused, stats.gaps), (102, 0, 0));
+    assert_eq!(
+        publishers.iter().find(|p| p.publisher_id == publisher.id()).unwrap().batches,
+        publisher.batches_sent()
+    );
+}
+
+#[test]
+fn static_command_and_echo_json_from_other_processes() {
+    let daemon = Daemon::start(&unique_root("cli"), &[]);
+    let stored = run(&["static", "map", "odom", "1.5", "-2", "-0.5", "--service", &daemon.root]);
+    assert!(stored.status.success(), "{}", String::from_utf8_lossy(&stored.stderr));
+    let out = run(&["echo", "map", "odom", "--once", "--json", "--service", &daemon.root]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.lines().count(), 1, "{text}");
+    assert!(text.starts_with(r#"{"target":"map","source":"odom","stamp_ns":"#), "{text}");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!((v["x"].as_f64(), v["y"].as_f64()), (Some(1.5), Some(-2.0)));
+    assert!((v["theta"].as_f64().unwrap() + 0.5).abs() < 1e-12);
+
+    // refused links and unknown frames: a clear message and a non-zero exit
+    let refused = run(&["static", "odom", "map", "0", "0", "0", "--service", &daemon.root]);
+    assert!(!refused.status.success());
+    let msg = String::from_utf8_lossy(&refused.stderr);
+    assert!(msg.contains("would close a loop"), "{msg}");
+    let unknown = run(&["echo", "map", "gripper", "--once", "--service", &daemon.root]);
+    assert!(!unknown.status.success());
+    assert!(String::from_utf8_lossy(&unknown.stderr).contains("\"gripper\" does not exist"));
+    let text_out = run(&["echo", "odom", "map", "--once", "--service", &daemon.root]);
+    assert!(String::from_utf8_lossy(&text_out.stdout).contains("- Translation: ["));
+}
+
+#[test]
+fn no_daemon_is_an_error_within_the_timeout() {
+    let root = unique_root("absent");
+    let client = client(&root);
+    let started = Instant::now();
+    match client.lookup("map", "odom", At::Latest) {
+        Err(ClientError::DaemonUnavailable { root: r }) => assert_eq!(r, root),
+        other => panic!("{other:?}"),
+    }
+    assert!(started.elapsed() < client.timeout(), "took {:?}", started.elapsed());
+    let mut publisher = PublisherBuilder::new().service(&root).build().unwrap();
+    let t = StampedTransform::new("a", "b", Stamp::ZERO, Se2::identity());
+    assert!(matches!(publisher.send(&t), Err(frametree::ipc::PublisherError::DaemonUnavailable { .. })));
+    let out = run(&["echo", "map", "odom", "--once", "--timeout", "0.5", "--service", &root]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no frametree daemon serves"));
+}
+
+#[test]
+fn a_pose_stream_follows_updates() {
+    let daemon = Daemon::start(&unique_root("stream"), &[]);
+    let client = client(&daemon.root);
+    client
+        .insert_static(&StampedTransform::new("map", "odom", Stamp::ZERO, Se2::new(1.0, 0.0, 0.0)))
+        .unwrap();
+    let mut stream = client.stream("map", "base").unwrap();
+    // nothing about base yet: the news is that it does not exist
+    let first = stream.wait_next(Duration::from_secs(2));
+    assert!(matches!(first, Err(ClientError::Lookup(LookupError::UnknownFrame { .. }))), "{first:?}");
+
+    let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
+    for i in 1..=5 {
+        let t = StampedTransform::new("odom", "base", Stamp::from_nanos(i), Se2::new(i as f64, 0.0, 0.0));
+        publisher.send(&t).unwrap();
+        let pose = stream.wait_next(Duration::from_secs(2)).expect("the next pose");
+        assert_eq!(pose.stamp, Stamp::from_nanos(i));
+        assert!(pose.transform.approx_eq(&Se2::new(1.0 + i as f64, 0.0, 0.0), 1e-12));
+    }
+    assert_eq!(stream.latest().unwrap().unwrap().stamp, Stamp::from_nanos(5));
+    assert!(
+        matches!(stream.wait_next(Duration::from_millis(100)), Err(ClientError::Timeout { .. })),
+        "no news, no pose"
+    );
+
+    // a second reader of the same pair shares the stream and starts from the current pose
+    let mut other = client.stream("map", "base").unwrap();
+    let current = eventually(Duration::from_secs(2), || other.latest().ok().flatten()).unwrap();
+    assert_eq!(current.stamp, Stamp::from_nanos(5));
+
+    // a burst read late: the newest wins, the others are counted as skipped
+    let batch: Vec<_> = (6..=9)
+        .map(|i| StampedTransform::new("odom", "base", Stamp::from_nanos(i), Se2::new(i as f64, 0.0, 0.0)))
+        .collect();
+    for t in &batch {
+        publisher.send(t).unwrap();
+    }
+    let newest = eventually(Duration::from_secs(2), || {
+        stream.latest().ok().flatten().filter(|p| p.stamp == Stamp::from_nanos(9))
+    });
+    assert!(newest.is_some());
+    assert_eq!(
+        stream.skipped() + stream.received(),
+        stream.sequence(),
+        "every pose was read or counted as skipped"
+    );
+    assert!(stream.received() >= 7);
+}
+
+#[test]
+fn wait_for_resolves_when_the_transform_arrives_and_times_out_otherwise() {
+    let daemon = Daemon::start(&unique_root("wait"), &[]);
+    let root = daemon.root.clone();
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_time().build().unwrap();
+    let client = client(&root);
+
+    let timed_out = runtime.block_on(client.wait_for("map", "robot", At::Latest, Duration::from_millis(150)));
+    match timed_out {
+        Err(ClientError::NotAvailable { last, .. }) => {
+            assert!(matches!(*last, ClientError::Lookup(LookupError::UnknownFrame { .. })))
+        }
+        other => panic!("{other:?}"),
+    }
+
+    let publisher = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(200));
+        let mut p = PublisherBuilder::new().service(&root).build().unwrap();
+        p.send(&StampedTransform::new("map", "robot", Stamp::from_nanos(42), Se2::new(3.0, 0.0, 0.0)))
+            .unwrap();
+    });
+    let started = Instant::now();
+    let got = runtime.block_on(client.wait_for("map", "robot", At::Latest, Duration::from_secs(5))).unwrap();
+    assert_eq!(got.stamp, Stamp::from_nanos(42));
+    assert!(started.elapsed() < Duration::from_secs(2));
+    publisher.join().unwrap();
+}
