@@ -92,7 +92,7 @@ impl WireName {
     }
 }
 
-/// A transform as `x, y, cos θ, sin θ`: exactly the bits of an [`Se2`].
+/// A transform as `x, y, cos θ, sin θ, θ`: exactly the bits of an [`Se2`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("frametree::wire::Pose.v1")]
@@ -105,31 +105,39 @@ pub struct WirePose {
     pub cos: f64,
     /// sin θ.
     pub sin: f64,
+    /// θ in (-π, π].
+    pub theta: f64,
 }
 
 impl From<&Se2> for WirePose {
     fn from(t: &Se2) -> WirePose {
-        WirePose { x: t.x(), y: t.y(), cos: t.cos(), sin: t.sin() }
+        WirePose { x: t.x(), y: t.y(), cos: t.cos(), sin: t.sin(), theta: t.theta() }
     }
 }
 
 impl WirePose {
-    /// The transform, if its numbers are finite and `(cos, sin)` is a unit vector (to 1e-6;
-    /// it is renormalised).
+    /// The transform, if its numbers are finite, `(cos, sin)` is a unit vector (to 1e-6) and
+    /// θ is its angle (to 1e-9).
     pub fn decode(&self) -> Result<Se2, WireError> {
-        let finite = [self.x, self.y, self.cos, self.sin].iter().all(|v| v.is_finite());
+        let finite = [self.x, self.y, self.cos, self.sin, self.theta].iter().all(|v| v.is_finite());
         let norm = self.cos.hypot(self.sin);
-        if !finite || (norm - 1.0).abs() > 1e-6 {
+        if !finite
+            || (norm - 1.0).abs() > 1e-6
+            || self.theta <= -std::f64::consts::PI
+            || self.theta > std::f64::consts::PI
+        {
             return Err(WireError::BadNumber);
         }
-        if norm == 1.0 {
-            // Keep the exact bits the sender had.
-            return Ok(Se2::from_isometry(nalgebra::Isometry2::from_parts(
-                nalgebra::Translation2::new(self.x, self.y),
-                nalgebra::Unit::new_unchecked(nalgebra::Complex::new(self.cos, self.sin)),
-            )));
+        let t = Se2::from_cos_sin(self.x, self.y, self.cos, self.sin);
+        let off = (t.theta() - self.theta).abs();
+        if off > 1e-9 && (std::f64::consts::TAU - off) > 1e-9 {
+            return Err(WireError::BadNumber);
         }
-        Ok(Se2::from_cos_sin(self.x, self.y, self.cos, self.sin))
+        if (norm - 1.0).abs() <= 1e-12 {
+            // Unit to rounding: keep the exact bits the sender had.
+            return Ok(Se2::from_parts_unchecked(self.x, self.y, self.cos, self.sin, self.theta));
+        }
+        Ok(t)
     }
 }
 
@@ -755,10 +763,12 @@ mod tests {
         assert_eq!(lookup_error(&reply), Err(WireError::NotUtf8));
         reply.status = 200;
         assert!(matches!(lookup_error(&reply), Err(WireError::UnknownCode { what: "status", code: 200 })));
-        let pose = WirePose { x: f64::NAN, y: 0.0, cos: 1.0, sin: 0.0 };
+        let pose = WirePose { x: f64::NAN, y: 0.0, cos: 1.0, sin: 0.0, theta: 0.0 };
         assert_eq!(pose.decode(), Err(WireError::BadNumber));
-        let pose = WirePose { x: 0.0, y: 0.0, cos: 3.0, sin: 0.0 };
+        let pose = WirePose { x: 0.0, y: 0.0, cos: 3.0, sin: 0.0, theta: 0.0 };
         assert_eq!(pose.decode(), Err(WireError::BadNumber));
+        let pose = WirePose { x: 0.0, y: 0.0, cos: 1.0, sin: 0.0, theta: 0.5 };
+        assert_eq!(pose.decode(), Err(WireError::BadNumber), "an angle that is not the rotation's");
         assert!(RequestKind::decode(0).is_err() && RequestKind::decode(99).is_err());
         assert!(WireAt { kind: 2, reserved: [0; 7], stamp_ns: 0 }.decode().is_err());
     }

@@ -29,6 +29,8 @@ pub enum Effect {
     },
     /// A stream was opened for the first time: create its ports.
     NewStream(u64),
+    /// A client joined an open stream (and has subscribed): hand it the current pose.
+    JoinStream(u64),
 }
 
 /// The answer to one request.
@@ -109,7 +111,7 @@ fn answer(ctx: &mut Context<'_>, req: &Request) -> Result<Answer, WireError> {
             }
             match ctx.streams.open(target, source) {
                 Ok((id, new)) => {
-                    let effect = if new { Effect::NewStream(id) } else { Effect::None };
+                    let effect = if new { Effect::NewStream(id) } else { Effect::JoinStream(id) };
                     Answer { effect, ..Answer::reply(Reply::ok(id)) }
                 }
                 Err(_) => Answer::reply(Reply::status(Status::Exhausted)),
@@ -347,7 +349,7 @@ mod tests {
         let id = a.reply.value;
         assert_eq!(a.effect, Effect::NewStream(id));
         let again = f.handle(&req);
-        assert_eq!((again.reply.value, again.effect), (id, Effect::None));
+        assert_eq!((again.reply.value, again.effect), (id, Effect::JoinStream(id)));
         (req.target, req.source) = (WireName::new("base"), WireName::new("odom"));
         assert_eq!(status(&f.handle(&req)), Status::Ok);
         (req.target, req.source) = (WireName::new("a"), WireName::new("b"));

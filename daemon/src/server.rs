@@ -21,11 +21,12 @@ use frametree::wire::{
 };
 use frametree::{Buffer, BufferConfig, FrameName, LinkKind, StampedTransform};
 use iceoryx2::node::Node;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server as RpcServer;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
@@ -215,7 +216,12 @@ impl Server {
                 continue;
             }
             let wait = next_housekeeping.saturating_duration_since(now).min(Duration::from_millis(100));
-            self.io.woken.timed_wait(|_| {}, wait).map_err(|e| ipc("waiting for work")(&e))?;
+            match self.io.woken.timed_wait(|_| {}, wait) {
+                Ok(_) => {}
+                // A signal interrupted the wait: the loop condition decides.
+                Err(ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(ipc("waiting for work")(&e)),
+            }
             idle_since = None;
         }
         self.core.save_statics();
@@ -352,6 +358,9 @@ impl Core {
                 }
             };
             answered += 1;
+            // Updates sent before this request are applied before it is answered, so a
+            // publisher's flush (or a client in the same process) sees its own updates.
+            self.drain_updates(io);
             let req = *active.payload();
             let mut ctx = Context { buffer: &self.buffer, stats: &self.stats, streams: &mut self.streams };
             let mut answer = handler::handle(&mut ctx, &req);
@@ -374,6 +383,13 @@ impl Core {
                 Effect::NewStream(id) => {
                     if !self.create_stream(io, *id) {
                         answer.reply = Reply::status(Status::Exhausted);
+                    }
+                }
+                Effect::JoinStream(id) => {
+                    // Deliver the stream's history (its current pose) to the new subscriber.
+                    if let Some(ports) = self.stream_ports.get(id) {
+                        let _ = ports.publisher.update_connections();
+                        let _ = ports.wake.notify();
                     }
                 }
             }

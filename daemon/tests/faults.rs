@@ -15,6 +15,7 @@ use frametree::wire::{
     WireTransform, kind,
 };
 use frametree::{At, Se2, Stamp, StampedTransform};
+use iceoryx2::node::{NodeState, NodeView};
 use iceoryx2::prelude::*;
 
 #[test]
@@ -92,9 +93,20 @@ fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
     child.kill().unwrap();
     child.wait().unwrap();
 
-    let cleaned =
-        eventually(Duration::from_secs(5), || client.stats().ok().filter(|(s, _)| s.dead_nodes_cleaned >= 1));
-    assert!(cleaned.is_some(), "the daemon removed the dead publisher's resources");
+    // Whoever runs a cleanup first (the daemon's housekeeping, or any process creating an
+    // iceoryx2 node, as parallel tests do) removes the dead publisher's resources.
+    let pid = child.id();
+    let gone = eventually(Duration::from_secs(5), || {
+        let mut listed = false;
+        let _ = Node::<ipc::Service>::list(&names::config(), |state| {
+            if let NodeState::Dead(view) = &state {
+                listed |= view.details().as_ref().is_some_and(|d| d.process_id().value() as u32 == pid);
+            }
+            CallbackProgression::Continue
+        });
+        (!listed).then_some(())
+    });
+    assert!(gone.is_some(), "the dead publisher's node was cleaned up");
     // and it keeps serving: lookups, and a new publisher gets a slot
     let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
     publisher

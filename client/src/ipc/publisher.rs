@@ -16,7 +16,8 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
-use super::error::PublisherError;
+use super::client::{Client, ClientBuilder};
+use super::error::{ClientError, PublisherError};
 use super::names::{self, Names};
 use crate::stamped::StampedTransform;
 use crate::wire::{self, PROTOCOL_VERSION, UpdateHeader, WireTransform};
@@ -69,7 +70,16 @@ impl PublisherBuilder {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| transport(format!("cannot create an iceoryx2 node: {e:?}")))?;
-        Ok(Publisher { names, node, timeout: self.timeout, id: names::random_id(), seq: 0, connection: None })
+        Ok(Publisher {
+            names,
+            node,
+            timeout: self.timeout,
+            id: names::random_id(),
+            seq: 0,
+            connection: None,
+            unflushed: false,
+            flusher: None,
+        })
     }
 }
 
@@ -97,6 +107,18 @@ pub struct Publisher {
     id: u64,
     seq: u64,
     connection: Option<Connection>,
+    /// Batches were sent since the last flush.
+    unflushed: bool,
+    /// The client a flush makes its round trip with.
+    flusher: Option<Client>,
+}
+
+impl Drop for Publisher {
+    /// Waits (for at most the publisher's timeout) until the daemon has applied what was sent:
+    /// iceoryx2 drops the samples a subscriber has not taken yet when their publisher goes.
+    fn drop(&mut self) {
+        let _ = self.flush();
+    }
 }
 
 impl std::fmt::Debug for Publisher {
@@ -160,6 +182,36 @@ impl Publisher {
         self.send_kind(batch, wire::kind::STATIC)
     }
 
+    /// Waits until the daemon has applied every batch sent so far (one round trip; the daemon
+    /// applies the updates sent before a request before it answers it). A publisher that is
+    /// dropped flushes by itself; call this to know that it worked.
+    ///
+    /// # Errors
+    /// [`PublisherError::DaemonUnavailable`] when the daemon is gone (what was not applied yet
+    /// is lost), [`PublisherError::Transport`] otherwise.
+    pub fn flush(&mut self) -> Result<(), PublisherError> {
+        if !self.unflushed {
+            return Ok(());
+        }
+        let root = self.names.root().to_owned();
+        if self.flusher.is_none() {
+            let client = ClientBuilder::new().service(&root).timeout(self.timeout).build();
+            self.flusher = Some(
+                client
+                    .map_err(|e| PublisherError::Transport { root: root.clone(), detail: e.to_string() })?,
+            );
+        }
+        let client = self.flusher.as_ref().expect("made above");
+        client.hello().map_err(|e| match e {
+            ClientError::DaemonUnavailable { .. } | ClientError::Timeout { .. } => {
+                PublisherError::DaemonUnavailable { root }
+            }
+            other => PublisherError::Transport { root, detail: other.to_string() },
+        })?;
+        self.unflushed = false;
+        Ok(())
+    }
+
     fn send_kind(&mut self, batch: &[StampedTransform], kind: u8) -> Result<(), PublisherError> {
         if batch.is_empty() {
             return Ok(());
@@ -204,6 +256,7 @@ impl Publisher {
             Err(e) => return Err(transport("cannot send", &e)),
         }
         self.seq += 1;
+        self.unflushed = true;
         // A lost wake-up only costs latency: the daemon also wakes on its own interval.
         let _ = conn.wake_daemon.notify();
         Ok(())

@@ -119,6 +119,10 @@ impl PoseStream {
             .open()
             .map_err(|e| transport("cannot open the stream's event", &e))?;
         let wake = wake_service.listener_builder().create().map_err(|e| transport("cannot listen", &e))?;
+        // Subscribed: ask again, so the daemon hands this subscriber the current pose.
+        if self.client.open_stream(&self.target, &self.source)? != id {
+            return Err(ClientError::protocol(root, "the daemon restarted while the stream was opened"));
+        }
         Ok(Ports { service, subscriber, _wake_service: wake_service, wake })
     }
 
