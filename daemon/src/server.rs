@@ -212,7 +212,8 @@ impl Server {
             }
             let idle = *idle_since.get_or_insert(now);
             if now.duration_since(idle) < self.spin {
-                std::hint::spin_loop();
+                // Yield rather than burn the core: a client on this core may be the one to serve.
+                std::thread::yield_now();
                 continue;
             }
             let wait = next_housekeeping.saturating_duration_since(now).min(Duration::from_millis(100));

@@ -492,7 +492,8 @@ impl Client {
                 return Err(ClientError::Timeout { root: root.to_owned(), after: self.inner.timeout });
             }
             if now < spin_until {
-                std::hint::spin_loop();
+                // Yield rather than burn the core: on a busy host the daemon may need this one.
+                std::thread::yield_now();
                 continue;
             }
             let wait = (deadline - now).min(Duration::from_millis(20));
