@@ -196,6 +196,7 @@ fn wait_for_resolves_when_the_transform_arrives_and_times_out_otherwise() {
     let root = daemon.root.clone();
     let runtime = tokio::runtime::Builder::new_current_thread().enable_time().build().unwrap();
     let client = client(&root);
+    client.hello().expect("connected before the clock starts");
 
     let timed_out = runtime.block_on(client.wait_for("map", "robot", At::Latest, Duration::from_millis(150)));
     match timed_out {
