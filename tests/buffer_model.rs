@@ -62,11 +62,11 @@ impl Model {
                     Link::Dynamic(s) => s,
                     Link::Empty | Link::Static(..) => Vec::new(),
                 };
-                if let Some(newest) = samples.last().map(|s| s.0) {
-                    if stamp < newest - WINDOW {
-                        *link = Link::Dynamic(samples);
-                        return Err(());
-                    }
+                if let Some(newest) = samples.last().map(|s| s.0)
+                    && stamp < newest - WINDOW
+                {
+                    *link = Link::Dynamic(samples);
+                    return Err(());
                 }
                 samples.retain(|s| s.0 != stamp);
                 samples.push((stamp, parent, value));

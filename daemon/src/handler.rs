@@ -359,6 +359,23 @@ mod tests {
     }
 
     #[test]
+    fn a_loop_in_old_history_is_a_lookup_loop_status() {
+        let mut f = Fixture::new();
+        let put = |p: &str, c: &str, t: i64| {
+            f.buffer.insert(StampedTransform::new(p, c, Stamp::from_nanos(t), Se2::identity())).unwrap()
+        };
+        // b under a, re-parented under c; a under b; then an old sample of b under a.
+        put("a", "b", 10);
+        put("c", "b", 30);
+        put("b", "a", 10);
+        put("b", "a", 30);
+        put("a", "b", 20);
+        let a = f.handle(&lookup("c", "a", At::Stamp(Stamp::from_nanos(25))));
+        assert_eq!(status(&a), Status::LookupLoop);
+        assert!(matches!(wire::lookup_error(&a.reply).unwrap(), Decoded::Failed(LookupError::Loop { .. })));
+    }
+
+    #[test]
     fn introspection_lists_links_and_counters() {
         let mut f = Fixture::new();
         let a = f.handle(&Request::new(RequestKind::Links, 1));

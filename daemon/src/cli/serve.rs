@@ -28,6 +28,15 @@ pub struct ServeArgs {
     /// Most samples kept per link.
     #[arg(long, default_value_t = 16_384, value_name = "N")]
     max_samples: usize,
+    /// Clients the services are made for.
+    #[arg(long, default_value_t = 128, value_name = "N")]
+    max_clients: usize,
+    /// Publishers the services are made for.
+    #[arg(long, default_value_t = 64, value_name = "N")]
+    max_publishers: usize,
+    /// Pose streams open at once.
+    #[arg(long, default_value_t = 256, value_name = "N")]
+    max_streams: usize,
 }
 
 /// Runs the daemon until SIGINT or SIGTERM.
@@ -43,6 +52,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     opts.buffer.max_samples_per_link = args.max_samples.max(1);
     opts.state = args.state;
     opts.spin = Duration::from_micros(args.spin_us);
+    opts.limits.clients = args.max_clients.max(1);
+    opts.limits.publishers = args.max_publishers.max(1);
+    opts.limits.streams = args.max_streams.max(1);
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))
