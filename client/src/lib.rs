@@ -9,6 +9,7 @@
 //! - [`Stamp`] and [`At`]: time in nanoseconds, and what a lookup asks for (`At::Latest` is
 //!   tf2's "time 0").
 //! - [`Buffer`]: the in-process frame tree; lock-free for readers, `Send + Sync`.
+//! - [`odometry`]: differential-drive kinematics and an exact odometry integrator.
 //! - [`ipc`]: the daemon's [`ipc::Client`] and [`ipc::Publisher`] over iceoryx2 shared memory;
 //!   [`TransformSource`] is what a `Buffer` and a `Client` have in common.
 //!
@@ -39,6 +40,7 @@ mod buffer;
 mod error;
 pub mod frame;
 pub mod ipc;
+pub mod odometry;
 mod se2;
 mod source;
 mod stamped;
