@@ -213,7 +213,8 @@ impl Odometry {
     /// # Errors
     /// [`OdometryError::NonFinite`]; the pose is then unchanged.
     pub fn update_wheels(&mut self, d_left: f64, d_right: f64) -> Result<(), OdometryError> {
-        let (d_left, d_right) = (finite("left wheel increment", d_left)?, finite("right wheel increment", d_right)?);
+        let (d_left, d_right) =
+            (finite("left wheel increment", d_left)?, finite("right wheel increment", d_right)?);
         let (ds, dtheta) = self.drive.body_velocity(d_left, d_right);
         self.step(ds, dtheta);
         self.velocity = None;
@@ -285,7 +286,10 @@ mod tests {
 
     #[test]
     fn bad_inputs_change_nothing() {
-        assert!(matches!(DiffDrive::new(0.0, 1.0), Err(OdometryError::BadGeometry { what: "wheel radius", .. })));
+        assert!(matches!(
+            DiffDrive::new(0.0, 1.0),
+            Err(OdometryError::BadGeometry { what: "wheel radius", .. })
+        ));
         assert!(DiffDrive::new(0.1, f64::NAN).is_err());
         assert!(DiffDrive::new(-0.1, 0.5).is_err());
         let mut o = Odometry::new(DiffDrive::new(0.1, 0.5).unwrap());
@@ -298,7 +302,11 @@ mod tests {
         assert!(o.update_wheels_over(1.0, 1.0, f64::NAN).is_err());
         assert!(o.reset(Se2::new(f64::NAN, 0.0, 0.0)).is_err());
         assert_eq!(o.pose(), before);
-        assert!(Encoders::new(0, 16).is_err() && Encoders::new(100, 1).is_err() && Encoders::new(100, 65).is_err());
+        assert!(
+            Encoders::new(0, 16).is_err()
+                && Encoders::new(100, 1).is_err()
+                && Encoders::new(100, 65).is_err()
+        );
     }
 
     #[test]

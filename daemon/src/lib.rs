@@ -4,11 +4,13 @@
 //! `frametree` binary).
 
 pub mod cli;
+pub mod feed;
 pub mod handler;
 pub mod logging;
 pub mod persist;
 pub mod server;
 pub mod stats;
 pub mod streams;
+pub mod svg;
 
 pub use server::{ServeError, ServeOptions, Server};

@@ -1,6 +1,8 @@
 //! The subcommands of the `frametree` binary: their arguments (clap) and what each does.
 
+mod demo;
 mod echo;
+mod odometry;
 mod serve;
 mod static_link;
 
@@ -45,6 +47,10 @@ pub enum Command {
     Static(static_link::StaticArgs),
     /// Print the pose of SOURCE in TARGET (tf2_echo's argument order).
     Echo(echo::EchoArgs),
+    /// Integrate wheel motion (CSV or a simulated robot) and publish odom -> base_link.
+    Odometry(odometry::OdometryArgs),
+    /// The whole system in one command: daemon, statics, a simulated robot, a pose stream.
+    Demo(demo::DemoArgs),
 }
 
 /// Runs a subcommand.
@@ -56,5 +62,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Serve(args) => serve::run(args),
         Command::Static(args) => static_link::run(args),
         Command::Echo(args) => echo::run(args),
+        Command::Odometry(args) => odometry::run(args),
+        Command::Demo(args) => demo::run(args),
     }
 }

@@ -1,0 +1,159 @@
+//! A small SVG plot, drawn by frametree itself (no external program): paths in the plane and
+//! frames as axis pairs, on a metric grid, y up.
+
+use std::fmt::Write as _;
+
+use frametree::Se2;
+
+/// A path to draw.
+pub struct Path<'a> {
+    /// Its legend.
+    pub label: &'a str,
+    /// CSS colour.
+    pub color: &'a str,
+    /// The points, metres.
+    pub points: &'a [(f64, f64)],
+}
+
+/// A frame to draw: its origin and axes.
+pub struct Frame<'a> {
+    /// Its name.
+    pub name: &'a str,
+    /// Its pose in the plot's frame.
+    pub pose: Se2,
+}
+
+/// Escapes text for XML.
+pub fn escape(text: &str) -> String {
+    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// The SVG document: `title` on top, every path and frame, scaled to fit.
+pub fn plot(title: &str, paths: &[Path<'_>], frames: &[Frame<'_>]) -> String {
+    let (size, margin) = (640.0, 48.0);
+    let points = paths
+        .iter()
+        .flat_map(|p| p.points.iter().copied())
+        .chain(frames.iter().map(|f| (f.pose.x(), f.pose.y())));
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for (x, y) in points {
+        (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+    }
+    if x0 > x1 {
+        (x0, y0, x1, y1) = (-1.0, -1.0, 1.0, 1.0);
+    }
+    let span = (x1 - x0).max(y1 - y0).max(1e-3) * 1.1;
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let scale = (size - 2.0 * margin) / span;
+    let px = |x: f64| size / 2.0 + (x - cx) * scale;
+    let py = |y: f64| size / 2.0 - (y - cy) * scale;
+    let axis = span / 12.0;
+
+    let mut svg = String::new();
+    let _ = writeln!(svg, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let _ = writeln!(
+        svg,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" viewBox="0 0 {size} {size}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        svg,
+        r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{}</text>"#,
+        size / 2.0,
+        escape(title)
+    );
+    // A grid line every metre (or every tenth of the span, for small plots).
+    let step = if span > 4.0 { 1.0 } else { 10f64.powf(span.log10().floor() - 1.0).max(1e-3) };
+    let mut g = ((cx - span / 2.0) / step).floor() * step;
+    while g <= cx + span / 2.0 {
+        let _ = writeln!(
+            svg,
+            r##"<line x1="{0:.1}" y1="{1}" x2="{0:.1}" y2="{2}" stroke="#eee"/>"##,
+            px(g),
+            margin / 2.0,
+            size - margin / 2.0
+        );
+        g += step;
+    }
+    let mut g = ((cy - span / 2.0) / step).floor() * step;
+    while g <= cy + span / 2.0 {
+        let _ = writeln!(
+            svg,
+            r##"<line x1="{1}" y1="{0:.1}" x2="{2}" y2="{0:.1}" stroke="#eee"/>"##,
+            py(g),
+            margin / 2.0,
+            size - margin / 2.0
+        );
+        g += step;
+    }
+    for (i, path) in paths.iter().enumerate() {
+        let pts: Vec<String> =
+            path.points.iter().map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y))).collect();
+        let _ = writeln!(
+            svg,
+            r#"<polyline fill="none" stroke="{}" stroke-width="2" points="{}"/>"#,
+            escape(path.color),
+            pts.join(" ")
+        );
+        let _ = writeln!(
+            svg,
+            r#"<text x="{}" y="{}" fill="{}">{}</text>"#,
+            margin,
+            size - 12.0 - 16.0 * i as f64,
+            escape(path.color),
+            escape(path.label)
+        );
+    }
+    for frame in frames {
+        let (x, y) = (frame.pose.x(), frame.pose.y());
+        let ex = frame.pose.transform_point(frametree::nalgebra::Point2::new(axis, 0.0));
+        let ey = frame.pose.transform_point(frametree::nalgebra::Point2::new(0.0, axis));
+        let _ = writeln!(
+            svg,
+            r##"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#d22" stroke-width="2"/>"##,
+            px(x),
+            py(y),
+            px(ex.x),
+            py(ex.y)
+        );
+        let _ = writeln!(
+            svg,
+            r##"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#2a2" stroke-width="2"/>"##,
+            px(x),
+            py(y),
+            px(ey.x),
+            py(ey.y)
+        );
+        let _ = writeln!(
+            svg,
+            r#"<text x="{:.1}" y="{:.1}">{}</text>"#,
+            px(x) + 4.0,
+            py(y) + 14.0,
+            escape(frame.name)
+        );
+    }
+    svg.push_str("</svg>\n");
+    svg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_every_frame_and_path_and_escapes_them() {
+        let points = [(0.0, 0.0), (1.0, 1.0), (2.0, 0.0)];
+        let svg = plot(
+            "a <test>",
+            &[Path { label: "laser & co", color: "blue", points: &points }],
+            &[
+                Frame { name: "map", pose: Se2::identity() },
+                Frame { name: "odom", pose: Se2::new(1.0, 0.5, 0.3) },
+            ],
+        );
+        assert!(svg.starts_with("<?xml") && svg.trim_end().ends_with("</svg>"));
+        for text in ["a &lt;test&gt;", "laser &amp; co", ">map<", ">odom<", "<polyline"] {
+            assert!(svg.contains(text), "{text}");
+        }
+    }
+}
