@@ -62,8 +62,13 @@ pub fn plot(title: &str, paths: &[Path<'_>], frames: &[Frame<'_>]) -> String {
         size / 2.0,
         escape(title)
     );
-    // A grid line every metre (or every tenth of the span, for small plots).
-    let step = if span > 4.0 { 1.0 } else { 10f64.powf(span.log10().floor() - 1.0).max(1e-3) };
+    // About ten grid lines, at a round step: 1, 2 or 5 times a power of ten metres.
+    let decade = 10f64.powf((span / 10.0).log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|k| k * decade)
+        .find(|s| span / s <= 12.0)
+        .unwrap_or(10.0 * decade);
     let mut g = ((cx - span / 2.0) / step).floor() * step;
     while g <= cx + span / 2.0 {
         let _ = writeln!(
