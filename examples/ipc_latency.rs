@@ -29,6 +29,12 @@ fn report(what: &str, h: &Histogram<u64>) {
     );
 }
 
+/// Every link of the chain `frames` at stamp `k` × 10 ms.
+fn chain_at(frames: &[String], k: i64, y: f64, theta: f64) -> Vec<StampedTransform> {
+    let stamp = Stamp::from_nanos(k * 10_000_000);
+    frames.windows(2).map(|w| StampedTransform::new(&w[0], &w[1], stamp, Se2::new(1.0, y, theta))).collect()
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let iterations: u64 = std::env::args().nth(1).map(|n| n.parse()).transpose()?.unwrap_or(20_000);
     let root = format!("frametree-latency-{}", std::process::id());
@@ -58,18 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut publisher = PublisherBuilder::new().service(&root).build()?;
     let frames: Vec<String> = (0..=5).map(|i| format!("f{i}")).collect();
     for k in 0..100i64 {
-        let batch: Vec<StampedTransform> = frames
-            .windows(2)
-            .map(|w| {
-                StampedTransform::new(
-                    &w[0],
-                    &w[1],
-                    Stamp::from_nanos(k * 10_000_000),
-                    Se2::new(1.0, 0.1 * k as f64, 0.01 * k as f64),
-                )
-            })
-            .collect();
-        publisher.send_batch(&batch)?;
+        publisher.send_batch(&chain_at(&frames, k, 0.1 * k as f64, 0.01 * k as f64))?;
     }
     publisher.flush()?;
 
@@ -88,17 +83,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut update = Histogram::<u64>::new(3)?;
     for k in 100..100 + iterations.min(20_000) as i64 {
         // The whole chain moves on: the latest common time, and so the pose, changes.
-        let batch: Vec<StampedTransform> = frames
-            .windows(2)
-            .map(|w| {
-                StampedTransform::new(
-                    &w[0],
-                    &w[1],
-                    Stamp::from_nanos(k * 10_000_000),
-                    Se2::new(1.0, 0.1 * k as f64, 0.0),
-                )
-            })
-            .collect();
+        let batch = chain_at(&frames, k, 0.1 * k as f64, 0.0);
         let start = monotonic_ns();
         publisher.send_batch(&batch)?;
         let pose = stream.wait_next(Duration::from_secs(1))?;

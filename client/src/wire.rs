@@ -556,20 +556,17 @@ fn names(list: &[&str]) -> [WireName; 4] {
     out
 }
 
+/// The answer for an invalid frame id (a lookup's or an insert's).
+fn invalid_frame(frame: &str, reason: &FrameIdError) -> Reply {
+    let (detail, n) = frame_id_error_code(reason);
+    Reply { detail, names: names(&[frame]), stamps: [n, 0, 0], ..Reply::status(Status::InvalidFrame) }
+}
+
 /// The answer that carries `error`.
 pub fn encode_lookup_error(error: &LookupError) -> Reply {
     let base = Reply::status(Status::Ok);
     match error {
-        LookupError::InvalidFrame { frame, reason } => {
-            let (detail, n) = frame_id_error_code(reason);
-            Reply {
-                status: Status::InvalidFrame as u8,
-                detail,
-                names: names(&[frame]),
-                stamps: [n, 0, 0],
-                ..base
-            }
-        }
+        LookupError::InvalidFrame { frame, reason } => invalid_frame(frame, reason),
         LookupError::UnknownFrame { frame } => {
             Reply { status: Status::UnknownFrame as u8, names: names(&[frame]), ..base }
         }
@@ -598,16 +595,7 @@ pub fn encode_lookup_error(error: &LookupError) -> Reply {
 pub fn encode_insert_error(error: &InsertError) -> Reply {
     let base = Reply::status(Status::Ok);
     match error {
-        InsertError::InvalidFrame { frame, reason } => {
-            let (detail, n) = frame_id_error_code(reason);
-            Reply {
-                status: Status::InvalidFrame as u8,
-                detail,
-                names: names(&[frame]),
-                stamps: [n, 0, 0],
-                ..base
-            }
-        }
+        InsertError::InvalidFrame { frame, reason } => invalid_frame(frame, reason),
         InsertError::SelfTransform { frame } => {
             Reply { status: Status::SelfTransform as u8, names: names(&[frame]), ..base }
         }

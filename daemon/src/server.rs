@@ -233,12 +233,7 @@ impl Server {
 
 impl Io {
     fn create(names: &Names, limits: &Limits) -> Result<Io, ServeError> {
-        let node = NodeBuilder::new()
-            .name(&NodeName::new("frametree-daemon").map_err(|e| ipc("naming the node")(&e))?)
-            .config(&names::config())
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| ipc("creating the node")(&e))?;
+        let node = names::node("frametree-daemon").map_err(|e| ipc("creating the node")(&e))?;
         let nodes = limits.nodes();
         // The request service allows one server: whoever holds it is the daemon of the root.
         let rpc = node

@@ -98,14 +98,7 @@ impl ClientBuilder {
     /// make a node.
     pub fn build(self) -> Result<Client, ClientError> {
         let names = Names::new(&self.root).map_err(|e| ClientError::protocol(&self.root, e))?;
-        let node = NodeBuilder::new()
-            .name(&NodeName::new("frametree-client").map_err(|e| ClientError::protocol(&self.root, e))?)
-            .config(&names::config())
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| {
-                ClientError::protocol(&self.root, format!("cannot create an iceoryx2 node: {e:?}"))
-            })?;
+        let node = names::node("frametree-client").map_err(|e| ClientError::protocol(&self.root, e))?;
         let inner = Inner {
             names,
             timeout: self.timeout,

@@ -60,6 +60,22 @@ pub fn config() -> Config {
     Config::default()
 }
 
+/// The iceoryx2 node of one frametree process, named `name` (which says what the process is,
+/// in `iceoryx2` node listings), with the shared [`config`] and no signal handling of its own.
+///
+/// # Errors
+/// iceoryx2's error, in words.
+pub fn node(name: &'static str) -> Result<iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>, String> {
+    use iceoryx2::prelude::{NodeBuilder, NodeName, SignalHandlingMode, ipc};
+    let name = NodeName::new(name).map_err(|e| format!("bad node name {name:?}: {e:?}"))?;
+    NodeBuilder::new()
+        .name(&name)
+        .config(&config())
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| format!("cannot create an iceoryx2 node: {e:?}"))
+}
+
 /// The service names under one root.
 #[derive(Clone, Debug)]
 pub struct Names {

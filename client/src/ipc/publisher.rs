@@ -64,12 +64,7 @@ impl PublisherBuilder {
     pub fn build(self) -> Result<Publisher, PublisherError> {
         let transport = |detail: String| PublisherError::Transport { root: self.root.clone(), detail };
         let names = Names::new(&self.root).map_err(|e| transport(e.to_string()))?;
-        let node = NodeBuilder::new()
-            .name(&NodeName::new("frametree-publisher").map_err(|e| transport(format!("{e:?}")))?)
-            .config(&names::config())
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| transport(format!("cannot create an iceoryx2 node: {e:?}")))?;
+        let node = names::node("frametree-publisher").map_err(transport)?;
         Ok(Publisher {
             names,
             node,

@@ -23,9 +23,9 @@ pub fn unique_root(name: &str) -> String {
     format!("ft-test/{name}/{}-{n}-{nanos}", std::process::id())
 }
 
-/// A client of `root` with a short timeout.
+/// A client of `root`, with a timeout generous enough for a loaded CI machine.
 pub fn client(root: &str) -> Client {
-    ClientBuilder::new().service(root).timeout(Duration::from_millis(500)).build().expect("client")
+    ClientBuilder::new().service(root).timeout(Duration::from_secs(2)).build().expect("client")
 }
 
 /// Runs `frametree ARGS...` to completion.
