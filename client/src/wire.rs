@@ -267,6 +267,9 @@ pub enum RequestKind {
     OpenStream = 7,
     /// The daemon's counters.
     Stats = 8,
+    /// The frames of `lookup(target, source, target_at)`'s path (one record each, in
+    /// `link.transform.child`), from the source to the target.
+    Chain = 9,
 }
 
 impl RequestKind {
@@ -281,6 +284,7 @@ impl RequestKind {
             6 => RequestKind::Insert,
             7 => RequestKind::OpenStream,
             8 => RequestKind::Stats,
+            9 => RequestKind::Chain,
             code => return Err(WireError::UnknownCode { what: "request kind", code }),
         })
     }
@@ -440,6 +444,10 @@ pub struct LinkRecord {
     pub rate_hz: f64,
     /// When the daemon last received an update of this link (`CLOCK_REALTIME` ns), 0 never.
     pub received_ns: i64,
+    /// Mean delay (arrival − stamp) of its updates over the last window, ns.
+    pub delay_avg_ns: i64,
+    /// Largest delay over the last window, ns.
+    pub delay_max_ns: i64,
 }
 
 /// One element of an answer: which parts are filled depends on the request (`Lookup`: the

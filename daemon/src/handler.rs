@@ -89,6 +89,26 @@ fn answer(ctx: &mut Context<'_>, req: &Request) -> Result<Answer, WireError> {
             Answer::reply(Reply::ok(u64::from(buffer.can_lookup(target, source, at))))
         }
         RequestKind::Links => links(ctx),
+        RequestKind::Chain => {
+            let (target, source, at) = (req.target.decode()?, req.source.decode()?, req.target_at.decode()?);
+            match buffer.chain(target, source, at) {
+                Ok(frames) => {
+                    let records: SmallVec<[Record; 1]> = frames
+                        .iter()
+                        .map(|f| {
+                            let transform =
+                                WireTransform { child: WireName::new(f), ..WireTransform::default() };
+                            Record {
+                                link: LinkRecord { transform, ..LinkRecord::default() },
+                                ..Record::default()
+                            }
+                        })
+                        .collect();
+                    Answer { reply: Reply::ok(records.len() as u64), records, effect: Effect::None }
+                }
+                Err(e) => Answer::reply(wire::encode_lookup_error(&e)),
+            }
+        }
         RequestKind::Insert => {
             let t = req.transform.decode()?;
             let is_static = req.transform.is_static()?;
@@ -174,6 +194,8 @@ fn links(ctx: &Context<'_>) -> Answer {
                 publisher_id: feed.map_or(0, |f| f.publisher_id),
                 rate_hz: feed.map_or(0.0, |f| f.rate_hz),
                 received_ns: feed.map_or(0, |f| f.received_ns),
+                delay_avg_ns: feed.map_or(0, |f| f.delay_avg_ns),
+                delay_max_ns: feed.map_or(0, |f| f.delay_max_ns),
             };
             Record { link, ..Record::default() }
         })
@@ -387,6 +409,11 @@ mod tests {
         assert_eq!(s.records.len(), 1);
         let hello = f.handle(&Request::new(RequestKind::Hello, 1));
         assert_eq!((status(&hello), hello.reply.value), (Status::Ok, u64::from(PROTOCOL_VERSION)));
+        let mut chain = lookup("odom", "base", At::Latest);
+        chain.kind = RequestKind::Chain as u8;
+        let c = f.handle(&chain);
+        let names: Vec<&str> = c.records.iter().map(|r| r.link.transform.child.decode().unwrap()).collect();
+        assert_eq!(names, ["base", "odom"]);
         let mut can = lookup("odom", "base", At::Latest);
         can.kind = RequestKind::CanLookup as u8;
         assert_eq!(f.handle(&can).reply.value, 1);

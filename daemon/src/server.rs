@@ -327,7 +327,7 @@ impl Core {
             for record in batch {
                 match store(&self.buffer, record) {
                     Ok((child, is_static)) => {
-                        self.stats.on_stored(&child, header.publisher_id, now, wall);
+                        self.stats.on_stored(&child, header.publisher_id, record.stamp_ns, now, wall);
                         self.streams.changed(&child, header.sent_ns);
                         self.statics_dirty |= is_static;
                     }

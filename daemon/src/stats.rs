@@ -29,8 +29,29 @@ pub struct Feed {
     pub rate_hz: f64,
     /// When the newest update arrived (system clock, ns).
     pub received_ns: i64,
+    /// Mean delay (arrival − stamp) over the last full window, ns.
+    pub delay_avg_ns: i64,
+    /// Largest delay over the last full window, ns.
+    pub delay_max_ns: i64,
     window_start: Instant,
     window_count: u64,
+    window_delay_sum: i128,
+    window_delay_max: i64,
+}
+
+impl Feed {
+    fn close_window(&mut self, now: Instant) {
+        let elapsed = now.duration_since(self.window_start);
+        self.rate_hz = self.window_count as f64 / elapsed.as_secs_f64();
+        if self.window_count > 0 {
+            self.delay_avg_ns = (self.window_delay_sum / i128::from(self.window_count)) as i64;
+            self.delay_max_ns = self.window_delay_max;
+        }
+        self.window_start = now;
+        self.window_count = 0;
+        self.window_delay_sum = 0;
+        self.window_delay_max = i64::MIN;
+    }
 }
 
 /// Every counter of the daemon.
@@ -91,41 +112,44 @@ impl Stats {
         }
     }
 
-    /// Counts an update of `child` that the buffer stored.
-    pub fn on_stored(&mut self, child: &str, publisher_id: u64, now: Instant, wall_ns: i64) {
-        match self.feeds.get_mut(child) {
-            Some(feed) => {
-                feed.publisher_id = publisher_id;
-                feed.received_ns = wall_ns;
-                feed.window_count += 1;
-                let elapsed = now.duration_since(feed.window_start);
-                if elapsed >= RATE_WINDOW {
-                    feed.rate_hz = feed.window_count as f64 / elapsed.as_secs_f64();
-                    feed.window_start = now;
-                    feed.window_count = 0;
-                }
-            }
+    /// Counts an update of `child`, stamped `stamp_ns`, that the buffer stored at `now`
+    /// (`wall_ns` on the system clock: the delay is `wall_ns − stamp_ns`, meaningful when the
+    /// publisher stamps with the system clock).
+    pub fn on_stored(&mut self, child: &str, publisher_id: u64, stamp_ns: i64, now: Instant, wall_ns: i64) {
+        let delay = wall_ns.saturating_sub(stamp_ns);
+        let feed = match self.feeds.get_mut(child) {
+            Some(feed) => feed,
             None => {
                 let feed = Feed {
                     publisher_id,
                     rate_hz: 0.0,
                     received_ns: wall_ns,
+                    delay_avg_ns: delay,
+                    delay_max_ns: delay,
                     window_start: now,
                     window_count: 0,
+                    window_delay_sum: 0,
+                    window_delay_max: i64::MIN,
                 };
                 self.feeds.insert(FrameName::new(child), feed);
+                return;
             }
+        };
+        feed.publisher_id = publisher_id;
+        feed.received_ns = wall_ns;
+        feed.window_count += 1;
+        feed.window_delay_sum += i128::from(delay);
+        feed.window_delay_max = feed.window_delay_max.max(delay);
+        if now.duration_since(feed.window_start) >= RATE_WINDOW {
+            feed.close_window(now);
         }
     }
 
     /// Ages the rates of links that stopped: a link silent for a whole window reports 0 Hz.
     pub fn tick(&mut self, now: Instant) {
         for feed in self.feeds.values_mut() {
-            let elapsed = now.duration_since(feed.window_start);
-            if elapsed >= 2 * RATE_WINDOW {
-                feed.rate_hz = feed.window_count as f64 / elapsed.as_secs_f64();
-                feed.window_start = now;
-                feed.window_count = 0;
+            if now.duration_since(feed.window_start) >= 2 * RATE_WINDOW {
+                feed.close_window(now);
             }
         }
     }
@@ -203,10 +227,11 @@ mod tests {
         let mut s = Stats::default();
         let t0 = Instant::now();
         for i in 0..=100 {
-            s.on_stored("base", 3, t0 + Duration::from_millis(10 * i), 0);
+            s.on_stored("base", 3, 0, t0 + Duration::from_millis(10 * i), 5_000 + i as i64 * 10);
         }
         let feed = s.feed("base").unwrap();
         assert!((feed.rate_hz - 100.0).abs() < 1.0, "{}", feed.rate_hz);
+        assert_eq!((feed.delay_avg_ns, feed.delay_max_ns), (5_505, 6_000), "delays of updates 1..=100");
         s.tick(t0 + Duration::from_secs(4));
         assert_eq!(s.feed("base").unwrap().rate_hz, 0.0, "a silent link reports 0 Hz");
     }

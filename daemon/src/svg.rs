@@ -141,6 +141,103 @@ pub fn plot(title: &str, paths: &[Path<'_>], frames: &[Frame<'_>]) -> String {
     svg
 }
 
+/// A frame of a tree picture.
+pub struct Node<'a> {
+    /// Its name.
+    pub name: &'a str,
+    /// Its parent's name (`None` for a root).
+    pub parent: Option<&'a str>,
+    /// A short note under the name (kind, rate).
+    pub note: String,
+}
+
+/// A picture of a frame tree: roots on top, children below their parent, leaves side by side.
+pub fn tree(title: &str, nodes: &[Node<'_>]) -> String {
+    // Lay out depth first: a leaf takes the next column, a parent sits over its children.
+    let mut pos = vec![(0.0f64, 0usize); nodes.len()];
+    let mut next_leaf = 0.0;
+    fn place(
+        i: usize,
+        depth: usize,
+        nodes: &[Node<'_>],
+        children: &dyn Fn(&str) -> Vec<usize>,
+        pos: &mut [(f64, usize)],
+        next_leaf: &mut f64,
+    ) {
+        let kids = children(nodes[i].name);
+        if kids.is_empty() || depth > nodes.len() {
+            pos[i] = (*next_leaf, depth);
+            *next_leaf += 1.0;
+            return;
+        }
+        for &k in &kids {
+            place(k, depth + 1, nodes, children, pos, next_leaf);
+        }
+        let mean = kids.iter().map(|&k| pos[k].0).sum::<f64>() / kids.len() as f64;
+        pos[i] = (mean, depth);
+    }
+    let list = |p: &str| {
+        nodes.iter().enumerate().filter(|(_, n)| n.parent == Some(p)).map(|(i, _)| i).collect::<Vec<_>>()
+    };
+    for (i, _) in nodes.iter().enumerate().filter(|(_, n)| n.parent.is_none()) {
+        place(i, 0, nodes, &list, &mut pos, &mut next_leaf);
+    }
+    let (col, row, margin) = (150.0, 90.0, 40.0);
+    let depth = pos.iter().map(|p| p.1).max().unwrap_or(0) as f64;
+    let (width, height) =
+        ((next_leaf.max(1.0)) * col + 2.0 * margin, (depth + 1.0) * row + 2.0 * margin + 20.0);
+    let at = |i: usize| (margin + col / 2.0 + pos[i].0 * col, margin + 40.0 + pos[i].1 as f64 * row);
+
+    let mut svg = String::new();
+    let _ = writeln!(svg, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let _ = writeln!(
+        svg,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="13">"#
+    );
+    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        svg,
+        r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{}</text>"#,
+        width / 2.0,
+        escape(title)
+    );
+    for (i, n) in nodes.iter().enumerate() {
+        if let Some(p) = n.parent.and_then(|p| nodes.iter().position(|m| m.name == p)) {
+            let ((x1, y1), (x2, y2)) = (at(p), at(i));
+            let _ = writeln!(
+                svg,
+                r##"<line x1="{x1:.1}" y1="{:.1}" x2="{x2:.1}" y2="{:.1}" stroke="#888"/>"##,
+                y1 + 18.0,
+                y2 - 18.0
+            );
+        }
+    }
+    for (i, n) in nodes.iter().enumerate() {
+        let (x, y) = at(i);
+        let _ = writeln!(
+            svg,
+            r##"<rect x="{:.1}" y="{:.1}" width="{}" height="36" rx="6" fill="#eef4fb" stroke="#1f77b4"/>"##,
+            x - col / 2.0 + 8.0,
+            y - 18.0,
+            col - 16.0
+        );
+        let _ = writeln!(
+            svg,
+            r#"<text x="{x:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
+            y - 2.0,
+            escape(n.name)
+        );
+        let _ = writeln!(
+            svg,
+            r##"<text x="{x:.1}" y="{:.1}" text-anchor="middle" font-size="10" fill="#555">{}</text>"##,
+            y + 12.0,
+            escape(&n.note)
+        );
+    }
+    svg.push_str("</svg>\n");
+    svg
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -160,5 +257,20 @@ mod tests {
         for text in ["a &lt;test&gt;", "laser &amp; co", ">map<", ">odom<", "<polyline"] {
             assert!(svg.contains(text), "{text}");
         }
+    }
+
+    #[test]
+    fn a_tree_names_every_frame_and_draws_every_link() {
+        let nodes = [
+            Node { name: "map", parent: None, note: "root".into() },
+            Node { name: "odom", parent: Some("map"), note: "static".into() },
+            Node { name: "base", parent: Some("odom"), note: "50 Hz".into() },
+            Node { name: "dock", parent: Some("map"), note: "static".into() },
+        ];
+        let svg = tree("t", &nodes);
+        for name in [">map<", ">odom<", ">base<", ">dock<", ">50 Hz<"] {
+            assert!(svg.contains(name), "{name}");
+        }
+        assert_eq!(svg.matches("<line").count(), 3);
     }
 }

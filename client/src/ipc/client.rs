@@ -274,6 +274,24 @@ impl Client {
         })
     }
 
+    /// The frames the lookup from `source` to `target` at `at` passes through, as
+    /// [`Buffer::chain`](crate::Buffer::chain) gives them.
+    ///
+    /// # Errors
+    /// [`ClientError::Lookup`] with the buffer's error, or a transport error.
+    pub fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, ClientError> {
+        validate_lookup(&[target, source])?;
+        let mut req = Request::new(RequestKind::Chain, self.inner.id);
+        (req.target, req.source, req.target_at) = (WireName::new(target), WireName::new(source), at.into());
+        self.call(req, |reply, records| {
+            self.lookup_outcome(reply, "chain")?;
+            records
+                .iter()
+                .map(|r| r.link.transform.child.decode().map(str::to_owned).map_err(|e| self.wire_error(e)))
+                .collect()
+        })
+    }
+
     /// The daemon's counters, and each publisher's.
     ///
     /// # Errors
@@ -568,6 +586,8 @@ impl Client {
             publisher_id: l.publisher_id,
             rate_hz: l.rate_hz,
             received: (l.received_ns != 0).then(|| Stamp::from_nanos(l.received_ns)),
+            delay_avg_ns: l.delay_avg_ns,
+            delay_max_ns: l.delay_max_ns,
         })
     }
 }
@@ -583,6 +603,10 @@ pub struct LinkStats {
     pub rate_hz: f64,
     /// When the daemon last received an update of it (system clock).
     pub received: Option<Stamp>,
+    /// Mean delay (arrival − stamp) of its updates over the daemon's last window, ns.
+    pub delay_avg_ns: i64,
+    /// Largest delay over that window, ns.
+    pub delay_max_ns: i64,
 }
 
 /// The same checks `Buffer::lookup` makes first, so bad ids never cost a round trip.

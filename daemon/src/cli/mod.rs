@@ -2,6 +2,7 @@
 
 mod demo;
 mod echo;
+mod frames;
 mod odometry;
 mod serve;
 mod static_link;
@@ -47,6 +48,8 @@ pub enum Command {
     Static(static_link::StaticArgs),
     /// Print the pose of SOURCE in TARGET (tf2_echo's argument order).
     Echo(echo::EchoArgs),
+    /// Show the frame tree: text, --json, --dot, or --svg FILE.
+    Frames(frames::FramesArgs),
     /// Integrate wheel motion (CSV or a simulated robot) and publish odom -> base_link.
     Odometry(odometry::OdometryArgs),
     /// The whole system in one command: daemon, statics, a simulated robot, a pose stream.
@@ -63,6 +66,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Static(args) => static_link::run(args),
         Command::Echo(args) => echo::run(args),
         Command::Odometry(args) => odometry::run(args),
+        Command::Frames(args) => frames::run(args),
         Command::Demo(args) => demo::run(args),
     }
 }
