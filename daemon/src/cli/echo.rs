@@ -32,6 +32,9 @@ pub struct EchoArgs {
     /// Seconds to wait for the daemon.
     #[arg(long, default_value_t = 1.0, value_name = "SECONDS")]
     timeout: f64,
+    /// Poses printed per second (without --once).
+    #[arg(long, default_value_t = 1.0, value_name = "HZ")]
+    rate: f64,
 }
 
 /// Prints the pose once, or once per second until interrupted.
@@ -44,8 +47,11 @@ pub fn run(args: EchoArgs) -> anyhow::Result<()> {
         None => At::Latest,
         Some(s) => At::Stamp(Stamp::try_from_secs_f64(s).context("--at must be a time in seconds")?),
     };
+    anyhow::ensure!(args.rate.is_finite() && args.rate > 0.0, "--rate must be a positive number of Hz");
+    let period = Duration::from_secs_f64(1.0 / args.rate);
     let client = ClientBuilder::new().service(&args.service.root).timeout(timeout).build()?;
     let mut out = std::io::stdout().lock();
+    let mut next = std::time::Instant::now();
     loop {
         match client.lookup(&args.target, &args.source, at) {
             Ok(t) => {
@@ -60,7 +66,11 @@ pub fn run(args: EchoArgs) -> anyhow::Result<()> {
         if args.once {
             return Ok(());
         }
-        std::thread::sleep(Duration::from_secs(1));
+        // On schedule, without bursts to catch up after a slow answer.
+        next = (next + period).max(std::time::Instant::now());
+        if let Some(wait) = next.checked_duration_since(std::time::Instant::now()) {
+            std::thread::sleep(wait);
+        }
     }
 }
 
@@ -93,13 +103,19 @@ pub fn render(t: &StampedTransform, json: bool) -> String {
         };
         return format!("{}\n", serde_json::to_string(&line).unwrap_or_default());
     }
+    let m = p.to_matrix();
+    // `+ 0.0` prints -0 as 0.
+    let row = |i: usize| format!("{:9.3} {:9.3} {:9.3}", m[(i, 0)] + 0.0, m[(i, 1)] + 0.0, m[(i, 2)] + 0.0);
     format!(
-        "At time {}\n- Translation: [{:.3}, {:.3}]\n- Rotation: {:.3} rad ({:.3} deg)\n",
+        "At time {}\n- Translation: [{:.3}, {:.3}]\n- Rotation: {:.3} rad ({:.3} deg)\n- Matrix:\n{}\n{}\n{}\n",
         t.stamp,
         p.x(),
         p.y(),
         p.theta(),
-        p.theta().to_degrees()
+        p.theta().to_degrees(),
+        row(0),
+        row(1),
+        row(2)
     )
 }
 
@@ -129,9 +145,16 @@ mod tests {
     fn text_reads_like_tf2_echo() {
         let t =
             StampedTransform::new("map", "base", Stamp::from_nanos(1_500_000_000), Se2::new(1.0, 2.0, 0.0));
-        assert_eq!(
-            render(&t, false),
-            "At time 1.500000000\n- Translation: [1.000, 2.000]\n- Rotation: 0.000 rad (0.000 deg)\n"
+        let expected = "At time 1.500000000\n- Translation: [1.000, 2.000]\n- Rotation: 0.000 rad (0.000 deg)\n\
+                        - Matrix:\n    1.000     0.000     1.000\n    0.000     1.000     2.000\n    0.000     0.000     1.000\n";
+        assert_eq!(render(&t, false), expected);
+        let turned = render(
+            &StampedTransform::new("a", "b", Stamp::ZERO, Se2::new(0.0, 0.0, std::f64::consts::FRAC_PI_2)),
+            false,
+        );
+        assert!(
+            turned.contains("1.571 rad (90.000 deg)") && turned.contains("    0.000    -1.000     0.000\n"),
+            "{turned}"
         );
     }
 }

@@ -3,6 +3,7 @@
 mod demo;
 mod echo;
 mod frames;
+mod monitor;
 mod odometry;
 mod serve;
 mod static_link;
@@ -50,6 +51,8 @@ pub enum Command {
     Echo(echo::EchoArgs),
     /// Show the frame tree: text, --json, --dot, or --svg FILE.
     Frames(frames::FramesArgs),
+    /// A live view of every link (rate, delay, publisher, losses); with TARGET SOURCE, their chain.
+    Monitor(monitor::MonitorArgs),
     /// Integrate wheel motion (CSV or a simulated robot) and publish odom -> base_link.
     Odometry(odometry::OdometryArgs),
     /// The whole system in one command: daemon, statics, a simulated robot, a pose stream.
@@ -67,6 +70,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Echo(args) => echo::run(args),
         Command::Odometry(args) => odometry::run(args),
         Command::Frames(args) => frames::run(args),
+        Command::Monitor(args) => monitor::run(args),
         Command::Demo(args) => demo::run(args),
     }
 }
