@@ -3,6 +3,8 @@
 //! [`streams`], [`stats`], [`persist`] (the state file), and [`cli`] (the subcommands of the
 //! `frametree` binary).
 
+pub mod bench;
+pub mod child;
 pub mod cli;
 pub mod feed;
 pub mod handler;

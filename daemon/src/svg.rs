@@ -141,6 +141,111 @@ pub fn plot(title: &str, paths: &[Path<'_>], frames: &[Frame<'_>]) -> String {
     svg
 }
 
+/// A latency distribution to plot: (latency µs, quantile) points.
+pub struct Series<'a> {
+    /// Its legend.
+    pub label: &'a str,
+    /// The points, latency increasing.
+    pub points: &'a [(f64, f64)],
+}
+
+/// Latency distributions, one line each: latency (µs, log scale) against the percentile, on
+/// a "nines" axis (p90, p99, p99.9, ...) so that the tail is as visible as the median.
+pub fn distributions(title: &str, series: &[Series<'_>]) -> String {
+    const COLORS: [&str; 10] = [
+        "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
+        "#17becf",
+    ];
+    let (width, height, left, right, top, bottom) = (760.0, 480.0, 60.0, 250.0, 40.0, 50.0);
+    let all = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
+    let (lo, hi) = all.fold((f64::MAX, f64::MIN), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    let (lo, hi) = if lo > hi {
+        (1.0, 10.0)
+    } else {
+        (10f64.powf(lo.max(0.01).log10().floor()), 10f64.powf(hi.log10().ceil()))
+    };
+    let (plot_w, plot_h) = (width - left - right, height - top - bottom);
+    let px =
+        |us: f64| left + (us.max(lo).log10() - lo.log10()) / (hi.log10() - lo.log10()).max(1e-9) * plot_w;
+    // Percentiles on a "nines" axis, as HDR histograms plot them: p90 at 1, p99 at 2, ...
+    let nines = |q: f64| (-(1.0f64 - q).max(1e-5).log10()).clamp(0.0, 5.0);
+    let py = |q: f64| top + (1.0 - nines(q) / 5.0) * plot_h;
+    let mut svg = String::new();
+    let _ = writeln!(svg, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let _ = writeln!(
+        svg,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="11">"#
+    );
+    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        svg,
+        r#"<text x="{}" y="22" text-anchor="middle" font-size="14">{}</text>"#,
+        left + plot_w / 2.0,
+        escape(title)
+    );
+    let mut decade = lo;
+    while decade <= hi * 1.0001 {
+        let x = px(decade);
+        let _ = writeln!(
+            svg,
+            r##"<line x1="{x:.1}" y1="{top}" x2="{x:.1}" y2="{}" stroke="#ddd"/>"##,
+            top + plot_h
+        );
+        let _ = writeln!(
+            svg,
+            r#"<text x="{x:.1}" y="{}" text-anchor="middle">{decade} µs</text>"#,
+            top + plot_h + 16.0
+        );
+        decade *= 10.0;
+    }
+    for (q, label) in [
+        (0.0, "p0"),
+        (0.5, "p50"),
+        (0.9, "p90"),
+        (0.99, "p99"),
+        (0.999, "p99.9"),
+        (0.9999, "p99.99"),
+        (1.0, "max"),
+    ] {
+        let y = py(q);
+        let _ = writeln!(
+            svg,
+            r##"<line x1="{left}" y1="{y:.1}" x2="{}" y2="{y:.1}" stroke="#eee"/>"##,
+            left + plot_w
+        );
+        let _ =
+            writeln!(svg, r#"<text x="{}" y="{:.1}" text-anchor="end">{label}</text>"#, left - 6.0, y + 4.0);
+    }
+    let _ = writeln!(
+        svg,
+        r#"<text x="{}" y="{}" text-anchor="middle">latency (log scale)</text>"#,
+        left + plot_w / 2.0,
+        height - 12.0
+    );
+    for (i, s) in series.iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        let pts: Vec<String> =
+            s.points.iter().map(|&(us, q)| format!("{:.1},{:.1}", px(us), py(q))).collect();
+        let _ = writeln!(
+            svg,
+            r#"<polyline fill="none" stroke="{color}" stroke-width="2" points="{}"/>"#,
+            pts.join(" ")
+        );
+        let y = top + 12.0 + 16.0 * i as f64;
+        let _ = writeln!(
+            svg,
+            r#"<line x1="{}" y1="{:.1}" x2="{}" y2="{:.1}" stroke="{color}" stroke-width="2"/>"#,
+            left + plot_w + 12.0,
+            y - 4.0,
+            left + plot_w + 30.0,
+            y - 4.0
+        );
+        let _ = writeln!(svg, r#"<text x="{}" y="{y:.1}">{}</text>"#, left + plot_w + 36.0, escape(s.label));
+    }
+    svg.push_str("</svg>\n");
+    svg
+}
+
 /// A frame of a tree picture.
 pub struct Node<'a> {
     /// Its name.

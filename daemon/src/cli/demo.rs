@@ -6,7 +6,6 @@
 
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -19,6 +18,7 @@ use frametree::{At, Se2, Stamp, StampedTransform};
 use hdrhistogram::Histogram;
 
 use super::odometry::simulate;
+use crate::child::ChildProcess;
 use crate::feed::{Profile, Simulation};
 use crate::svg;
 
@@ -33,25 +33,6 @@ pub struct DemoArgs {
     svg: PathBuf,
 }
 
-/// The daemon child process, stopped (SIGTERM, then SIGKILL) when dropped.
-struct DaemonChild(Child);
-
-impl Drop for DaemonChild {
-    fn drop(&mut self) {
-        // SAFETY: kill(2) on our own child's pid.
-        unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
-        let deadline = Instant::now() + Duration::from_secs(3);
-        while Instant::now() < deadline {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 const MAP_FROM_ODOM: (f64, f64, f64) = (1.0, 0.5, 0.3);
 const BASE_FROM_LASER: (f64, f64, f64) = (0.25, 0.0, 0.0);
 
@@ -62,14 +43,8 @@ const BASE_FROM_LASER: (f64, f64, f64) = (0.25, 0.0, 0.0);
 pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.seconds.is_finite() && args.seconds > 0.0, "--seconds must be positive");
     let root = format!("frametree-demo-{}", std::process::id());
-    let exe = std::env::current_exe().context("cannot find the frametree binary")?;
-    let _daemon = DaemonChild(
-        Command::new(exe)
-            .args(["serve", "-q", "--service", &root])
-            .stdin(Stdio::null())
-            .spawn()
-            .context("cannot start the daemon")?,
-    );
+    let _daemon =
+        ChildProcess::spawn_self(&["serve", "-q", "--service", &root]).context("cannot start the daemon")?;
     let client = ClientBuilder::new().service(&root).timeout(Duration::from_secs(1)).build()?;
     let started = Instant::now();
     while let Err(e) = client.hello() {

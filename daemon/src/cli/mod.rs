@@ -1,5 +1,6 @@
 //! The subcommands of the `frametree` binary: their arguments (clap) and what each does.
 
+mod bench;
 mod demo;
 mod echo;
 mod frames;
@@ -55,6 +56,11 @@ pub enum Command {
     Monitor(monitor::MonitorArgs),
     /// Integrate wheel motion (CSV or a simulated robot) and publish odom -> base_link.
     Odometry(odometry::OdometryArgs),
+    /// Latency and throughput, side by side with raw iceoryx2 and a Unix socket.
+    Bench(bench::BenchArgs),
+    /// The server side of a benchmark baseline (used by `bench`).
+    #[command(hide = true)]
+    BenchPeer(bench::PeerArgs),
     /// The whole system in one command: daemon, statics, a simulated robot, a pose stream.
     Demo(demo::DemoArgs),
 }
@@ -72,5 +78,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Frames(args) => frames::run(args),
         Command::Monitor(args) => monitor::run(args),
         Command::Demo(args) => demo::run(args),
+        Command::Bench(args) => bench::run(args),
+        Command::BenchPeer(args) => bench::peer(args),
     }
 }

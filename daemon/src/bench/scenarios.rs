@@ -1,0 +1,543 @@
+//! The measurements themselves. Each scenario starts what it needs (daemons and peers as child
+//! processes on private roots), warms up, measures for the configured duration, and records a
+//! histogram (nanoseconds) or a rate.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use frametree::ipc::names::{self, Names, monotonic_ns};
+use frametree::ipc::{Client, ClientBuilder, PublisherBuilder};
+use frametree::wire::{Record, Reply, Request, RequestKind, WireAt, WireName};
+use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::*;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::peers::{self, UdsClient};
+use super::{Latency, Options, Report, Throughput};
+use crate::child::ChildProcess;
+
+const SAMPLES: usize = 100;
+
+fn histogram() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds")
+}
+
+/// A stamp between two stored samples, varying over the history.
+fn query_stamp(i: u64) -> Stamp {
+    Stamp::from_nanos(5_000_000 + (i % (SAMPLES as u64 - 2)) as i64 * 10_000_000)
+}
+
+fn frame(i: usize) -> String {
+    format!("f{i}")
+}
+
+/// Times `op` back to back for `duration` (after 10 % of it as warm-up).
+fn measure(
+    duration: Duration,
+    mut op: impl FnMut(u64) -> anyhow::Result<()>,
+) -> anyhow::Result<(Histogram<u64>, Duration)> {
+    let warm = Instant::now() + duration / 10;
+    let mut i = 0;
+    while Instant::now() < warm {
+        op(i)?;
+        i += 1;
+    }
+    let mut h = histogram();
+    let start = Instant::now();
+    while start.elapsed() < duration {
+        let t0 = monotonic_ns();
+        op(i)?;
+        h.record((monotonic_ns() - t0).max(1) as u64)?;
+        i += 1;
+    }
+    Ok((h, start.elapsed()))
+}
+
+/// A daemon child on a private root.
+struct Daemon {
+    root: String,
+    process: ChildProcess,
+}
+
+impl Daemon {
+    fn start(name: &str, extra: &[&str]) -> anyhow::Result<Daemon> {
+        let root = format!("frametree-bench-{}-{name}", std::process::id());
+        let mut args = vec!["serve", "-q", "--service", root.as_str()];
+        args.extend_from_slice(extra);
+        let process = ChildProcess::spawn_self(&args).context("cannot start a daemon")?;
+        let daemon = Daemon { root, process };
+        daemon.wait_up()?;
+        Ok(daemon)
+    }
+
+    fn wait_up(&self) -> anyhow::Result<()> {
+        let client = ClientBuilder::new().service(&self.root).build()?;
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while let Err(e) = client.hello() {
+            anyhow::ensure!(Instant::now() < deadline, "the daemon of {} did not come up: {e}", self.root);
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        Ok(())
+    }
+
+    fn client(&self, spin: Duration) -> anyhow::Result<Client> {
+        let client = ClientBuilder::new().service(&self.root).spin(spin).build()?;
+        client.hello()?;
+        Ok(client)
+    }
+
+    /// Publishes the benchmark chain and waits until it is stored.
+    fn fill(&self, depth: usize) -> anyhow::Result<()> {
+        let mut p = PublisherBuilder::new().service(&self.root).build()?;
+        for k in 0..SAMPLES as i64 {
+            p.send_batch(&chain_at(depth, k))?;
+        }
+        p.flush()?;
+        Ok(())
+    }
+}
+
+fn chain_at(depth: usize, k: i64) -> Vec<StampedTransform> {
+    (0..depth)
+        .map(|d| {
+            StampedTransform::new(
+                &frame(d),
+                &frame(d + 1),
+                Stamp::from_nanos(k * 10_000_000),
+                Se2::new(1.0, 0.01 * k as f64, 0.001 * k as f64),
+            )
+        })
+        .collect()
+}
+
+/// A raw iceoryx2 client of [`peers::raw_rpc_server`]: the frametree client's exchange with
+/// nothing of frametree in it.
+struct RawClient {
+    _node: iceoryx2::node::Node<ipc::Service>,
+    _rpc: iceoryx2::service::port_factory::request_response::PortFactory<
+        ipc::Service,
+        Request,
+        (),
+        [Record],
+        Reply,
+    >,
+    port: iceoryx2::port::client::Client<ipc::Service, Request, (), [Record], Reply>,
+    _wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
+    _mine: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    woken: iceoryx2::port::listener::Listener<ipc::Service>,
+    request: Request,
+    spin: Duration,
+}
+
+impl RawClient {
+    fn connect(root: &str, spin: Duration) -> anyhow::Result<RawClient> {
+        let names = Names::new(root)?;
+        let node = names::node("frametree-bench-client").map_err(anyhow::Error::msg)?;
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let rpc = loop {
+            match node
+                .service_builder(&names.rpc())
+                .request_response::<Request, [Record]>()
+                .response_user_header::<Reply>()
+                .open()
+            {
+                Ok(rpc) => break rpc,
+                Err(e) if Instant::now() > deadline => anyhow::bail!("the raw server did not come up: {e:?}"),
+                Err(_) => std::thread::sleep(Duration::from_millis(10)),
+            }
+        };
+        let port = rpc.client_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let wake = node
+            .service_builder(&names.daemon_wake())
+            .event()
+            .open()
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let notifier = wake.notifier_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let id = names::random_id();
+        let mine = node
+            .service_builder(&names.client_wake(id))
+            .event()
+            .max_listeners(1)
+            .max_notifiers(2)
+            .create()
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let woken = mine.listener_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let mut request = Request::new(RequestKind::Lookup, id);
+        (request.target, request.source, request.target_at) =
+            (WireName::new("f0"), WireName::new("f5"), WireAt::from(At::Latest));
+        Ok(RawClient {
+            _node: node,
+            _rpc: rpc,
+            port,
+            _wake: wake,
+            notifier,
+            _mine: mine,
+            woken,
+            request,
+            spin,
+        })
+    }
+
+    fn round_trip(&self) -> anyhow::Result<()> {
+        let pending = self.port.send_copy(self.request).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let _ = self.notifier.notify();
+        let spin_until = Instant::now() + self.spin;
+        let deadline = Instant::now() + Duration::from_secs(1);
+        loop {
+            if let Some(answer) = pending.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+                std::hint::black_box(answer.payload());
+                return Ok(());
+            }
+            let now = Instant::now();
+            anyhow::ensure!(now < deadline, "the raw server did not answer");
+            if now < spin_until {
+                std::thread::yield_now();
+            } else {
+                let _ = self.woken.timed_wait(|_| {}, Duration::from_millis(20));
+            }
+        }
+    }
+}
+
+fn lookups(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
+    let (depth, leaf) = (opts.depth, frame(opts.depth));
+    step("lookup: frametree, spin then block");
+    let spin = Daemon::start("spin", &[])?;
+    spin.fill(depth)?;
+    let client = spin.client(frametree::ipc::DEFAULT_SPIN)?;
+    let (h, t) =
+        measure(opts.duration, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?;
+    report.latencies.push(Latency::of("lookup, frametree, spin", &h, t));
+
+    step("lookup: frametree, blocking");
+    let block = Daemon::start("block", &["--spin-us", "0"])?;
+    block.fill(depth)?;
+    let client = block.client(Duration::ZERO)?;
+    let (h, t) =
+        measure(opts.duration, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?;
+    report.latencies.push(Latency::of("lookup, frametree, blocking", &h, t));
+    drop(block);
+
+    for (name, spin_us, client_spin) in
+        [("spin", "200", frametree::ipc::DEFAULT_SPIN), ("blocking", "0", Duration::ZERO)]
+    {
+        step(&format!("lookup: raw iceoryx2, {name}"));
+        let root = format!("frametree-bench-{}-raw-{name}", std::process::id());
+        let _peer =
+            ChildProcess::spawn_self(&["bench-peer", "rpc", "--service", &root, "--spin-us", spin_us])?;
+        let raw = RawClient::connect(&root, client_spin)?;
+        let (h, t) = measure(opts.duration, |_| raw.round_trip())?;
+        report.latencies.push(Latency::of(&format!("lookup, raw iceoryx2, {name}"), &h, t));
+    }
+
+    step("lookup: unix socket");
+    let path = std::env::temp_dir().join(format!("frametree-bench-{}.sock", std::process::id()));
+    let _peer = ChildProcess::spawn_self(&[
+        "bench-peer",
+        "uds",
+        "--path",
+        path.to_str().unwrap_or_default(),
+        "--depth",
+        &depth.to_string(),
+    ])?;
+    let mut uds = UdsClient::connect(&path).map_err(anyhow::Error::msg)?;
+    let (h, t) = measure(opts.duration, |i| {
+        uds.lookup("f0", &leaf, query_stamp(i)).map(drop).map_err(anyhow::Error::msg)
+    })?;
+    report.latencies.push(Latency::of("lookup, unix socket", &h, t));
+    Ok(())
+}
+
+fn streams(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
+    step("stream: frametree");
+    let daemon = Daemon::start("stream", &[])?;
+    daemon.fill(opts.depth)?;
+    let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
+    let mut stream = client.stream("f0", &frame(opts.depth))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let publisher = {
+        let (root, stop, depth) = (daemon.root.clone(), Arc::clone(&stop), opts.depth);
+        std::thread::spawn(move || -> anyhow::Result<()> {
+            let mut p = PublisherBuilder::new().service(&root).build()?;
+            let mut k = SAMPLES as i64;
+            while !stop.load(Ordering::Relaxed) {
+                p.send_batch(&chain_at(depth, k))?;
+                k += 1;
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            Ok(())
+        })
+    };
+    let mut h = histogram();
+    let start = Instant::now();
+    while start.elapsed() < opts.duration {
+        if stream.wait_next(Duration::from_millis(200)).is_ok() && stream.latest_cause_sent_ns() > 0 {
+            h.record((monotonic_ns() - stream.latest_cause_sent_ns()).max(1) as u64)?;
+        }
+    }
+    let elapsed = start.elapsed();
+    stop.store(true, Ordering::Relaxed);
+    publisher.join().map_err(|_| anyhow::anyhow!("the publisher panicked"))??;
+    report.latencies.push(Latency::of("stream, frametree", &h, elapsed));
+
+    step("stream: raw iceoryx2 pub/sub");
+    let (h, elapsed) = raw_pubsub(opts.duration)?;
+    report.latencies.push(Latency::of("stream, raw iceoryx2 pub/sub", &h, elapsed));
+    Ok(())
+}
+
+/// One-way publish/subscribe of a stream-sized sample with an event wake-up, between two
+/// threads: the floor of a pose stream's two hops.
+fn raw_pubsub(duration: Duration) -> anyhow::Result<(Histogram<u64>, Duration)> {
+    type Payload = frametree::wire::StreamSample;
+    let root = format!("frametree-bench-{}-rawps", std::process::id());
+    let names = Names::new(&root)?;
+    let node = names::node("frametree-bench-sub").map_err(anyhow::Error::msg)?;
+    let service = node
+        .service_builder(&names.updates())
+        .publish_subscribe::<Payload>()
+        .subscriber_max_buffer_size(64)
+        .create()
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let subscriber = service.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let wake =
+        node.service_builder(&names.daemon_wake()).event().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let listener = wake.listener_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let sender = {
+        let (stop, names) = (Arc::clone(&stop), names.clone());
+        std::thread::spawn(move || -> anyhow::Result<()> {
+            let node = names::node("frametree-bench-pub").map_err(anyhow::Error::msg)?;
+            let service = node
+                .service_builder(&names.updates())
+                .publish_subscribe::<Payload>()
+                .open()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let publisher = service.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let wake = node
+                .service_builder(&names.daemon_wake())
+                .event()
+                .open()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let notifier = wake.notifier_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            while !stop.load(Ordering::Relaxed) {
+                let sample = Payload { cause_sent_ns: monotonic_ns(), ..Payload::default() };
+                publisher.send_copy(sample).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                let _ = notifier.notify();
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            Ok(())
+        })
+    };
+    let mut h = histogram();
+    let start = Instant::now();
+    while start.elapsed() < duration {
+        let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+        while let Ok(Some(sample)) = subscriber.receive() {
+            h.record((monotonic_ns() - sample.payload().cause_sent_ns).max(1) as u64)?;
+        }
+    }
+    let elapsed = start.elapsed();
+    stop.store(true, Ordering::Relaxed);
+    sender.join().map_err(|_| anyhow::anyhow!("the sender panicked"))??;
+    Ok((h, elapsed))
+}
+
+fn ingest(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
+    let daemon = Daemon::start("ingest", &[])?;
+    let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
+    for publishers in [1usize, 4] {
+        step(&format!("ingest: {publishers} publisher(s)"));
+        let (before, _) = client.stats()?;
+        let cpu_before = daemon.process.cpu_time().unwrap_or_default();
+        let sent = Arc::new(AtomicU64::new(0));
+        let start = Instant::now();
+        let threads: Vec<_> = (0..publishers)
+            .map(|p| {
+                let (root, sent, duration) = (daemon.root.clone(), Arc::clone(&sent), opts.duration);
+                std::thread::spawn(move || -> anyhow::Result<()> {
+                    let mut publisher =
+                        PublisherBuilder::new().service(&root).timeout(Duration::from_secs(5)).build()?;
+                    let children: Vec<String> =
+                        (0..8).map(|c| format!("ingest_{publishers}_{p}_{c}")).collect();
+                    let mut k = 0i64;
+                    let started = Instant::now();
+                    while started.elapsed() < duration {
+                        let batch: Vec<StampedTransform> = (0..256)
+                            .map(|i| {
+                                k += 1;
+                                StampedTransform::new(
+                                    "world",
+                                    &children[i % 8],
+                                    Stamp::from_nanos(k * 1000),
+                                    Se2::new(k as f64, 0.0, 0.0),
+                                )
+                            })
+                            .collect();
+                        publisher.send_batch(&batch)?;
+                        sent.fetch_add(batch.len() as u64, Ordering::Relaxed);
+                    }
+                    publisher.flush()?;
+                    Ok(())
+                })
+            })
+            .collect();
+        for t in threads {
+            t.join().map_err(|_| anyhow::anyhow!("a publisher panicked"))??;
+        }
+        let elapsed = start.elapsed();
+        let (after, _) = client.stats()?;
+        let cpu = daemon.process.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
+        let sent = sent.load(Ordering::Relaxed);
+        let received = after.updates - before.updates;
+        let lost =
+            sent.saturating_sub(received) + (after.gaps - before.gaps) + (after.refused - before.refused);
+        report.throughputs.push(Throughput {
+            name: format!("ingest, {publishers} publisher{}", if publishers == 1 { "" } else { "s" }),
+            per_second: received as f64 / elapsed.as_secs_f64(),
+            lost,
+            daemon_cores: cpu.as_secs_f64() / elapsed.as_secs_f64(),
+        });
+    }
+    step("idle daemon");
+    std::thread::sleep(Duration::from_millis(300));
+    let cpu_before = daemon.process.cpu_time().unwrap_or_default();
+    let idle = Duration::from_secs(2);
+    std::thread::sleep(idle);
+    let cpu = daemon.process.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
+    report.throughputs.push(Throughput {
+        name: "idle daemon".to_owned(),
+        per_second: 0.0,
+        lost: 0,
+        daemon_cores: cpu.as_secs_f64() / idle.as_secs_f64(),
+    });
+    Ok(())
+}
+
+fn fanout(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
+    let daemon = Daemon::start("fanout", &[])?;
+    daemon.fill(opts.depth)?;
+    for clients in [1usize, 4, 16] {
+        step(&format!("fan-out: {clients} client(s)"));
+        let threads: Vec<_> = (0..clients)
+            .map(|_| {
+                let (root, duration, leaf) = (daemon.root.clone(), opts.duration, frame(opts.depth));
+                std::thread::spawn(move || -> anyhow::Result<(Histogram<u64>, Duration)> {
+                    let client = ClientBuilder::new().service(&root).build()?;
+                    client.hello()?;
+                    measure(duration, |i| {
+                        Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?)
+                    })
+                })
+            })
+            .collect();
+        let mut total = histogram();
+        let mut elapsed = Duration::ZERO;
+        for t in threads {
+            let (h, e) = t.join().map_err(|_| anyhow::anyhow!("a client panicked"))??;
+            total.add(&h)?;
+            elapsed = elapsed.max(e);
+        }
+        report.latencies.push(Latency::of(
+            &format!("fan-out, {clients} client{}", if clients == 1 { "" } else { "s" }),
+            &total,
+            elapsed,
+        ));
+    }
+    Ok(())
+}
+
+fn in_process(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
+    step("in process: Buffer and transforms");
+    let buffer = Buffer::new();
+    peers::fill_chain(&buffer, opts.depth, SAMPLES);
+    let mut registry: transforms::Registry = transforms::Registry::new();
+    for k in 0..SAMPLES as i64 {
+        for t in chain_at(opts.depth, k) {
+            let p = &t.transform;
+            let half = p.theta() / 2.0;
+            let q = transforms::geometry::Quaternion::from_wxyz(half.cos(), 0.0, 0.0, half.sin());
+            let tf = transforms::geometry::Transform::new(
+                &t.parent,
+                &t.child,
+                transforms::geometry::Vector3::new(p.x(), p.y(), 0.0),
+                q,
+                transforms::time::Stamp::At(transforms::time::Timestamp::from_nanos(
+                    t.stamp.as_nanos() as u64
+                )),
+            )
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            registry.add_transform(tf).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        }
+    }
+    let leaf = frame(opts.depth);
+    let half = opts.duration / 2;
+    let (h, t) = measure(half, |i| Ok(buffer.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?;
+    report.latencies.push(Latency::of("in process, frametree Buffer", &h, t));
+    let (h, t) = measure(half, |i| {
+        let at = transforms::time::Timestamp::from_nanos(query_stamp(i).as_nanos() as u64);
+        registry.get_transform("f0", &leaf, at).map(drop).map_err(|e| anyhow::anyhow!("{e:?}"))
+    })?;
+    report.latencies.push(Latency::of("in process, transforms Registry", &h, t));
+    Ok(())
+}
+
+/// Runs the chosen scenarios.
+///
+/// # Errors
+/// A peer that does not start, or a failed operation (the run stops there).
+pub fn run(opts: &Options) -> anyhow::Result<Report> {
+    let all = ["lookup", "stream", "ingest", "fanout", "inprocess"];
+    let chosen: Vec<&str> = all
+        .iter()
+        .copied()
+        .filter(|s| opts.scenarios.is_empty() || opts.scenarios.iter().any(|c| c == s))
+        .collect();
+    for s in &opts.scenarios {
+        anyhow::ensure!(all.contains(&s.as_str()), "unknown scenario {s:?} (known: {})", all.join(", "));
+    }
+    let steps: u64 = chosen
+        .iter()
+        .map(|s| match *s {
+            "lookup" => 5,
+            "stream" => 2,
+            "ingest" => 3,
+            "fanout" => 3,
+            _ => 1,
+        })
+        .sum();
+    let bar = if opts.progress { ProgressBar::new(steps) } else { ProgressBar::hidden() };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let step = |what: &str| {
+        bar.inc(1);
+        bar.set_message(what.to_owned());
+    };
+    let mut report = Report {
+        machine: format!(
+            "{} cores, depth {}, {:?} per measurement",
+            std::thread::available_parallelism().map_or(0, |n| n.get()),
+            opts.depth,
+            opts.duration
+        ),
+        ..Report::default()
+    };
+    for s in chosen {
+        match s {
+            "lookup" => lookups(opts, &mut report, &step)?,
+            "stream" => streams(opts, &mut report, &step)?,
+            "ingest" => ingest(opts, &mut report, &step)?,
+            "fanout" => fanout(opts, &mut report, &step)?,
+            _ => in_process(opts, &mut report, &step)?,
+        }
+    }
+    bar.finish_and_clear();
+    report.judge();
+    Ok(report)
+}
