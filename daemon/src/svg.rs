@@ -23,6 +23,32 @@ pub struct Frame<'a> {
     pub pose: Se2,
 }
 
+/// The start of a document: the XML declaration, the `<svg>` element, a white background and
+/// the title centred at `title_x`.
+fn document(
+    width: f64,
+    height: f64,
+    font_size: u32,
+    title_x: f64,
+    title_y: u32,
+    title_size: u32,
+    title: &str,
+) -> String {
+    let mut svg = String::new();
+    let _ = writeln!(svg, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let _ = writeln!(
+        svg,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="{font_size}">"#
+    );
+    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        svg,
+        r#"<text x="{title_x}" y="{title_y}" text-anchor="middle" font-size="{title_size}">{}</text>"#,
+        escape(title)
+    );
+    svg
+}
+
 /// Escapes text for XML.
 pub fn escape(text: &str) -> String {
     text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
@@ -49,19 +75,7 @@ pub fn plot(title: &str, paths: &[Path<'_>], frames: &[Frame<'_>]) -> String {
     let py = |y: f64| size / 2.0 - (y - cy) * scale;
     let axis = span / 12.0;
 
-    let mut svg = String::new();
-    let _ = writeln!(svg, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
-    let _ = writeln!(
-        svg,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" viewBox="0 0 {size} {size}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(
-        svg,
-        r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{}</text>"#,
-        size / 2.0,
-        escape(title)
-    );
+    let mut svg = document(size, size, 12, size / 2.0, 24, 15, title);
     // About ten grid lines, at a round step: 1, 2 or 5 times a power of ten metres.
     let decade = 10f64.powf((span / 10.0).log10().floor());
     let step = [1.0, 2.0, 5.0, 10.0]
@@ -170,19 +184,7 @@ pub fn distributions(title: &str, series: &[Series<'_>]) -> String {
     // Percentiles on a "nines" axis, as HDR histograms plot them: p90 at 1, p99 at 2, ...
     let nines = |q: f64| (-(1.0f64 - q).max(1e-5).log10()).clamp(0.0, 5.0);
     let py = |q: f64| top + (1.0 - nines(q) / 5.0) * plot_h;
-    let mut svg = String::new();
-    let _ = writeln!(svg, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
-    let _ = writeln!(
-        svg,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="11">"#
-    );
-    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(
-        svg,
-        r#"<text x="{}" y="22" text-anchor="middle" font-size="14">{}</text>"#,
-        left + plot_w / 2.0,
-        escape(title)
-    );
+    let mut svg = document(width, height, 11, left + plot_w / 2.0, 22, 14, title);
     let mut decade = lo;
     while decade <= hi * 1.0001 {
         let x = px(decade);
@@ -293,19 +295,7 @@ pub fn tree(title: &str, nodes: &[Node<'_>]) -> String {
         ((next_leaf.max(1.0)) * col + 2.0 * margin, (depth + 1.0) * row + 2.0 * margin + 20.0);
     let at = |i: usize| (margin + col / 2.0 + pos[i].0 * col, margin + 40.0 + pos[i].1 as f64 * row);
 
-    let mut svg = String::new();
-    let _ = writeln!(svg, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
-    let _ = writeln!(
-        svg,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="13">"#
-    );
-    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(
-        svg,
-        r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{}</text>"#,
-        width / 2.0,
-        escape(title)
-    );
+    let mut svg = document(width, height, 13, width / 2.0, 24, 15, title);
     for (i, n) in nodes.iter().enumerate() {
         if let Some(p) = n.parent.and_then(|p| nodes.iter().position(|m| m.name == p)) {
             let ((x1, y1), (x2, y2)) = (at(p), at(i));

@@ -113,6 +113,19 @@ fn chain_at(depth: usize, k: i64) -> Vec<StampedTransform> {
         .collect()
 }
 
+type Event = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+/// A notifier on the root's wake-up event (and the service it lives in).
+fn wake_notifier(
+    node: &iceoryx2::node::Node<ipc::Service>,
+    names: &Names,
+) -> anyhow::Result<(Event, iceoryx2::port::notifier::Notifier<ipc::Service>)> {
+    let wake =
+        node.service_builder(&names.daemon_wake()).event().open().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let notifier = wake.notifier_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    Ok((wake, notifier))
+}
+
 /// A raw iceoryx2 client of [`peers::raw_rpc_server`]: the frametree client's exchange with
 /// nothing of frametree in it.
 struct RawClient {
@@ -151,12 +164,7 @@ impl RawClient {
             }
         };
         let port = rpc.client_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        let wake = node
-            .service_builder(&names.daemon_wake())
-            .event()
-            .open()
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        let notifier = wake.notifier_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let (wake, notifier) = wake_notifier(&node, &names)?;
         let id = names::random_id();
         let mine = node
             .service_builder(&names.client_wake(id))
@@ -318,12 +326,7 @@ fn raw_pubsub(duration: Duration) -> anyhow::Result<(Histogram<u64>, Duration)> 
                 .open()
                 .map_err(|e| anyhow::anyhow!("{e:?}"))?;
             let publisher = service.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            let wake = node
-                .service_builder(&names.daemon_wake())
-                .event()
-                .open()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            let notifier = wake.notifier_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let (_wake, notifier) = wake_notifier(&node, &names)?;
             while !stop.load(Ordering::Relaxed) {
                 let sample = Payload { cause_sent_ns: monotonic_ns(), ..Payload::default() };
                 publisher.send_copy(sample).map_err(|e| anyhow::anyhow!("{e:?}"))?;
