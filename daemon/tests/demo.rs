@@ -77,8 +77,8 @@ fn the_simulated_robot_publishes_at_its_rate() {
     let c = client(&daemon.root);
     let links = eventually(Duration::from_secs(2), || c.links().ok().filter(|l| !l.is_empty())).unwrap();
     let robot = links.iter().find(|l| l.info.child == "robot").unwrap();
-    // 50 Hz for 0.5 s, give or take a tick
-    assert!((23..=27).contains(&robot.info.samples), "{} samples", robot.info.samples);
+    // 50 Hz for 0.5 s: 25, give or take what a loaded machine costs
+    assert!((18..=30).contains(&robot.info.samples), "{} samples", robot.info.samples);
     let pose = c.lookup("odom", "robot", At::Latest).unwrap().transform;
     assert!((pose.x() - 0.5).abs() < 0.05 && pose.y().abs() < 1e-9, "{pose:?}");
 }

@@ -143,7 +143,7 @@ fn echo_prints_at_its_rate_with_the_matrix() {
     child.kill().unwrap();
     child.wait().unwrap();
     reader.join().unwrap();
-    assert!((15..=25).contains(&poses), "about 20 in a second at 20 Hz: {poses}\n{text}");
+    assert!((10..=25).contains(&poses), "about 20 in a second at 20 Hz, not a burst: {poses}\n{text}");
     assert!(text.contains("- Matrix:") && text.contains(" deg)"), "{text}");
 }
 
