@@ -770,6 +770,22 @@ mod tests {
     }
 
     #[test]
+    fn the_layout_is_pinned() {
+        // Every process maps these bytes: a change here must come with a new PROTOCOL_VERSION
+        // (and new `.vN` type names).
+        use std::mem::size_of;
+        assert_eq!(
+            [size_of::<WireName>(), size_of::<WirePose>(), size_of::<WireTransform>(), size_of::<Request>()],
+            [64, 40, 184, 424]
+        );
+        assert_eq!(
+            [size_of::<Reply>(), size_of::<LinkRecord>(), size_of::<Record>(), size_of::<StreamSample>()],
+            [296, 256, 376, 496]
+        );
+        assert_eq!(PROTOCOL_VERSION, 1);
+    }
+
+    #[test]
     fn transforms_keep_their_bits() {
         let t = StampedTransform::new("odom", "base_link", Stamp::from_nanos(42), Se2::new(1.5, -2.0, 3.0));
         let back = WireTransform::new(&t, kind::DYNAMIC).decode().unwrap();
