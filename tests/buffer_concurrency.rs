@@ -198,3 +198,12 @@ fn readers_follow_links_to_frames_added_after_they_started() {
         assert!(r.join().expect("reader") > 0);
     }
 }
+
+#[test]
+fn the_buffer_and_its_errors_cross_threads() {
+    fn send_sync<T: Send + Sync + 'static>() {}
+    send_sync::<Buffer>();
+    send_sync::<LookupError>();
+    send_sync::<frametree::InsertError>();
+    send_sync::<StampedTransform>();
+}
