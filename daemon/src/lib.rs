@@ -1,7 +1,8 @@
 //! The frametree daemon and its tools, as a library so that tests and benchmarks can run them
 //! in process: [`server`] (the one iceoryx2 thread), [`handler`] (pure request handling),
-//! [`streams`], [`stats`], [`persist`] (the state file), and [`cli`] (the subcommands of the
-//! `frametree` binary).
+//! [`streams`], [`stats`], [`persist`] (the state file), [`feed`] (odometry sources), [`svg`]
+//! (plots drawn without other programs), [`bench`](mod@bench) (the latency harness), [`child`] (child
+//! processes that never outlive us), and [`cli`] (the subcommands of the `frametree` binary).
 
 pub mod bench;
 pub mod child;

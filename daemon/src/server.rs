@@ -1,7 +1,7 @@
 //! The server: the one thread that owns every iceoryx2 port of the daemon.
 //!
 //! Its loop drains update batches into the buffer, answers requests through the pure
-//! [`handler`](crate::handler), publishes the pose streams that changed, and does its
+//! [`handler`], publishes the pose streams that changed, and does its
 //! housekeeping (dead-node cleanup, rates, idle streams, log of refusals and gaps) once a
 //! second. When idle it spins for a bounded budget, then blocks on its wake-up event
 //! (publishers and clients notify it) with a timeout, so an idle daemon costs about nothing and
