@@ -91,13 +91,14 @@ impl Stats {
             // The first batch seen, or a restarted publisher numbering anew.
             _ => 0,
         };
-        p.next_seq = Some(header.seq + 1);
+        // Sequence numbers come from another process: nothing it sends may overflow a counter.
+        p.next_seq = Some(header.seq.wrapping_add(1));
         p.record.batches += 1;
-        p.record.updates += updates as u64;
-        p.record.gaps += gap;
+        p.record.updates = p.record.updates.saturating_add(updates as u64);
+        p.record.gaps = p.record.gaps.saturating_add(gap);
         self.totals.batches += 1;
-        self.totals.updates += updates as u64;
-        self.totals.gaps += gap;
+        self.totals.updates = self.totals.updates.saturating_add(updates as u64);
+        self.totals.gaps = self.totals.gaps.saturating_add(gap);
         gap
     }
 
@@ -208,6 +209,16 @@ mod tests {
         let trouble = s.take_trouble();
         assert_eq!(trouble, [Trouble { publisher_id: 7, refused: 0, gaps: 3, last_refusal: None }]);
         assert!(s.take_trouble().is_empty(), "reported once");
+    }
+
+    #[test]
+    fn hostile_sequence_numbers_overflow_nothing() {
+        let mut s = Stats::default();
+        s.on_batch(&header(5, 0), 1);
+        assert_eq!(s.on_batch(&header(5, u64::MAX), 1), u64::MAX - 1);
+        assert_eq!(s.on_batch(&header(5, 0), 1), 0, "after the largest number comes 0");
+        assert_eq!(s.on_batch(&header(5, u64::MAX), 1), u64::MAX - 1);
+        assert_eq!(s.totals.gaps, u64::MAX, "saturated, not wrapped");
     }
 
     #[test]
