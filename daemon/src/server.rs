@@ -111,6 +111,8 @@ struct Io {
     updates: Subscriber<ipc::Service, [WireTransform], UpdateHeader>,
     _wake: EventFactory<ipc::Service>,
     woken: Listener<ipc::Service>,
+    _changed: EventFactory<ipc::Service>,
+    changed: Notifier<ipc::Service>,
 }
 
 /// The ports of one pose stream.
@@ -288,14 +290,34 @@ impl Io {
             .open_or_create()
             .map_err(|e| ipc("creating the wake-up event")(&e))?;
         let woken = wake.listener_builder().create().map_err(|e| ipc("listening for wake-ups")(&e))?;
-        Ok(Io { node, _rpc: rpc, server, _updates: updates, updates: subscriber, _wake: wake, woken })
+        let changed_service = node
+            .service_builder(&names.changed())
+            .event()
+            .max_listeners(limits.clients)
+            .max_notifiers(1)
+            .max_nodes(nodes)
+            .open_or_create()
+            .map_err(|e| ipc("creating the change event")(&e))?;
+        let changed =
+            changed_service.notifier_builder().create().map_err(|e| ipc("notifying changes")(&e))?;
+        Ok(Io {
+            node,
+            _rpc: rpc,
+            server,
+            _updates: updates,
+            updates: subscriber,
+            _wake: wake,
+            woken,
+            _changed: changed_service,
+            changed,
+        })
     }
 }
 
 impl Core {
     /// Applies every batch that arrived; the number of batches.
     fn drain_updates(&mut self, io: &Io) -> usize {
-        let mut batches = 0;
+        let (mut batches, mut stored) = (0, false);
         loop {
             let sample = match io.updates.receive() {
                 Ok(Some(sample)) => sample,
@@ -327,6 +349,7 @@ impl Core {
             for record in batch {
                 match store(&self.buffer, record) {
                     Ok((child, is_static)) => {
+                        stored = true;
                         self.stats.on_stored(&child, header.publisher_id, record.stamp_ns, now, wall);
                         self.streams.changed(&child, header.sent_ns);
                         self.statics_dirty |= is_static;
@@ -337,6 +360,10 @@ impl Core {
         }
         if self.statics_dirty {
             self.save_statics();
+        }
+        if stored {
+            // Whoever waits for a transform (`wait_for`) looks again.
+            let _ = io.changed.notify();
         }
         batches
     }
@@ -372,6 +399,7 @@ impl Core {
                 Effect::None => {}
                 Effect::Stored { child, is_static } => {
                     self.streams.changed(child, 0);
+                    let _ = io.changed.notify();
                     if *is_static {
                         self.save_statics();
                     }

@@ -218,3 +218,28 @@ fn wait_for_resolves_when_the_transform_arrives_and_times_out_otherwise() {
     assert!(started.elapsed() < Duration::from_secs(2));
     publisher.join().unwrap();
 }
+
+#[test]
+fn the_daemon_announces_every_change_of_the_tree() {
+    use frametree::ipc::names::{self, Names};
+    let daemon = Daemon::start(&unique_root("changed"), &[]);
+    let names = Names::new(&daemon.root).unwrap();
+    let node = names::node("frametree-test").unwrap();
+    let service = node.service_builder(&names.changed()).event().open().unwrap();
+    let listener = service.listener_builder().create().unwrap();
+    let heard = |what: &str| {
+        let mut heard = false;
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while !heard && Instant::now() < deadline {
+            listener.timed_wait(|_| heard = true, Duration::from_millis(100)).unwrap();
+        }
+        assert!(heard, "announced: {what}");
+    };
+    let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
+    publisher.send(&StampedTransform::new("map", "odom", Stamp::from_nanos(1), Se2::identity())).unwrap();
+    heard("an update");
+    client(&daemon.root)
+        .insert_static(&StampedTransform::new("odom", "base", Stamp::ZERO, Se2::identity()))
+        .unwrap();
+    heard("an acknowledged insert");
+}

@@ -355,8 +355,12 @@ impl Client {
     /// future resolves with the transform as soon as it is available (tf2's
     /// `waitForTransform`, as a future).
     ///
+    /// It looks again whenever the daemon announces a change of the tree (its `changed`
+    /// event, listened to by a helper thread while the future waits), and every 0.5–10 ms
+    /// besides, so a lost announcement costs at most that.
+    ///
     /// The client is `!Send`, so the future is too: run it on a current-thread runtime or in
-    /// a `LocalSet`.
+    /// a `LocalSet`. Any tokio runtime with its timer enabled will do.
     ///
     /// # Errors
     /// [`ClientError::NotAvailable`] with the last reason when the time is up; transport errors
@@ -369,6 +373,7 @@ impl Client {
         timeout: Duration,
     ) -> Result<StampedTransform, ClientError> {
         let deadline = Instant::now() + timeout;
+        let mut watcher: Option<ChangeWatcher> = None;
         let mut pause = Duration::from_micros(500);
         loop {
             let last = match self.lookup(target, source, at) {
@@ -390,12 +395,15 @@ impl Client {
                     last: Box::new(last),
                 });
             }
-            tokio::time::sleep(pause.min(deadline - now)).await;
+            // Not there yet: from now on, hear about changes.
+            let changed =
+                watcher.get_or_insert_with(|| ChangeWatcher::start(&self.inner.names)).notify.clone();
+            let _ = tokio::time::timeout(pause.min(deadline - now), changed.notified()).await;
             pause = (pause * 2).min(Duration::from_millis(10));
         }
     }
 
-    // ---- the exchange ----
+    // ---- the exchange ----    // ---- the exchange ----
 
     fn connect(&self) -> Result<Connection, ClientError> {
         let (names, node, root) = (&self.inner.names, &self.inner.node, self.root());
@@ -589,6 +597,46 @@ impl Client {
             delay_avg_ns: l.delay_avg_ns,
             delay_max_ns: l.delay_max_ns,
         })
+    }
+}
+
+/// A thread that listens to the daemon's change announcements for a waiting future (iceoryx2
+/// listeners are bound to a thread, and block) and wakes it through a tokio `Notify`. It
+/// stops by itself within 50 ms once dropped.
+struct ChangeWatcher {
+    notify: std::sync::Arc<tokio::sync::Notify>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl ChangeWatcher {
+    fn start(names: &Names) -> ChangeWatcher {
+        use std::sync::Arc;
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let (notify, stop) = (Arc::new(tokio::sync::Notify::new()), Arc::new(AtomicBool::new(false)));
+        let (n, s, names) = (Arc::clone(&notify), Arc::clone(&stop), names.clone());
+        let spawned = std::thread::Builder::new().name("frametree-wait-for".into()).spawn(move || {
+            let Ok(node) = names::node("frametree-wait-for") else { return };
+            let Ok(service) = node.service_builder(&names.changed()).event().open() else { return };
+            let Ok(listener) = service.listener_builder().create() else { return };
+            while !s.load(Ordering::Relaxed) {
+                let mut heard = false;
+                if listener.timed_wait(|_| heard = true, Duration::from_millis(50)).is_err() {
+                    return;
+                }
+                if heard {
+                    n.notify_one();
+                }
+            }
+        });
+        // Without the thread, the waiting future still looks again every few milliseconds.
+        drop(spawned);
+        ChangeWatcher { notify, stop }
+    }
+}
+
+impl Drop for ChangeWatcher {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
     }
 }
 

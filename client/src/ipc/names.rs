@@ -7,6 +7,7 @@
 //! - `R/daemon/wake`: event; publishers and clients wake the daemon after sending.
 //! - `R/client/<id>`: event, one per client; the daemon wakes the client when its answer is ready.
 //! - `R/stream/<id>` and `R/stream/<id>/wake`: publish/subscribe and event, one per pose stream.
+//! - `R/changed`: event; the daemon notifies it whenever the tree changed (`wait_for` listens).
 
 use iceoryx2::config::Config;
 use iceoryx2::prelude::ServiceName;
@@ -124,6 +125,11 @@ impl Names {
     /// `R/daemon/wake`.
     pub fn daemon_wake(&self) -> ServiceName {
         self.name("daemon/wake")
+    }
+
+    /// `R/changed`.
+    pub fn changed(&self) -> ServiceName {
+        self.name("changed")
     }
 
     /// `R/client/<id>`.
