@@ -141,6 +141,8 @@ struct Core {
     clients: HashMap<u64, Option<ClientWake>>,
     state: Option<PathBuf>,
     statics_dirty: bool,
+    /// The static links as last saved: (parent, value) by child.
+    saved_statics: HashMap<FrameName, (FrameName, frametree::Se2)>,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -183,6 +185,7 @@ impl Server {
             clients: HashMap::new(),
             state: opts.state,
             statics_dirty: false,
+            saved_statics: HashMap::new(),
         };
         Ok(Server { io, core, spin: opts.spin, housekeeping: opts.housekeeping })
     }
@@ -348,11 +351,13 @@ impl Core {
             let (now, wall) = (Instant::now(), frametree::Stamp::now().as_nanos());
             for record in batch {
                 match store(&self.buffer, record) {
-                    Ok((child, is_static)) => {
+                    Ok((t, is_static)) => {
                         stored = true;
-                        self.stats.on_stored(&child, header.publisher_id, record.stamp_ns, now, wall);
-                        self.streams.changed(&child, header.sent_ns);
-                        self.statics_dirty |= is_static;
+                        self.stats.on_stored(&t.child, header.publisher_id, record.stamp_ns, now, wall);
+                        self.streams.changed(&t.child, header.sent_ns);
+                        // Static publishers repeat themselves: save only what changed.
+                        self.statics_dirty |=
+                            is_static && self.saved_statics.get(&t.child) != Some(&(t.parent, t.transform));
                     }
                     Err(why) => self.stats.on_refused(header.publisher_id, &why),
                 }
@@ -557,17 +562,20 @@ impl Core {
             })
             .collect();
         match persist::save(path, &statics) {
-            Ok(()) => debug!(count = statics.len(), "static links saved"),
+            Ok(()) => {
+                debug!(count = statics.len(), "static links saved");
+                self.saved_statics =
+                    statics.into_iter().map(|t| (t.child, (t.parent, t.transform))).collect();
+            }
             Err(e) => warn!(error = %e, "static links not saved"),
         }
     }
 }
 
-/// Stores one update record; its child and whether it is static, or why it was refused.
-fn store(buffer: &Buffer, record: &WireTransform) -> Result<(FrameName, bool), String> {
+/// Stores one update record; what was stored and whether it is static, or why it was refused.
+fn store(buffer: &Buffer, record: &WireTransform) -> Result<(StampedTransform, bool), String> {
     let t = record.decode().map_err(|e| e.to_string())?;
     let is_static = record.is_static().map_err(|e| e.to_string())?;
-    let child = t.child.clone();
-    let stored = if is_static { buffer.insert_static(t) } else { buffer.insert(t) };
-    stored.map(|()| (child, is_static)).map_err(|e| e.to_string())
+    let stored = if is_static { buffer.insert_static(t.clone()) } else { buffer.insert(t.clone()) };
+    stored.map(|()| (t, is_static)).map_err(|e| e.to_string())
 }

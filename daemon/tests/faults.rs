@@ -216,3 +216,24 @@ fn garbage_on_the_wire_gets_error_statuses_and_never_hurts_the_daemon() {
     assert!(matches!(client.lookup("p", "q", At::Latest), Err(ClientError::Lookup(_))), "nothing stored");
     assert!(client.hello().is_ok(), "still serving");
 }
+
+#[test]
+fn a_static_published_again_unchanged_does_not_rewrite_the_state_file() {
+    let dir = TempDir::new("resave");
+    let state = dir.0.join("state.json");
+    let daemon = Daemon::start(&unique_root("resave"), &["--state", state.to_str().unwrap()]);
+    let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
+    let laser = StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.25, 0.0, 0.0));
+    publisher.send_static_batch(std::slice::from_ref(&laser)).unwrap();
+    publisher.flush().unwrap();
+    let written = std::fs::metadata(&state).unwrap().modified().unwrap();
+    for _ in 0..5 {
+        publisher.send_static_batch(std::slice::from_ref(&laser)).unwrap();
+    }
+    publisher.flush().unwrap();
+    assert_eq!(std::fs::metadata(&state).unwrap().modified().unwrap(), written, "same value, same file");
+    let moved = StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.30, 0.0, 0.0));
+    publisher.send_static_batch(&[moved]).unwrap();
+    publisher.flush().unwrap();
+    assert!(std::fs::read_to_string(&state).unwrap().contains("0.3"), "a new value is saved");
+}
