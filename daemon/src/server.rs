@@ -19,7 +19,7 @@ use frametree::ipc::names::{self, Limits, Names, REQUESTS_IN_FLIGHT};
 use frametree::wire::{
     PROTOCOL_VERSION, Record, Reply, Request, Status, StreamSample, UpdateHeader, WireTransform,
 };
-use frametree::{Buffer, BufferConfig, FrameName, LinkKind, StampedTransform};
+use frametree::{Buffer, BufferConfig, FrameName, LinkKind, Se2, StampedTransform};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
@@ -142,7 +142,7 @@ struct Core {
     state: Option<PathBuf>,
     statics_dirty: bool,
     /// The static links as last saved: (parent, value) by child.
-    saved_statics: HashMap<FrameName, (FrameName, frametree::Se2)>,
+    saved_statics: HashMap<FrameName, (FrameName, Se2)>,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -351,13 +351,14 @@ impl Core {
             let (now, wall) = (Instant::now(), frametree::Stamp::now().as_nanos());
             for record in batch {
                 match store(&self.buffer, record) {
-                    Ok((t, is_static)) => {
+                    Ok((child, static_link)) => {
                         stored = true;
-                        self.stats.on_stored(&t.child, header.publisher_id, record.stamp_ns, now, wall);
-                        self.streams.changed(&t.child, header.sent_ns);
+                        self.stats.on_stored(&child, header.publisher_id, record.stamp_ns, now, wall);
+                        self.streams.changed(&child, header.sent_ns);
                         // Static publishers repeat themselves: save only what changed.
-                        self.statics_dirty |=
-                            is_static && self.saved_statics.get(&t.child) != Some(&(t.parent, t.transform));
+                        if let Some(link) = static_link {
+                            self.statics_dirty |= self.saved_statics.get(&child) != Some(&link);
+                        }
                     }
                     Err(why) => self.stats.on_refused(header.publisher_id, &why),
                 }
@@ -572,10 +573,16 @@ impl Core {
     }
 }
 
-/// Stores one update record; what was stored and whether it is static, or why it was refused.
-fn store(buffer: &Buffer, record: &WireTransform) -> Result<(StampedTransform, bool), String> {
+/// Stores one update record; its child and, for a static link, its (parent, value); or why it
+/// was refused.
+fn store(buffer: &Buffer, record: &WireTransform) -> Result<(FrameName, Option<(FrameName, Se2)>), String> {
     let t = record.decode().map_err(|e| e.to_string())?;
-    let is_static = record.is_static().map_err(|e| e.to_string())?;
-    let stored = if is_static { buffer.insert_static(t.clone()) } else { buffer.insert(t.clone()) };
-    stored.map(|()| (t, is_static)).map_err(|e| e.to_string())
+    let child = t.child.clone();
+    let stored = if record.is_static().map_err(|e| e.to_string())? {
+        let link = (t.parent.clone(), t.transform);
+        buffer.insert_static(t).map(|()| Some(link))
+    } else {
+        buffer.insert(t).map(|()| None)
+    };
+    stored.map(|link| (child, link)).map_err(|e| e.to_string())
 }

@@ -170,15 +170,6 @@ pub(crate) struct Summary {
     pub(crate) pruned: u64,
 }
 
-/// How a dynamic insert went.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Inserted {
-    /// A new sample was stored.
-    Added,
-    /// A sample with the same stamp was replaced in place.
-    Replaced,
-}
-
 /// One link: the history of `parent_from_child` for one child frame.
 pub(crate) struct Link {
     /// Even: stable; odd: a writer is in the middle of a change.
@@ -474,7 +465,7 @@ impl Link {
         sample: (Stamp, u32, &Se2),
         window: Duration,
         max_samples: usize,
-    ) -> Inserted {
+    ) {
         let guard = w.guard();
         let (stamp, parent, value) = sample;
         let was_static = self.is_static();
@@ -485,7 +476,7 @@ impl Link {
             write_slot(view.slot(pos), stamp, parent, value);
             bump(&self.inserts, 1);
             self.end_write(seq);
-            return Inserted::Replaced;
+            return;
         }
 
         let max_samples = max_samples.max(1);
@@ -493,7 +484,7 @@ impl Link {
         let evict = usize::from(view.len >= max_samples);
         if evict == 1 && pos == 0 {
             bump(&self.pruned, 1);
-            return Inserted::Added;
+            return;
         }
         let needed = view.len - evict + 1;
         let cap = view.ring.map_or(0, |r| r.slots.len());
@@ -541,7 +532,6 @@ impl Link {
         bump(&self.inserts, 1);
         bump(&self.pruned, dropped);
         self.end_write(seq);
-        Inserted::Added
     }
 }
 

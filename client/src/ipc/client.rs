@@ -201,7 +201,9 @@ impl Client {
     /// # Errors
     /// [`ClientError::DaemonUnavailable`], [`ClientError::Timeout`], [`ClientError::Protocol`].
     pub fn hello(&self) -> Result<(), ClientError> {
-        self.call(Request::new(RequestKind::Hello, self.inner.id), |reply, _| self.expect_ok(reply, "hello"))
+        self.call(Request::new(RequestKind::Hello, self.inner.id), |reply, _| {
+            self.lookup_outcome(reply, "hello")
+        })
     }
 
     /// The pose of `source` in `target` at `at`: `target_from_source`, as
@@ -246,7 +248,7 @@ impl Client {
         }
         let mut req = Request::new(RequestKind::CanLookup, self.inner.id);
         (req.target, req.source, req.target_at) = (WireName::new(target), WireName::new(source), at.into());
-        self.call(req, |reply, _| self.expect_ok(reply, "can_lookup").map(|()| reply.value == 1))
+        self.call(req, |reply, _| self.lookup_outcome(reply, "can_lookup").map(|()| reply.value == 1))
     }
 
     /// The frames in the daemon's tree, sorted.
@@ -269,7 +271,7 @@ impl Client {
     pub fn links(&self) -> Result<Vec<LinkStats>, ClientError> {
         let req = Request::new(RequestKind::Links, self.inner.id);
         self.call(req, |reply, records| {
-            self.expect_ok(reply, "links")?;
+            self.lookup_outcome(reply, "links")?;
             records.iter().map(|r| self.link_stats(r)).collect()
         })
     }
@@ -299,7 +301,7 @@ impl Client {
     pub fn stats(&self) -> Result<(DaemonStats, Vec<PublisherRecord>), ClientError> {
         let req = Request::new(RequestKind::Stats, self.inner.id);
         self.call(req, |reply, records| {
-            self.expect_ok(reply, "stats")?;
+            self.lookup_outcome(reply, "stats")?;
             let stats = records.first().map(|r| r.stats).unwrap_or_default();
             Ok((stats, records.iter().map(|r| r.publisher).filter(|p| p.publisher_id != 0).collect()))
         })
@@ -348,7 +350,7 @@ impl Client {
     pub(crate) fn open_stream(&self, target: &str, source: &str) -> Result<u64, ClientError> {
         let mut req = Request::new(RequestKind::OpenStream, self.inner.id);
         (req.target, req.source) = (WireName::new(target), WireName::new(source));
-        self.call(req, |reply, _| self.expect_ok(reply, "stream").map(|()| reply.value))
+        self.call(req, |reply, _| self.lookup_outcome(reply, "stream").map(|()| reply.value))
     }
 
     /// Waits until `target` ← `source` can be looked up at `at`, for at most `timeout`: the
@@ -544,10 +546,6 @@ impl Client {
             Decoded::Failed(e) => Err(ClientError::Lookup(e)),
             Decoded::Other(status) => Err(self.unexpected(status, what)),
         }
-    }
-
-    fn expect_ok(&self, reply: &Reply, what: &str) -> Result<(), ClientError> {
-        self.lookup_outcome(reply, what)
     }
 
     fn transform_answer(
