@@ -95,17 +95,24 @@ pub fn raw_rpc_server(root: &str, spin: Duration, stop: &AtomicBool) -> Result<(
     Ok(())
 }
 
-/// Fills `buffer` with the benchmark chain: `depth` dynamic links `f0 <- f1 <- ...`, `samples`
-/// stamps 10 ms apart on each.
-pub fn fill_chain(buffer: &Buffer, depth: usize, samples: usize) {
-    for k in 0..samples as i64 {
-        for d in 0..depth {
-            let t = frametree::StampedTransform::new(
+/// The benchmark chain at sample `k`: `depth` links `f0 <- f1 <- ...`, stamped `k` × 10 ms.
+pub fn chain_at(depth: usize, k: i64) -> Vec<frametree::StampedTransform> {
+    (0..depth)
+        .map(|d| {
+            frametree::StampedTransform::new(
                 &format!("f{d}"),
                 &format!("f{}", d + 1),
                 Stamp::from_nanos(k * 10_000_000),
                 frametree::Se2::new(1.0, 0.01 * k as f64, 0.001 * k as f64),
-            );
+            )
+        })
+        .collect()
+}
+
+/// Fills `buffer` with the benchmark chain: `samples` stamps of [`chain_at`].
+pub fn fill_chain(buffer: &Buffer, depth: usize, samples: usize) {
+    for k in 0..samples as i64 {
+        for t in chain_at(depth, k) {
             let _ = buffer.insert(t);
         }
     }

@@ -15,7 +15,7 @@ use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::peers::{self, UdsClient};
+use super::peers::{self, UdsClient, chain_at};
 use super::{Latency, Options, Report, Throughput};
 use crate::child::ChildProcess;
 
@@ -98,19 +98,6 @@ impl Daemon {
         p.flush()?;
         Ok(())
     }
-}
-
-fn chain_at(depth: usize, k: i64) -> Vec<StampedTransform> {
-    (0..depth)
-        .map(|d| {
-            StampedTransform::new(
-                &frame(d),
-                &frame(d + 1),
-                Stamp::from_nanos(k * 10_000_000),
-                Se2::new(1.0, 0.01 * k as f64, 0.001 * k as f64),
-            )
-        })
-        .collect()
 }
 
 type Event = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
