@@ -11,6 +11,8 @@ pub mod feed;
 pub mod handler;
 pub mod logging;
 pub mod persist;
+#[cfg(feature = "ros2")]
+pub mod ros2;
 pub mod server;
 pub mod stats;
 pub mod streams;

@@ -6,6 +6,8 @@ mod echo;
 mod frames;
 mod monitor;
 mod odometry;
+#[cfg(feature = "ros2")]
+mod ros2;
 mod serve;
 mod static_link;
 
@@ -56,6 +58,9 @@ pub enum Command {
     Monitor(monitor::MonitorArgs),
     /// Integrate wheel motion (CSV or a simulated robot) and publish odom -> base_link.
     Odometry(odometry::OdometryArgs),
+    /// Bridge a ROS 2 graph (/tf, /tf_static) and the daemon, with no ROS installation.
+    #[cfg(feature = "ros2")]
+    Ros2(ros2::Ros2Args),
     /// Latency and throughput, side by side with raw iceoryx2 and a Unix socket.
     Bench(bench::BenchArgs),
     /// The server side of a benchmark baseline (used by `bench`).
@@ -78,6 +83,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Frames(args) => frames::run(args),
         Command::Monitor(args) => monitor::run(args),
         Command::Demo(args) => demo::run(args),
+        #[cfg(feature = "ros2")]
+        Command::Ros2(args) => ros2::run(args),
         Command::Bench(args) => bench::run(args),
         Command::BenchPeer(args) => bench::peer(args),
     }

@@ -1,0 +1,216 @@
+//! The ROS side of the bridge: one thread with a small tokio runtime that holds the ROS 2
+//! node, takes `/tf` and `/tf_static` in (converted and checked here, so the frametree side
+//! only forwards), and publishes what the frametree side hands it.
+//!
+//! The bridge's own publications come back on its subscriptions (DDS delivers a participant's
+//! samples to its own readers); they are recognised by the writer's GID and dropped, so
+//! nothing echoes.
+
+use std::collections::HashSet;
+use std::pin::pin;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Sender, SyncSender, TrySendError};
+use std::time::Duration;
+
+use frametree::StampedTransform;
+use futures::StreamExt;
+use ros2_client::dds::{Publisher, Subscription};
+use ros2_client::{Gid, MessageInfo};
+use tracing::{debug, warn};
+
+use super::counters::Counters;
+use super::dds::{self, JoinError, TF_QOS, TF_STATIC_QOS};
+use super::msgs::TfMessage;
+use super::planar::{self, Planar, Refusal};
+use super::{Direction, RosOptions};
+
+/// Transforms from ROS, checked, for the frametree side to forward.
+pub(super) enum ToTree {
+    /// From `/tf`.
+    Dynamic(Vec<StampedTransform>),
+    /// From `/tf_static`.
+    Static(Vec<StampedTransform>),
+}
+
+/// What the frametree side asks the ROS side to publish.
+pub(super) enum ToRos {
+    /// On `/tf`.
+    Tf(TfMessage),
+    /// On `/tf_static` (every static link, in one message).
+    Static(TfMessage),
+}
+
+/// How many (link, refusal kind) pairs are reported one by one before the rest are only
+/// counted: names come from other processes, so the set must not grow without bound.
+const MAX_REPORTED: usize = 10_000;
+
+/// The refusals already logged, once per link and kind.
+struct Reported {
+    seen: HashSet<(String, String, &'static str)>,
+    full_said: bool,
+}
+
+impl Reported {
+    fn report(&mut self, parent: &str, child: &str, refusal: &Refusal) {
+        if self.seen.len() >= MAX_REPORTED {
+            if !self.full_said {
+                self.full_said = true;
+                warn!("more than {MAX_REPORTED} links refused; further refusals are only counted");
+            }
+            return;
+        }
+        if self.seen.insert((parent.to_owned(), child.to_owned(), refusal.kind())) {
+            warn!(link = %format!("{parent} -> {child}"), "refused from ROS: {refusal}");
+        }
+    }
+}
+
+/// Converts and checks one message; what passes.
+fn take(
+    msg: TfMessage,
+    planar: Planar,
+    counters: &Counters,
+    reported: &mut Reported,
+) -> Vec<StampedTransform> {
+    Counters::add(&counters.received, msg.transforms.len() as u64);
+    let mut taken = Vec::with_capacity(msg.transforms.len());
+    for t in &msg.transforms {
+        match planar::from_ros(t, planar) {
+            Ok(st) => taken.push(st),
+            Err(refusal) => {
+                let counter = match refusal {
+                    Refusal::Tilted { .. } => &counters.refused_tilted,
+                    Refusal::NotRigid { .. } => &counters.refused_not_rigid,
+                    Refusal::BadFrame { .. } => &counters.refused_bad_frame,
+                };
+                Counters::add(counter, 1);
+                reported.report(&t.header.frame_id, &t.child_frame_id, &refusal);
+            }
+        }
+    }
+    taken
+}
+
+/// Everything the ROS thread needs.
+pub(super) struct RosThread {
+    pub(super) options: RosOptions,
+    pub(super) direction: Direction,
+    pub(super) to_tree: SyncSender<ToTree>,
+    pub(super) from_tree: tokio::sync::mpsc::Receiver<ToRos>,
+    pub(super) counters: Arc<Counters>,
+    pub(super) stop: Arc<AtomicBool>,
+}
+
+impl RosThread {
+    /// Joins the graph, says so on `ready`, then serves until `stop` is set or the frametree
+    /// side hangs up.
+    pub(super) fn run(self, ready: Sender<Result<(), JoinError>>) {
+        let runtime = match tokio::runtime::Builder::new_current_thread().enable_time().build() {
+            Ok(rt) => rt,
+            Err(e) => {
+                let _ = ready.send(Err(JoinError::Entity { what: "runtime", detail: e.to_string() }));
+                return;
+            }
+        };
+        runtime.block_on(self.serve(ready));
+    }
+
+    async fn serve(mut self, ready: Sender<Result<(), JoinError>>) {
+        let joined = (|| {
+            let context = dds::context(self.options.domain, &dds::networks(&self.options.networks))?;
+            let mut node = dds::node(&context, &self.options.node_name)?;
+            let (tf, tf_static) = dds::tf_topics(&node)?;
+            let subs = match self.direction.takes_in() {
+                true => Some((
+                    node.create_subscription::<TfMessage>(&tf, Some(TF_QOS))
+                        .map_err(dds::failed("/tf subscription"))?,
+                    node.create_subscription::<TfMessage>(&tf_static, Some(TF_STATIC_QOS))
+                        .map_err(dds::failed("/tf_static subscription"))?,
+                )),
+                false => None,
+            };
+            let pubs = (
+                node.create_publisher::<TfMessage>(&tf, Some(TF_QOS))
+                    .map_err(dds::failed("/tf publisher"))?,
+                node.create_publisher::<TfMessage>(&tf_static, Some(TF_STATIC_QOS))
+                    .map_err(dds::failed("/tf_static publisher"))?,
+            );
+            let spinner = node.spinner().map_err(dds::failed("node spinner"))?;
+            Ok((context, node, subs, pubs, spinner))
+        })();
+        let (_context, _node, subs, (tf_pub, static_pub), spinner) = match joined {
+            Ok(parts) => {
+                let _ = ready.send(Ok(()));
+                parts
+            }
+            Err(e) => {
+                let _ = ready.send(Err(e));
+                return;
+            }
+        };
+        let own: [Gid; 2] = [tf_pub.gid(), static_pub.gid()];
+        let mut reported = Reported { seen: HashSet::new(), full_said: false };
+        let planar = self.options.planar;
+
+        let mut spin = pin!(spinner.spin());
+        let (tf_sub, static_sub): (Option<&Subscription<TfMessage>>, Option<&Subscription<TfMessage>>) =
+            match &subs {
+                Some((a, b)) => (Some(a), Some(b)),
+                None => (None, None),
+            };
+        let mut tf_in = pin!(futures::stream::iter(tf_sub).flat_map(|s| s.async_stream()));
+        let mut static_in = pin!(futures::stream::iter(static_sub).flat_map(|s| s.async_stream()));
+        let mut tick = tokio::time::interval(Duration::from_millis(50));
+        loop {
+            let received: Option<(TfMessage, MessageInfo, bool)> = tokio::select! {
+                ended = &mut spin => {
+                    warn!(result = ?ended, "the ROS 2 node's spinner ended");
+                    break;
+                }
+                Some(m) = tf_in.next() => match m {
+                    Ok((msg, info)) => Some((msg, info, false)),
+                    Err(e) => { debug!(error = ?e, "cannot read /tf"); None }
+                },
+                Some(m) = static_in.next() => match m {
+                    Ok((msg, info)) => Some((msg, info, true)),
+                    Err(e) => { debug!(error = ?e, "cannot read /tf_static"); None }
+                },
+                out = self.from_tree.recv() => {
+                    let Some(out) = out else { break };
+                    let (publisher, msg, topic) = match out {
+                        ToRos::Tf(msg) => (&tf_pub, msg, "/tf"),
+                        ToRos::Static(msg) => (&static_pub, msg, "/tf_static"),
+                    };
+                    if let Err(e) = publish(publisher, msg).await {
+                        warn!(topic, error = %e, "cannot publish to ROS");
+                    }
+                    None
+                }
+                _ = tick.tick() => {
+                    if self.stop.load(Ordering::Relaxed) { break }
+                    None
+                }
+            };
+            let Some((msg, info, is_static)) = received else { continue };
+            if own.contains(&info.publisher_gid()) {
+                continue;
+            }
+            let taken = take(msg, planar, &self.counters, &mut reported);
+            if taken.is_empty() {
+                continue;
+            }
+            let n = taken.len() as u64;
+            let batch = if is_static { ToTree::Static(taken) } else { ToTree::Dynamic(taken) };
+            match self.to_tree.try_send(batch) {
+                Ok(()) => {}
+                Err(TrySendError::Full(_)) => Counters::add(&self.counters.undelivered, n),
+                Err(TrySendError::Disconnected(_)) => break,
+            }
+        }
+    }
+}
+
+async fn publish(publisher: &Publisher<TfMessage>, msg: TfMessage) -> Result<(), String> {
+    publisher.async_publish(msg).await.map_err(|e| format!("{e:?}"))
+}
