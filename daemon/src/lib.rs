@@ -2,7 +2,9 @@
 //! in process: [`server`] (the one iceoryx2 thread), [`handler`] (pure request handling),
 //! [`streams`], [`stats`], [`persist`] (the state file), [`feed`] (odometry sources), [`svg`]
 //! (plots drawn without other programs), [`bench`](mod@bench) (the latency harness), [`child`] (child
-//! processes that never outlive us), and [`cli`] (the subcommands of the `frametree` binary).
+//! processes that never outlive us), [`planar`] (3-D transforms made planar), [`static_links`]
+//! (sets of statics from a URDF or a TOML list), `ros2` (the ROS 2 bridge, cargo feature
+//! `ros2`, on by default), and [`cli`] (the subcommands of the `frametree` binary).
 
 pub mod bench;
 pub mod child;
@@ -11,9 +13,11 @@ pub mod feed;
 pub mod handler;
 pub mod logging;
 pub mod persist;
+pub mod planar;
 #[cfg(feature = "ros2")]
 pub mod ros2;
 pub mod server;
+pub mod static_links;
 pub mod stats;
 pub mod streams;
 pub mod svg;

@@ -34,19 +34,13 @@ fn domain(test: u16) -> u16 {
 
 /// A ROS 2 transform of `child` in `parent`: translation (x, y, z), rotation (roll, pitch, yaw).
 fn ros_transform(parent: &str, child: &str, stamp: Stamp, xyz: [f64; 3], rpy: [f64; 3]) -> TransformStamped {
-    let [roll, pitch, yaw] = rpy.map(|a| a / 2.0);
-    let (cr, sr, cp, sp, cy, sy) = (roll.cos(), roll.sin(), pitch.cos(), pitch.sin(), yaw.cos(), yaw.sin());
+    let [qx, qy, qz, qw] = frametree_daemon::planar::quaternion(rpy);
     TransformStamped {
         header: Header { stamp: Time::from_nanos(stamp.as_nanos()), frame_id: parent.to_owned() },
         child_frame_id: child.to_owned(),
         transform: Transform {
             translation: Vector3 { x: xyz[0], y: xyz[1], z: xyz[2] },
-            rotation: Quaternion {
-                w: cr * cp * cy + sr * sp * sy,
-                x: sr * cp * cy - cr * sp * sy,
-                y: cr * sp * cy + sr * cp * sy,
-                z: cr * cp * sy - sr * sp * cy,
-            },
+            rotation: Quaternion { x: qx, y: qy, z: qz, w: qw },
         },
     }
 }

@@ -9,7 +9,9 @@ use anyhow::Context as _;
 use clap::Args;
 
 use super::Service;
+use crate::planar::Planar;
 use crate::server::{ServeOptions, Server};
+use crate::static_links::StaticSet;
 
 /// Arguments of `frametree serve`.
 #[derive(Debug, Args)]
@@ -22,6 +24,10 @@ pub struct ServeArgs {
     /// Save static links to this file whenever they change, and load them at start.
     #[arg(long, value_name = "FILE")]
     state: Option<PathBuf>,
+    /// Load these static links at start, after the state file (a URDF's fixed joints, or a
+    /// TOML list as `frametree static --file` takes); any problem and the daemon does not start.
+    #[arg(long, value_name = "FILE")]
+    statics: Option<PathBuf>,
     /// Microseconds the loop spins for more work before it blocks (0: block at once).
     #[arg(long, default_value_t = 200, value_name = "MICROS")]
     spin_us: u64,
@@ -60,7 +66,32 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         signal_hook::flag::register(signal, Arc::clone(&stop))
             .context("cannot install the signal handlers")?;
     }
+    let statics = match &args.statics {
+        Some(path) => Some(
+            StaticSet::load(path, Planar::default())
+                .map_err(|p| anyhow::anyhow!("--statics {}: {p}", path.display()))?,
+        ),
+        None => None,
+    };
     let mut server = Server::new(opts).with_context(|| format!("cannot serve {:?}", args.service.root))?;
+    if let (Some(set), Some(path)) = (statics, &args.statics) {
+        load_statics(&server, &set).with_context(|| format!("--statics {}", path.display()))?;
+        tracing::info!(count = set.links.len(), skipped_moving_joints = set.moving.len(), path = %path.display(), "static links loaded");
+    }
     server.run(&stop)?;
+    Ok(())
+}
+
+/// Stores a checked set in the daemon's buffer before it serves: checked against what the
+/// state file brought first, so that it goes in whole or the daemon does not start.
+fn load_statics(server: &Server, set: &StaticSet) -> anyhow::Result<()> {
+    set.check_against(&server.buffer().links())?;
+    let now = frametree::Stamp::now();
+    for (t, source) in set.links.iter().zip(&set.sources) {
+        server
+            .buffer()
+            .insert_static(frametree::StampedTransform { stamp: now, ..t.clone() })
+            .with_context(|| format!("{source} refused"))?;
+    }
     Ok(())
 }

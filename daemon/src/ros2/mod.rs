@@ -16,10 +16,10 @@
 //! Two threads: the caller's owns the iceoryx2 ports ([`tree_side`]), another runs the ROS 2
 //! node on a small tokio runtime ([`ros_side`]); channels join them.
 
+pub mod convert;
 pub mod counters;
 pub mod dds;
 pub mod msgs;
-pub mod planar;
 mod ros_side;
 mod tree_side;
 
@@ -32,9 +32,9 @@ use frametree::ipc::{ClientError, PublisherError};
 
 pub use self::counters::{Counters, Snapshot};
 pub use self::dds::JoinError;
-pub use self::planar::Planar;
 use self::ros_side::RosThread;
 use self::tree_side::TreeSide;
+pub use crate::planar::Planar;
 
 /// Which way transforms cross the bridge.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

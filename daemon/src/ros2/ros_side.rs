@@ -19,11 +19,12 @@ use ros2_client::dds::{Publisher, Subscription};
 use ros2_client::{Gid, MessageInfo};
 use tracing::{debug, warn};
 
+use super::convert::{self, Refusal};
 use super::counters::Counters;
 use super::dds::{self, JoinError, TF_QOS, TF_STATIC_QOS};
 use super::msgs::TfMessage;
-use super::planar::{self, Planar, Refusal};
 use super::{Direction, RosOptions};
+use crate::planar::{Planar, PlanarError};
 
 /// Transforms from ROS, checked, for the frametree side to forward.
 pub(super) enum ToTree {
@@ -76,12 +77,12 @@ fn take(
     Counters::add(&counters.received, msg.transforms.len() as u64);
     let mut taken = Vec::with_capacity(msg.transforms.len());
     for t in &msg.transforms {
-        match planar::from_ros(t, planar) {
+        match convert::from_ros(t, planar) {
             Ok(st) => taken.push(st),
             Err(refusal) => {
                 let counter = match refusal {
-                    Refusal::Tilted { .. } => &counters.refused_tilted,
-                    Refusal::NotRigid { .. } => &counters.refused_not_rigid,
+                    Refusal::Planar(PlanarError::Tilted { .. }) => &counters.refused_tilted,
+                    Refusal::Planar(PlanarError::NotRigid { .. }) => &counters.refused_not_rigid,
                     Refusal::BadFrame { .. } => &counters.refused_bad_frame,
                 };
                 Counters::add(counter, 1);

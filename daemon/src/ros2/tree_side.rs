@@ -14,9 +14,9 @@ use frametree::{FrameName, LinkKind, Se2, Stamp, StampedTransform};
 use tracing::{info, warn};
 
 use super::BridgeError;
+use super::convert;
 use super::counters::{Counters, Snapshot};
 use super::msgs::TfMessage;
-use super::planar;
 use super::ros_side::{ToRos, ToTree};
 
 /// How often the bridge's counters are logged (when they changed).
@@ -232,7 +232,7 @@ impl TreeSide {
                         stamp: info.newest,
                         transform: info.value,
                     };
-                    tf.transforms.push(planar::to_ros(&t));
+                    tf.transforms.push(convert::to_ros(&t));
                     self.dynamic_sent.insert(info.child, (info.newest, info.inserts));
                 }
             }
@@ -255,7 +255,7 @@ impl TreeSide {
                     .statics_sent
                     .iter()
                     .map(|(child, (parent, value))| {
-                        planar::to_ros(&StampedTransform {
+                        convert::to_ros(&StampedTransform {
                             parent: parent.clone(),
                             child: child.clone(),
                             stamp,
