@@ -54,95 +54,138 @@ pub fn escape(text: &str) -> String {
     text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
-/// The SVG document: `title` on top, every path and frame, scaled to fit.
+/// The SVG document: `title` on top; every path (with a marker where it starts and arrows
+/// along it) and every frame (its x axis red, its y axis green) on a metric grid with its
+/// coordinates in metres on both axes, scaled to fit with one scale for x and y; a legend
+/// below.
 pub fn plot(title: &str, paths: &[Path<'_>], frames: &[Frame<'_>]) -> String {
-    let (size, margin) = (640.0, 48.0);
+    // The plot area: a square of `side` pixels at (`left`, `top`).
+    let (side, left, top, right) = (600.0, 64.0, 44.0, 24.0);
+    let (width, height) = (left + side + right, top + side + 100.0);
     let points = paths
         .iter()
         .flat_map(|p| p.points.iter().copied())
         .chain(frames.iter().map(|f| (f.pose.x(), f.pose.y())));
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-    for (x, y) in points {
-        (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
-    }
-    if x0 > x1 {
-        (x0, y0, x1, y1) = (-1.0, -1.0, 1.0, 1.0);
-    }
-    let span = (x1 - x0).max(y1 - y0).max(1e-3) * 1.1;
+    let bounds = |points: &mut dyn Iterator<Item = (f64, f64)>| {
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for (x, y) in points.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+        }
+        if x0 > x1 { (-1.0, -1.0, 1.0, 1.0) } else { (x0, y0, x1, y1) }
+    };
+    let (x0, y0, x1, y1) = bounds(&mut points.clone());
+    // The frames' axes are drawn span / 12 long: keep their tips inside too.
+    let axis = (x1 - x0).max(y1 - y0).max(1e-3) * 1.15 / 12.0;
+    let tips = frames.iter().flat_map(|f| {
+        [(axis, 0.0), (0.0, axis)].map(|(x, y)| {
+            let p = f.pose.transform_point(frametree::nalgebra::Point2::new(x, y));
+            (p.x, p.y)
+        })
+    });
+    let (x0, y0, x1, y1) = bounds(&mut points.chain(tips));
+    let span = (x1 - x0).max(y1 - y0).max(1e-3) * 1.15;
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-    let scale = (size - 2.0 * margin) / span;
-    let px = |x: f64| size / 2.0 + (x - cx) * scale;
-    let py = |y: f64| size / 2.0 - (y - cy) * scale;
-    let axis = span / 12.0;
+    let scale = side / span;
+    let px = |x: f64| left + side / 2.0 + (x - cx) * scale;
+    let py = |y: f64| top + side / 2.0 - (y - cy) * scale;
 
-    let mut svg = document(size, size, 12, size / 2.0, 24, 15, title);
-    // About ten grid lines, at a round step: 1, 2 or 5 times a power of ten metres.
+    let mut svg = document(width, height, 12, left + side / 2.0, 26, 15, title);
+    let _ = writeln!(
+        svg,
+        r##"<rect x="{left}" y="{top}" width="{side}" height="{side}" fill="none" stroke="#999"/>"##
+    );
+    // About ten grid lines, at a round step: 1, 2 or 5 times a power of ten metres, each
+    // labelled with its coordinate.
     let decade = 10f64.powf((span / 10.0).log10().floor());
     let step = [1.0, 2.0, 5.0, 10.0]
         .into_iter()
         .map(|k| k * decade)
         .find(|s| span / s <= 12.0)
         .unwrap_or(10.0 * decade);
-    let mut g = ((cx - span / 2.0) / step).floor() * step;
-    while g <= cx + span / 2.0 {
+    let decimals = (-step.log10().floor()).max(0.0) as usize;
+    let ticks = |c: f64| {
+        let first = ((c - span / 2.0) / step).ceil() as i64;
+        let last = ((c + span / 2.0) / step).floor() as i64;
+        (first..=last).map(move |k| k as f64 * step)
+    };
+    for g in ticks(cx) {
+        let x = px(g);
         let _ = writeln!(
             svg,
-            r##"<line x1="{0:.1}" y1="{1}" x2="{0:.1}" y2="{2}" stroke="#eee"/>"##,
-            px(g),
-            margin / 2.0,
-            size - margin / 2.0
+            r##"<line x1="{x:.1}" y1="{top}" x2="{x:.1}" y2="{}" stroke="#eee"/>"##,
+            top + side
         );
-        g += step;
+        let _ = writeln!(
+            svg,
+            r##"<text x="{x:.1}" y="{}" text-anchor="middle" fill="#555">{}</text>"##,
+            top + side + 16.0,
+            tick_label(g, decimals)
+        );
     }
-    let mut g = ((cy - span / 2.0) / step).floor() * step;
-    while g <= cy + span / 2.0 {
+    for g in ticks(cy) {
+        let y = py(g);
         let _ = writeln!(
             svg,
-            r##"<line x1="{1}" y1="{0:.1}" x2="{2}" y2="{0:.1}" stroke="#eee"/>"##,
-            py(g),
-            margin / 2.0,
-            size - margin / 2.0
+            r##"<line x1="{left}" y1="{y:.1}" x2="{}" y2="{y:.1}" stroke="#eee"/>"##,
+            left + side
         );
-        g += step;
+        let _ = writeln!(
+            svg,
+            r##"<text x="{}" y="{:.1}" text-anchor="end" fill="#555">{}</text>"##,
+            left - 6.0,
+            y + 4.0,
+            tick_label(g, decimals)
+        );
     }
-    for (i, path) in paths.iter().enumerate() {
-        let pts: Vec<String> =
-            path.points.iter().map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y))).collect();
+    let _ = writeln!(
+        svg,
+        r#"<text x="{}" y="{}" text-anchor="middle">x (m)</text>"#,
+        left + side / 2.0,
+        top + side + 36.0
+    );
+    let _ = writeln!(
+        svg,
+        r#"<text x="16" y="{0}" text-anchor="middle" transform="rotate(-90 16 {0})">y (m)</text>"#,
+        top + side / 2.0
+    );
+
+    for path in paths {
+        let pts: Vec<(f64, f64)> = path.points.iter().map(|&(x, y)| (px(x), py(y))).collect();
+        let listed: Vec<String> = pts.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+        let color = escape(path.color);
         let _ = writeln!(
             svg,
-            r#"<polyline fill="none" stroke="{}" stroke-width="2" points="{}"/>"#,
-            escape(path.color),
-            pts.join(" ")
+            r#"<polyline fill="none" stroke="{color}" stroke-width="2" points="{}"/>"#,
+            listed.join(" ")
         );
-        let _ = writeln!(
-            svg,
-            r#"<text x="{}" y="{}" fill="{}">{}</text>"#,
-            margin,
-            size - 12.0 - 16.0 * i as f64,
-            escape(path.color),
-            escape(path.label)
-        );
+        for (x, y, heading) in arrows(&pts, 8) {
+            let _ = writeln!(
+                svg,
+                r#"<path class="arrow" d="M 7 0 L -5 -5 L -5 5 Z" fill="{color}" transform="translate({x:.1} {y:.1}) rotate({:.1})"/>"#,
+                heading.to_degrees()
+            );
+        }
+        if let Some(&(x, y)) = pts.first() {
+            let _ = writeln!(
+                svg,
+                r#"<circle class="start" cx="{x:.1}" cy="{y:.1}" r="5" fill="white" stroke="{color}" stroke-width="2"/>"#
+            );
+        }
     }
     for frame in frames {
         let (x, y) = (frame.pose.x(), frame.pose.y());
         let ex = frame.pose.transform_point(frametree::nalgebra::Point2::new(axis, 0.0));
         let ey = frame.pose.transform_point(frametree::nalgebra::Point2::new(0.0, axis));
-        let _ = writeln!(
-            svg,
-            r##"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#d22" stroke-width="2"/>"##,
-            px(x),
-            py(y),
-            px(ex.x),
-            py(ex.y)
-        );
-        let _ = writeln!(
-            svg,
-            r##"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#2a2" stroke-width="2"/>"##,
-            px(x),
-            py(y),
-            px(ey.x),
-            py(ey.y)
-        );
+        for (end, color) in [(ex, "#d22"), (ey, "#2a2")] {
+            let _ = writeln!(
+                svg,
+                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{color}" stroke-width="2"/>"#,
+                px(x),
+                py(y),
+                px(end.x),
+                py(end.y)
+            );
+        }
         let _ = writeln!(
             svg,
             r#"<text x="{:.1}" y="{:.1}">{}</text>"#,
@@ -151,8 +194,64 @@ pub fn plot(title: &str, paths: &[Path<'_>], frames: &[Frame<'_>]) -> String {
             escape(frame.name)
         );
     }
+
+    // The legend: one row of paths, one of what the marks mean.
+    let line =
+        |color: &str| format!(r#"<line x1="0" y1="0" x2="20" y2="0" stroke="{color}" stroke-width="2"/>"#);
+    let path_items: Vec<(String, &str)> = paths.iter().map(|p| (line(&escape(p.color)), p.label)).collect();
+    legend_row(&mut svg, left, top + side + 60.0, &path_items);
+    let marks = [
+        (
+            r##"<circle cx="10" cy="0" r="5" fill="white" stroke="#555" stroke-width="2"/>"##.to_owned(),
+            "start",
+        ),
+        (r##"<path d="M 17 0 L 5 -5 L 5 5 Z" fill="#555"/>"##.to_owned(), "direction of travel"),
+        (line("#d22"), "a frame's x axis"),
+        (line("#2a2"), "its y axis"),
+    ];
+    legend_row(&mut svg, left, top + side + 82.0, &marks);
     svg.push_str("</svg>\n");
     svg
+}
+
+/// One row of a legend from `x`: each item's mark (SVG drawn in a 20 × 10 box) and label.
+fn legend_row(svg: &mut String, mut x: f64, y: f64, items: &[(String, &str)]) {
+    for (mark, label) in items {
+        let _ = writeln!(
+            svg,
+            r#"<g transform="translate({x} {y})">{mark}<text x="26" y="4">{}</text></g>"#,
+            escape(label)
+        );
+        x += 40.0 + 6.5 * label.chars().count() as f64;
+    }
+}
+
+/// A grid coordinate as printed: `decimals` places, and no `-0`.
+fn tick_label(v: f64, decimals: usize) -> String {
+    let v = if v.abs() < 1e-9 { 0.0 } else { v };
+    format!("{v:.decimals$}")
+}
+
+/// `n - 1` arrowheads evenly spaced along a polyline (in drawing coordinates): where each
+/// goes and which way the path heads there (radians, drawing coordinates).
+fn arrows(pts: &[(f64, f64)], n: usize) -> Vec<(f64, f64, f64)> {
+    let lengths: Vec<f64> = pts.windows(2).map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1)).collect();
+    let total: f64 = lengths.iter().sum();
+    if total <= 0.0 || n < 2 {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    let (mut walked, mut next) = (0.0, total / n as f64);
+    for (w, len) in pts.windows(2).zip(&lengths) {
+        while *len > 0.0 && walked + len >= next && out.len() < n - 1 {
+            let t = (next - walked) / len;
+            let (x, y) = (w[0].0 + t * (w[1].0 - w[0].0), w[0].1 + t * (w[1].1 - w[0].1));
+            out.push((x, y, (w[1].1 - w[0].1).atan2(w[1].0 - w[0].0)));
+            next += total / n as f64;
+        }
+        walked += len;
+    }
+    out
 }
 
 /// A latency distribution to plot: (latency µs, quantile) points.
@@ -352,6 +451,40 @@ mod tests {
         for text in ["a &lt;test&gt;", "laser &amp; co", ">map<", ">odom<", "<polyline"] {
             assert!(svg.contains(text), "{text}");
         }
+    }
+
+    #[test]
+    fn a_plot_has_metre_ticks_axis_names_a_start_arrows_and_a_legend() {
+        // A path from (0, 0) to (2, 0): ticks every 0.2 m or so, labelled in metres.
+        let points: Vec<(f64, f64)> = (0..=20).map(|i| (i as f64 * 0.1, 0.0)).collect();
+        let svg = plot("t", &[Path { label: "robot", color: "#123456", points: &points }], &[]);
+        for text in [
+            ">x (m)<",
+            ">y (m)<",
+            ">0.0<",
+            ">1.0<",
+            ">2.0<",
+            ">start<",
+            ">direction of travel<",
+            ">a frame's x axis<",
+            ">robot<",
+        ] {
+            assert!(svg.contains(text), "{text} in\n{svg}");
+        }
+        assert_eq!(svg.matches(r#"class="start""#).count(), 1);
+        assert_eq!(svg.matches(r#"class="arrow""#).count(), 7);
+        // Arrows point along the path: +x in the plane is 0° in the drawing.
+        assert!(svg.contains("rotate(0.0)"), "{svg}");
+        assert!(!svg.contains(">-0.0<"), "no negative zero tick");
+    }
+
+    #[test]
+    fn arrows_are_spread_along_the_path_and_head_its_way() {
+        let a = arrows(&[(0.0, 0.0), (10.0, 0.0), (10.0, 10.0)], 4);
+        assert_eq!(a.len(), 3);
+        assert!((a[0].0 - 5.0).abs() < 1e-9 && a[0].2.abs() < 1e-9);
+        assert!((a[2].1 - 5.0).abs() < 1e-9 && (a[2].2 - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        assert!(arrows(&[(1.0, 1.0), (1.0, 1.0)], 8).is_empty(), "a standing robot has no direction");
     }
 
     #[test]

@@ -27,6 +27,10 @@ fn the_demo_runs_for_a_second_prints_poses_and_draws_the_path() {
     for frame in [">map<", ">odom<", ">base_link<", ">laser<"] {
         assert!(doc.contains(frame), "{frame} drawn");
     }
+    // A plot a reader can read: metres on both axes, where the robot started, which way it went.
+    for part in [">x (m)<", ">y (m)<", r#"class="start""#, r#"class="arrow""#, ">direction of travel<"] {
+        assert!(doc.contains(part), "{part} drawn");
+    }
 }
 
 #[test]

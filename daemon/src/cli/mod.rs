@@ -13,15 +13,18 @@ mod static_link;
 
 use clap::{Args, Parser, Subcommand};
 
+/// The `--help` heading of the options every subcommand takes.
+const GLOBAL: &str = "Global options";
+
 /// frametree: a frame tree for planar robots, served over zero-copy shared memory.
 #[derive(Debug, Parser)]
 #[command(name = "frametree", version, about, propagate_version = true)]
 pub struct Cli {
     /// More log output (-v debug, -vv trace).
-    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    #[arg(short, long, action = clap::ArgAction::Count, global = true, help_heading = GLOBAL)]
     pub verbose: u8,
     /// Less log output (-q warnings only, -qq errors only).
-    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    #[arg(short, long, action = clap::ArgAction::Count, global = true, help_heading = GLOBAL)]
     pub quiet: u8,
     /// What to do.
     #[command(subcommand)]
@@ -39,7 +42,13 @@ impl Cli {
 #[derive(Debug, Clone, Args)]
 pub struct Service {
     /// The service root of the daemon.
-    #[arg(long = "service", env = "FRAMETREE_SERVICE", default_value = "frametree", value_name = "ROOT")]
+    #[arg(
+        long = "service",
+        env = "FRAMETREE_SERVICE",
+        default_value = "frametree",
+        value_name = "ROOT",
+        help_heading = GLOBAL
+    )]
     pub root: String,
 }
 
@@ -68,6 +77,19 @@ pub enum Command {
     BenchPeer(bench::PeerArgs),
     /// The whole system in one command: daemon, statics, a simulated robot, a pose stream.
     Demo(demo::DemoArgs),
+}
+
+impl Command {
+    /// Whether it is a server: a process that runs until stopped and whose output is a log.
+    /// The other commands print for a reader, and end quietly when the reader goes away.
+    pub fn is_server(&self) -> bool {
+        match self {
+            Command::Serve(_) | Command::BenchPeer(_) => true,
+            #[cfg(feature = "ros2")]
+            Command::Ros2(_) => true,
+            _ => false,
+        }
+    }
 }
 
 /// Runs a subcommand.

@@ -1,0 +1,53 @@
+//! How the commands behave for a person at a shell: a reader that goes away (`| head`) ends
+//! them quietly, and `--help` shows the options every subcommand takes apart from its own.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::os::unix::process::ExitStatusExt;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use common::{Daemon, client, eventually, run, unique_root};
+use frametree::{Se2, Stamp, StampedTransform};
+
+#[test]
+fn echo_into_a_closed_pipe_ends_quietly() {
+    let daemon = Daemon::start(&unique_root("epipe"), &[]);
+    client(&daemon.root)
+        .insert_static(&StampedTransform::new("map", "odom", Stamp::now(), Se2::new(1.0, 2.0, 0.5)))
+        .expect("stored");
+    for extra in [&[][..], &["--json"][..]] {
+        let mut child = Command::new(common::binary())
+            .args(["echo", "map", "odom", "--rate", "200", "--service", &daemon.root])
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn echo");
+        let mut lines = BufReader::new(child.stdout.take().expect("stdout"));
+        let mut first = String::new();
+        lines.read_line(&mut first).expect("a first line");
+        assert!(!first.trim().is_empty(), "{first:?}");
+        drop(lines); // `head -1` is done: the pipe closes
+        let status = eventually(Duration::from_secs(10), || child.try_wait().expect("wait"))
+            .expect("echo must end once nobody reads it");
+        let stderr = std::io::read_to_string(child.stderr.take().expect("stderr")).expect("stderr");
+        assert!(status.success() || status.signal() == Some(libc::SIGPIPE), "{status:?}: {stderr}");
+        assert!(stderr.is_empty(), "nothing on stderr, no 'Broken pipe', no panic: {stderr:?}");
+    }
+}
+
+#[test]
+fn help_shows_global_options_apart() {
+    for sub in ["echo", "frames", "static"] {
+        let out = run(&[sub, "--help"]);
+        let help = String::from_utf8_lossy(&out.stdout);
+        let global =
+            help.find("Global options:").unwrap_or_else(|| panic!("{sub}: no global heading:\n{help}"));
+        for flag in ["--verbose", "--quiet", "--service"] {
+            let at = help.find(flag).unwrap_or_else(|| panic!("{sub}: {flag} missing"));
+            assert!(at > global, "{sub}: {flag} belongs under Global options:\n{help}");
+        }
+    }
+}
