@@ -21,7 +21,7 @@ use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 
 /// The protocol version this build speaks.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Why a wire message could not be decoded.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -197,21 +197,59 @@ impl WireTransform {
     }
 }
 
+/// Flags of an update batch ([`UpdateHeader::flags`]).
+pub mod update_flags {
+    /// The publisher takes over the children of this batch from their current owner.
+    pub const TAKEOVER: u32 = 1;
+}
+
 /// The user header of one batch of updates from a publisher.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::UpdateHeader.v1")]
+#[type_name("frametree::wire::UpdateHeader.v2")]
 pub struct UpdateHeader {
     /// [`PROTOCOL_VERSION`].
     pub version: u32,
-    /// Zero.
-    pub reserved: u32,
+    /// [`update_flags`].
+    pub flags: u32,
     /// The publisher's random id, fixed for its lifetime.
     pub publisher_id: u64,
     /// 0, 1, 2, ... per publisher: a jump is a lost batch, counted by the daemon.
     pub seq: u64,
+    /// Updates the publisher sent before this batch: the daemon counts lost updates exactly,
+    /// and its acknowledgements say how far it has taken them.
+    pub updates_before: u64,
     /// When the batch was sent (`CLOCK_MONOTONIC` nanoseconds), for latency measurements.
     pub sent_ns: i64,
+    /// The publisher's name (what `frames`, `monitor` and the log show).
+    pub name: WireName,
+}
+
+/// The daemon's acknowledgement to one publisher, on `<root>/publisher/<id>/acks`: cumulative
+/// counters since this daemon first heard from the publisher, so only the newest one matters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("frametree::wire::Ack.v1")]
+pub struct Ack {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u32,
+    /// Zero.
+    pub reserved: u32,
+    /// A random id of the daemon process: a new one means the daemon was restarted.
+    pub daemon_id: u64,
+    /// `updates_before` of the first batch this daemon took from the publisher.
+    pub first_updates_before: u64,
+    /// `updates_before + len` of the newest batch taken: everything before it is settled.
+    pub updates_through: u64,
+    /// Updates this daemon received from the publisher (the rest before `updates_through`
+    /// went missing on the way).
+    pub received: u64,
+    /// Updates stored.
+    pub stored: u64,
+    /// Updates refused.
+    pub refused: u64,
+    /// The newest refusal (status `Ok`: none yet).
+    pub refusal: Reply,
 }
 
 /// A time in a request: latest, or a stamp.
@@ -270,6 +308,19 @@ pub enum RequestKind {
     /// The frames of `lookup(target, source, target_at)`'s path (one record each, in
     /// `link.transform.child`), from the source to the target.
     Chain = 9,
+    /// Drop every link (with [`request_flags::DYNAMIC_ONLY`]: every dynamic sample), as tf2's
+    /// `clear()`. The answer's `value` is the number of links changed.
+    Clear = 10,
+    /// Remove the link of `target` (static or dynamic): the frame becomes a root.
+    RemoveLink = 11,
+}
+
+/// Flags of a request ([`Request::flags`]).
+pub mod request_flags {
+    /// `Clear`: keep static links.
+    pub const DYNAMIC_ONLY: u8 = 1;
+    /// `Insert`: re-parent or re-kind the link deliberately.
+    pub const TAKEOVER: u8 = 2;
 }
 
 impl RequestKind {
@@ -285,6 +336,8 @@ impl RequestKind {
             7 => RequestKind::OpenStream,
             8 => RequestKind::Stats,
             9 => RequestKind::Chain,
+            10 => RequestKind::Clear,
+            11 => RequestKind::RemoveLink,
             code => return Err(WireError::UnknownCode { what: "request kind", code }),
         })
     }
@@ -293,14 +346,16 @@ impl RequestKind {
 /// One request from a client.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::Request.v1")]
+#[type_name("frametree::wire::Request.v2")]
 pub struct Request {
     /// [`PROTOCOL_VERSION`].
     pub version: u32,
     /// A [`RequestKind`] code.
     pub kind: u8,
+    /// [`request_flags`].
+    pub flags: u8,
     /// Zero.
-    pub reserved: [u8; 3],
+    pub reserved: [u8; 2],
     /// The client's id: the daemon wakes `<root>/client/<id>` when the answer is ready.
     pub client_id: u64,
     /// Target frame.
@@ -352,8 +407,18 @@ pub enum Status {
     BadRequest = 10,
     /// The request's protocol version is not the daemon's.
     VersionMismatch = 11,
-    /// The daemon cannot take more of something (streams, clients).
+    /// The daemon cannot take more of something (streams, clients, publishers, links).
     Exhausted = 12,
+    /// [`Refusal::NotOwner`].
+    NotOwner = 13,
+    /// [`Refusal::StaticLink`].
+    StaticLink = 14,
+    /// [`Refusal::Reparent`].
+    Reparent = 15,
+    /// [`Refusal::FutureStamp`].
+    FutureStamp = 16,
+    /// [`Refusal::DynamicLink`].
+    DynamicLink = 17,
 }
 
 impl Status {
@@ -373,6 +438,11 @@ impl Status {
             10 => Status::BadRequest,
             11 => Status::VersionMismatch,
             12 => Status::Exhausted,
+            13 => Status::NotOwner,
+            14 => Status::StaticLink,
+            15 => Status::Reparent,
+            16 => Status::FutureStamp,
+            17 => Status::DynamicLink,
             code => return Err(WireError::UnknownCode { what: "status", code }),
         })
     }
@@ -455,7 +525,7 @@ pub struct LinkRecord {
 /// element's publisher).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::Record.v1")]
+#[type_name("frametree::wire::Record.v2")]
 pub struct Record {
     /// A link, or the transform a lookup answers.
     pub link: LinkRecord,
@@ -463,6 +533,8 @@ pub struct Record {
     pub publisher: PublisherRecord,
     /// The daemon's counters.
     pub stats: DaemonStats,
+    /// Who owns the link (`Links`).
+    pub owner: OwnerRecord,
 }
 
 /// One pose of a stream.
@@ -483,7 +555,7 @@ pub struct StreamSample {
 /// The daemon's counters (`Stats` answer, one record).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::DaemonStats.v1")]
+#[type_name("frametree::wire::DaemonStats.v2")]
 pub struct DaemonStats {
     /// Update batches received.
     pub batches: u64,
@@ -505,12 +577,20 @@ pub struct DaemonStats {
     pub streams: u64,
     /// Dead iceoryx2 nodes cleaned up.
     pub dead_nodes_cleaned: u64,
+    /// Updates refused because another publisher owns the child.
+    pub not_owner: u64,
+    /// Batches refused because the publisher table was full.
+    pub untracked: u64,
+    /// Backwards jumps of publishers' clocks (each cleared that publisher's history once).
+    pub time_jumps: u64,
+    /// Static saves that failed.
+    pub save_failures: u64,
 }
 
 /// One publisher's counters, as the daemon reports them.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::PublisherRecord.v1")]
+#[type_name("frametree::wire::PublisherRecord.v2")]
 pub struct PublisherRecord {
     /// The publisher's id.
     pub publisher_id: u64,
@@ -522,6 +602,176 @@ pub struct PublisherRecord {
     pub refused: u64,
     /// Batches lost (sequence gaps).
     pub gaps: u64,
+    /// The publisher's name.
+    pub name: WireName,
+    /// 1 while its process lives, 0 once it is gone.
+    pub alive: u8,
+    /// Zero.
+    pub reserved: [u8; 7],
+    /// Since when it is alive (first heard from) or dead (found gone), `CLOCK_REALTIME` ns.
+    pub since_ns: i64,
+}
+
+/// Who owns a link (`Links` answer, beside each link).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("frametree::wire::OwnerRecord.v1")]
+pub struct OwnerRecord {
+    /// The owning publisher (0: none, the link is static or stored by requests).
+    pub owner_id: u64,
+    /// Its name.
+    pub owner_name: WireName,
+    /// 1 while the owner lives.
+    pub owner_alive: u8,
+    /// Zero.
+    pub reserved: [u8; 7],
+    /// Since when the owner is alive (owns the link) or dead, `CLOCK_REALTIME` ns.
+    pub owner_since_ns: i64,
+    /// The last publisher refused for this link because another owns it (0: none).
+    pub contender_id: u64,
+    /// Its name.
+    pub contender_name: WireName,
+    /// Updates refused to contenders.
+    pub contended: u64,
+}
+
+/// What `Reply::value` of a static `Insert` says about the state file.
+pub mod persisted {
+    /// The daemon has no state file: the link lives as long as the daemon.
+    pub const NO_STATE_FILE: u64 = 0;
+    /// Written and synced to the state file.
+    pub const SAVED: u64 = 1;
+    /// Stored, but the state file could not be written: it is lost at a restart.
+    pub const FAILED: u64 = 2;
+}
+
+/// Why the daemon refused an update: the buffer's own refusal, or one of the daemon's rules
+/// (ownership, kinds, the clock). Publishers read it from their acknowledgements.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum Refusal {
+    /// The buffer refused it.
+    #[error(transparent)]
+    Insert(#[from] InsertError),
+    /// Another live publisher owns the child (see `--takeover`).
+    #[error("{child:?} is owned by publisher {owner:?} ({owner_id:016x}); updates from others are refused")]
+    NotOwner {
+        /// The child.
+        child: String,
+        /// The owner's name.
+        owner: String,
+        /// The owner's id.
+        owner_id: u64,
+    },
+    /// A dynamic update of a static link (remove it first: `frametree static --remove`).
+    #[error("{child:?} is a static link from {parent:?}: dynamic updates are refused (remove it first)")]
+    StaticLink {
+        /// The child.
+        child: String,
+        /// Its static parent.
+        parent: String,
+    },
+    /// A static link for a child that is fed dynamically (clear or remove it first).
+    #[error("{child:?} is a dynamic link from {parent:?}: a static one is refused (remove it first)")]
+    DynamicLink {
+        /// The child.
+        child: String,
+        /// Its current parent.
+        parent: String,
+    },
+    /// A static link re-parented (remove it first).
+    #[error(
+        "{child:?} is a static link from {parent:?}: re-parenting it to {requested:?} is refused (remove it first)"
+    )]
+    Reparent {
+        /// The child.
+        child: String,
+        /// Its current parent.
+        parent: String,
+        /// The parent asked for.
+        requested: String,
+    },
+    /// The stamp is further ahead of the daemon's clock than it allows (`serve --max-ahead`).
+    #[error(
+        "the stamp of {parent:?} -> {child:?} is {ahead_ns} ns ahead of the daemon's clock (at most {limit_ns} allowed)"
+    )]
+    FutureStamp {
+        /// The parent.
+        parent: String,
+        /// The child.
+        child: String,
+        /// How far ahead, ns.
+        ahead_ns: i64,
+        /// The limit, ns.
+        limit_ns: i64,
+    },
+    /// A table of the daemon is full (too many publishers or links).
+    #[error("the daemon has no room for more {what}")]
+    Exhausted {
+        /// What is full.
+        what: String,
+    },
+    /// The update could not be decoded.
+    #[error("malformed update: {0}")]
+    Malformed(WireError),
+}
+
+/// The answer that carries `refusal`.
+pub fn encode_refusal(refusal: &Refusal) -> Reply {
+    let base = Reply::status(Status::Ok);
+    match refusal {
+        Refusal::Insert(e) => encode_insert_error(e),
+        Refusal::NotOwner { child, owner, owner_id } => {
+            Reply { status: Status::NotOwner as u8, names: names(&[child, owner]), value: *owner_id, ..base }
+        }
+        Refusal::StaticLink { child, parent } => {
+            Reply { status: Status::StaticLink as u8, names: names(&[child, parent]), ..base }
+        }
+        Refusal::DynamicLink { child, parent } => {
+            Reply { status: Status::DynamicLink as u8, names: names(&[child, parent]), ..base }
+        }
+        Refusal::Reparent { child, parent, requested } => {
+            Reply { status: Status::Reparent as u8, names: names(&[child, parent, requested]), ..base }
+        }
+        Refusal::FutureStamp { parent, child, ahead_ns, limit_ns } => Reply {
+            status: Status::FutureStamp as u8,
+            names: names(&[parent, child]),
+            stamps: [*ahead_ns, *limit_ns, 0],
+            ..base
+        },
+        Refusal::Exhausted { what } => {
+            Reply { status: Status::Exhausted as u8, names: names(&[what]), ..base }
+        }
+        Refusal::Malformed(e) => Reply::bad_request(e),
+    }
+}
+
+/// The refusal an answer carries (`Decoded::Other` for statuses that are not refusals).
+pub fn refusal(reply: &Reply) -> Result<Decoded<Refusal>, WireError> {
+    if let Decoded::Failed(e) = insert_error(reply)? {
+        return Ok(Decoded::Failed(Refusal::Insert(e)));
+    }
+    let n = |i| name(reply, i);
+    Ok(Decoded::Failed(match Status::decode(reply.status)? {
+        Status::Ok => return Ok(Decoded::Ok),
+        Status::NotOwner => Refusal::NotOwner { child: n(0)?, owner: n(1)?, owner_id: reply.value },
+        Status::StaticLink => Refusal::StaticLink { child: n(0)?, parent: n(1)? },
+        Status::DynamicLink => Refusal::DynamicLink { child: n(0)?, parent: n(1)? },
+        Status::Reparent => Refusal::Reparent { child: n(0)?, parent: n(1)?, requested: n(2)? },
+        Status::FutureStamp => Refusal::FutureStamp {
+            parent: n(0)?,
+            child: n(1)?,
+            ahead_ns: reply.stamps[0],
+            limit_ns: reply.stamps[1],
+        },
+        Status::Exhausted => Refusal::Exhausted { what: n(0)? },
+        Status::BadRequest => Refusal::Malformed(match reply.detail {
+            1 => WireError::Unterminated,
+            2 => WireError::NotUtf8,
+            3 => WireError::BadNumber,
+            _ => WireError::UnknownCode { what: "update", code: reply.detail },
+        }),
+        other => return Ok(Decoded::Other(other)),
+    }))
 }
 
 // ---- errors to and from the wire: the one place where statuses meet error enums ----

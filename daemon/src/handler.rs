@@ -12,6 +12,7 @@ use frametree::wire::{
 use frametree::{Buffer, LinkKind, LookupError, StampedTransform};
 use smallvec::{SmallVec, smallvec};
 
+use crate::ingest::{self, Ingest, Sender};
 use crate::stats::Stats;
 use crate::streams::Streams;
 
@@ -20,12 +21,19 @@ use crate::streams::Streams;
 pub enum Effect {
     /// Nothing.
     None,
-    /// A link changed through a request: streams on it are dirty; if static, save the state.
+    /// A link changed through a request: streams on it are dirty; if the statics changed, the
+    /// answer waits until they are saved (its persistence code goes in `reply.value`).
     Stored {
         /// The link's child.
         child: String,
-        /// Whether it is static now.
-        is_static: bool,
+        /// Whether the static links changed.
+        statics_changed: bool,
+    },
+    /// Links were removed or cleared: every stream is dirty; if the statics changed, the
+    /// answer waits until they are saved (its persistence code goes in `reply.stamps[0]`).
+    Removed {
+        /// Whether the static links changed.
+        statics_changed: bool,
     },
     /// A stream was opened for the first time: create its ports.
     NewStream(u64),
@@ -58,6 +66,10 @@ pub struct Context<'a> {
     pub stats: &'a Stats,
     /// The streams.
     pub streams: &'a mut Streams,
+    /// The rules of what goes into the tree.
+    pub ingest: &'a mut Ingest,
+    /// The daemon's clock now (`CLOCK_REALTIME` ns).
+    pub wall_ns: i64,
 }
 
 /// Answers one request.
@@ -113,13 +125,40 @@ fn answer(ctx: &mut Context<'_>, req: &Request) -> Result<Answer, WireError> {
             let t = req.transform.decode()?;
             let is_static = req.transform.is_static()?;
             let child = t.child.to_string();
-            let stored = if is_static { buffer.insert_static(t) } else { buffer.insert(t) };
+            let from = Sender { id: 0, takeover: req.flags & wire::request_flags::TAKEOVER != 0 };
+            let generation = ctx.ingest.generation();
+            let stored = if is_static {
+                ctx.ingest.static_link(buffer, from, t).map(|_| ())
+            } else {
+                ctx.ingest.dynamic(buffer, from, t, ctx.wall_ns)
+            };
             match stored {
                 Ok(()) => {
-                    Answer { effect: Effect::Stored { child, is_static }, ..Answer::reply(Reply::ok(0)) }
+                    let statics_changed = ctx.ingest.generation() != generation;
+                    Answer {
+                        effect: Effect::Stored { child, statics_changed },
+                        ..Answer::reply(Reply::ok(0))
+                    }
                 }
-                Err(e) => Answer::reply(wire::encode_insert_error(&e)),
+                Err(e) => Answer::reply(ingest::refusal_reply(&e)),
             }
+        }
+        RequestKind::RemoveLink => {
+            let child = req.target.decode()?;
+            let generation = ctx.ingest.generation();
+            let removed = ctx.ingest.remove(buffer, child);
+            let statics_changed = ctx.ingest.generation() != generation;
+            Answer {
+                effect: Effect::Removed { statics_changed },
+                ..Answer::reply(Reply::ok(u64::from(removed)))
+            }
+        }
+        RequestKind::Clear => {
+            let dynamic_only = req.flags & wire::request_flags::DYNAMIC_ONLY != 0;
+            let generation = ctx.ingest.generation();
+            let changed = ctx.ingest.clear(buffer, dynamic_only);
+            let statics_changed = ctx.ingest.generation() != generation;
+            Answer { effect: Effect::Removed { statics_changed }, ..Answer::reply(Reply::ok(changed)) }
         }
         RequestKind::OpenStream => {
             let (target, source) = (req.target.decode()?, req.source.decode()?);
@@ -140,8 +179,12 @@ fn answer(ctx: &mut Context<'_>, req: &Request) -> Result<Answer, WireError> {
         RequestKind::Stats => {
             let mut stats = ctx.stats.totals;
             stats.streams = ctx.streams.len() as u64;
+            stats.not_owner = ctx.ingest.not_owner;
+            stats.untracked = ctx.ingest.untracked;
+            stats.time_jumps = ctx.ingest.time_jumps;
             let mut records: SmallVec<[Record; 1]> = smallvec![Record { stats, ..Record::default() }];
-            for (i, p) in ctx.stats.publishers().into_iter().enumerate() {
+            for (i, mut p) in ctx.stats.publishers().into_iter().enumerate() {
+                ctx.ingest.describe(&mut p);
                 if i == 0 {
                     records[0].publisher = p;
                 } else {
@@ -197,7 +240,7 @@ fn links(ctx: &Context<'_>) -> Answer {
                 delay_avg_ns: feed.map_or(0, |f| f.delay_avg_ns),
                 delay_max_ns: feed.map_or(0, |f| f.delay_max_ns),
             };
-            Record { link, ..Record::default() }
+            Record { link, owner: ctx.ingest.owner_record(&l.child), ..Record::default() }
         })
         .collect();
     Answer { reply: Reply::ok(records.len() as u64), records, effect: Effect::None }
@@ -213,6 +256,7 @@ mod tests {
         buffer: Buffer,
         stats: Stats,
         streams: Streams,
+        ingest: Ingest,
     }
 
     impl Fixture {
@@ -228,11 +272,19 @@ mod tests {
                     ))
                     .unwrap();
             }
-            Fixture { buffer, stats: Stats::default(), streams: Streams::new(2, 0) }
+            let rules = crate::ingest::Rules { max_ahead: None, ..crate::ingest::Rules::default() };
+            let ingest = Ingest::new(rules, std::time::Duration::from_secs(10), 1);
+            Fixture { buffer, stats: Stats::default(), streams: Streams::new(2, 0), ingest }
         }
 
         fn handle(&mut self, req: &Request) -> Answer {
-            let mut ctx = Context { buffer: &self.buffer, stats: &self.stats, streams: &mut self.streams };
+            let mut ctx = Context {
+                buffer: &self.buffer,
+                stats: &self.stats,
+                streams: &mut self.streams,
+                ingest: &mut self.ingest,
+                wall_ns: 0,
+            };
             handle(&mut ctx, req)
         }
     }
@@ -294,7 +346,7 @@ mod tests {
         let a = f.handle(&req);
         assert_eq!(
             (status(&a), &a.effect),
-            (Status::Ok, &Effect::Stored { child: "laser".into(), is_static: true })
+            (Status::Ok, &Effect::Stored { child: "laser".into(), statics_changed: true })
         );
         assert!(f.buffer.can_lookup("odom", "laser", At::Latest));
 

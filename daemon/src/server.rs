@@ -7,6 +7,12 @@
 //! (publishers and clients notify it) with a timeout, so an idle daemon costs about nothing and
 //! a busy one answers in microseconds.
 //!
+//! No one peer holds the loop: every pass takes at most [`BATCHES_PER_PASS`] update batches
+//! and [`REQUESTS_PER_PASS`] requests, so a publisher sending flat out cannot delay answers,
+//! housekeeping or a SIGTERM by more than one pass. Each pass ends by acknowledging to every
+//! publisher what it took (see `Publisher`'s delivery contract). Static links are saved by a
+//! saver thread ([`crate::saver`]); a static insert is answered once its generation is on disk.
+//!
 //! One daemon per root: the request service allows a single server, so a second daemon on the
 //! same root is refused with [`ServeError::AlreadyServed`].
 
@@ -17,9 +23,11 @@ use std::time::{Duration, Instant};
 
 use frametree::ipc::names::{self, Limits, Names, REQUESTS_IN_FLIGHT};
 use frametree::wire::{
-    PROTOCOL_VERSION, Record, Reply, Request, Status, StreamSample, UpdateHeader, WireTransform,
+    self, Ack, PROTOCOL_VERSION, Record, Reply, Request, Status, StreamSample, UpdateHeader, WireTransform,
+    persisted, update_flags,
 };
-use frametree::{Buffer, BufferConfig, FrameName, LinkKind, Se2, StampedTransform};
+use frametree::{Buffer, BufferConfig};
+use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
@@ -34,10 +42,17 @@ use iceoryx2::service::port_factory::request_response::PortFactory as RpcFactory
 use iceoryx2::service::port_factory::server::ServerCreateError;
 use tracing::{debug, info, warn};
 
-use crate::handler::{self, Context, Effect};
+use crate::handler::{self, Answer, Context, Effect};
+use crate::ingest::{Event, Ingest, Rules, Sender};
 use crate::persist::{self, StateError};
+use crate::saver::Saver;
 use crate::stats::Stats;
 use crate::streams::Streams;
+
+/// Update batches one pass of the loop takes at most.
+pub const BATCHES_PER_PASS: usize = 64;
+/// Requests one pass of the loop answers at most.
+pub const REQUESTS_PER_PASS: usize = 32;
 
 /// How the daemon runs.
 #[derive(Clone, Debug)]
@@ -54,6 +69,8 @@ pub struct ServeOptions {
     pub limits: Limits,
     /// How often housekeeping runs (and the longest the loop blocks).
     pub housekeeping: Duration,
+    /// The rules of what goes into the tree (ownership, clock check, bounds).
+    pub rules: Rules,
 }
 
 impl ServeOptions {
@@ -67,6 +84,7 @@ impl ServeOptions {
             spin: Duration::from_micros(200),
             limits: Limits::default(),
             housekeeping: Duration::from_secs(1),
+            rules: Rules::default(),
         }
     }
 }
@@ -124,6 +142,24 @@ struct StreamPorts {
     idle_since: Option<Instant>,
 }
 
+/// The port that acknowledges to one publisher.
+struct AckPort {
+    service: PubSubFactory<ipc::Service, Ack, ()>,
+    publisher: Publisher<ipc::Service, Ack, ()>,
+}
+
+type Active = ActiveRequest<ipc::Service, Request, (), [Record], Reply>;
+
+/// An answer waiting until the statics of its generation are saved.
+struct Waiting {
+    generation: u64,
+    active: Active,
+    answer: Answer,
+    client_id: u64,
+    /// Where the persistence code goes: `reply.value` (insert) or `reply.stamps[0]`.
+    in_value: bool,
+}
+
 /// The notifier that wakes one client.
 struct ClientWake {
     _service: EventFactory<ipc::Service>,
@@ -139,10 +175,13 @@ struct Core {
     streams: Streams,
     stream_ports: HashMap<u64, StreamPorts>,
     clients: HashMap<u64, Option<ClientWake>>,
-    state: Option<PathBuf>,
-    statics_dirty: bool,
-    /// The static links as last saved: (parent, value) by child.
-    saved_statics: HashMap<FrameName, (FrameName, Se2)>,
+    ingest: Ingest,
+    /// The acknowledgement port of each publisher (`None`: it has no feedback service).
+    acks: HashMap<u64, Option<AckPort>>,
+    saver: Option<Saver>,
+    /// The generation of the statics last handed to the saver.
+    asked: u64,
+    waiting: Vec<Waiting>,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -163,29 +202,37 @@ impl Server {
         let names = Names::new(&opts.root)?;
         let limits = opts.limits;
         let buffer = Buffer::with_config(opts.buffer);
+        let daemon_id = names::random_id();
+        let mut ingest = Ingest::new(opts.rules, opts.buffer.cache_duration, daemon_id);
         if let Some(path) = &opts.state {
             let statics = persist::load(path)?;
-            for t in &statics {
+            for (index, t) in statics.iter().enumerate() {
                 buffer.insert_static(t.clone()).map_err(|error| StateError::Refused {
                     path: path.clone(),
-                    index: 0,
+                    index,
                     error,
                 })?;
             }
+            ingest.load_statics(&statics);
+            // Refuse to start with a state file that cannot be written: every static stored
+            // later would be lost at the next restart.
+            persist::save(path, &statics)?;
             info!(count = statics.len(), path = %path.display(), "static links loaded");
         }
         let io = Io::create(&names, &limits)?;
         let core = Core {
-            streams: Streams::new(limits.streams, names::random_id() << 16),
+            streams: Streams::new(limits.streams, daemon_id << 16),
             names,
             limits,
             buffer,
             stats: Stats::default(),
             stream_ports: HashMap::new(),
             clients: HashMap::new(),
-            state: opts.state,
-            statics_dirty: false,
-            saved_statics: HashMap::new(),
+            ingest,
+            acks: HashMap::new(),
+            saver: opts.state.map(Saver::spawn),
+            asked: 0,
+            waiting: Vec::new(),
         };
         Ok(Server { io, core, spin: opts.spin, housekeeping: opts.housekeeping })
     }
@@ -204,7 +251,10 @@ impl Server {
         let mut next_housekeeping = Instant::now() + self.housekeeping;
         let mut idle_since: Option<Instant> = None;
         while !stop.load(Ordering::Relaxed) {
-            let work = self.core.drain_updates(&self.io) + self.core.answer_requests(&self.io);
+            let mut budget = BATCHES_PER_PASS;
+            let work =
+                self.core.drain_updates(&self.io, &mut budget) + self.core.answer_requests(&self.io, budget);
+            self.core.after_pass(&self.io);
             self.core.publish_streams();
             let now = Instant::now();
             if now >= next_housekeeping {
@@ -230,7 +280,7 @@ impl Server {
             }
             idle_since = None;
         }
-        self.core.save_statics();
+        self.core.finish_saving(&self.io);
         info!(root = self.core.names.root(), "stopped");
         Ok(())
     }
@@ -318,10 +368,11 @@ impl Io {
 }
 
 impl Core {
-    /// Applies every batch that arrived; the number of batches.
-    fn drain_updates(&mut self, io: &Io) -> usize {
+    /// Applies the batches that arrived, at most `budget` of them (taken from it); the number
+    /// of batches.
+    fn drain_updates(&mut self, io: &Io, budget: &mut usize) -> usize {
         let (mut batches, mut stored) = (0, false);
-        loop {
+        while *budget > 0 {
             let sample = match io.updates.receive() {
                 Ok(Some(sample)) => sample,
                 Ok(None) => break,
@@ -330,8 +381,12 @@ impl Core {
                     break;
                 }
             };
+            *budget -= 1;
             batches += 1;
-            let header = *sample.user_header();
+            // Copied out of the publisher's memory first, then checked, then used.
+            let header: UpdateHeader = *sample.user_header();
+            let records: Vec<WireTransform> = sample.payload().to_vec();
+            drop(sample);
             if header.version != PROTOCOL_VERSION {
                 self.stats.totals.bad_batches += 1;
                 if self.stats.totals.bad_batches == 1 || self.stats.totals.bad_batches.is_power_of_two() {
@@ -343,29 +398,36 @@ impl Core {
                 }
                 continue;
             }
-            let batch = sample.payload();
-            let gap = self.stats.on_batch(&header, batch.len());
+            let (now, wall) = (Instant::now(), frametree::Stamp::now().as_nanos());
+            if !self.ingest.admit(&header, records.len(), wall) {
+                if self.ingest.untracked == 1 || self.ingest.untracked.is_power_of_two() {
+                    warn!(
+                        publisher = format_args!("{:016x}", header.publisher_id),
+                        refused = self.ingest.untracked,
+                        "update batches refused: the publisher table is full"
+                    );
+                }
+                continue;
+            }
+            self.open_acks(io, header.publisher_id);
+            let gap = self.stats.on_batch(&header, records.len());
             if gap > 0 {
                 debug!(publisher = header.publisher_id, lost = gap, "update batches lost");
             }
-            let (now, wall) = (Instant::now(), frametree::Stamp::now().as_nanos());
-            for record in batch {
-                match store(&self.buffer, record) {
-                    Ok((child, static_link)) => {
+            let from =
+                Sender { id: header.publisher_id, takeover: header.flags & update_flags::TAKEOVER != 0 };
+            for record in &records {
+                let outcome = self.store(from, record, wall);
+                match &outcome {
+                    Ok(child) => {
                         stored = true;
-                        self.stats.on_stored(&child, header.publisher_id, record.stamp_ns, now, wall);
-                        self.streams.changed(&child, header.sent_ns);
-                        // Static publishers repeat themselves: save only what changed.
-                        if let Some(link) = static_link {
-                            self.statics_dirty |= self.saved_statics.get(&child) != Some(&link);
-                        }
+                        self.stats.on_stored(child, header.publisher_id, record.stamp_ns, now, wall);
+                        self.streams.changed(child, header.sent_ns);
                     }
-                    Err(why) => self.stats.on_refused(header.publisher_id, &why),
+                    Err(why) => self.stats.on_refused(header.publisher_id, why),
                 }
+                self.ingest.settle(header.publisher_id, &outcome.map(|_| ()));
             }
-        }
-        if self.statics_dirty {
-            self.save_statics();
         }
         if stored {
             // Whoever waits for a transform (`wait_for`) looks again.
@@ -374,10 +436,109 @@ impl Core {
         batches
     }
 
-    /// Answers every request that arrived; their number.
-    fn answer_requests(&mut self, io: &Io) -> usize {
+    /// Stores one update record under the rules; its child, or why it was refused.
+    fn store(&mut self, from: Sender, record: &WireTransform, wall: i64) -> Result<String, wire::Refusal> {
+        let t = record.decode().map_err(wire::Refusal::Malformed)?;
+        let child = t.child.to_string();
+        if record.is_static().map_err(wire::Refusal::Malformed)? {
+            self.ingest.static_link(&self.buffer, from, t)?;
+        } else {
+            self.ingest.dynamic(&self.buffer, from, t, wall)?;
+        }
+        Ok(child)
+    }
+
+    /// Opens the acknowledgement port of a publisher heard from for the first time.
+    fn open_acks(&mut self, io: &Io, publisher_id: u64) {
+        if self.acks.contains_key(&publisher_id) {
+            return;
+        }
+        if self.acks.len() >= self.limits.publishers * 4 {
+            // Forget the ports of publishers no longer tracked.
+            let ingest = &self.ingest;
+            self.acks.retain(|id, _| ingest.knows(*id));
+        }
+        let port = (|| {
+            let service = io
+                .node
+                .service_builder(&self.names.publisher_acks(publisher_id))
+                .publish_subscribe::<Ack>()
+                .open()
+                .ok()?;
+            let publisher = service.publisher_builder().create().ok()?;
+            Some(AckPort { service, publisher })
+        })();
+        if port.is_none() {
+            debug!(publisher = format_args!("{publisher_id:016x}"), "a publisher without acknowledgements");
+        }
+        self.acks.insert(publisher_id, port);
+    }
+
+    /// The end of a pass: acknowledgements, saves, finished saves' answers, the log.
+    fn after_pass(&mut self, io: &Io) {
+        for (id, ack) in self.ingest.take_acks() {
+            if let Some(Some(port)) = self.acks.get(&id) {
+                let _ = port.publisher.send_copy(ack);
+            }
+        }
+        if let Some(saver) = &self.saver {
+            let generation = self.ingest.generation();
+            if generation != self.asked {
+                saver.save(generation, self.ingest.statics());
+                self.asked = generation;
+            }
+            let finished = saver.finished();
+            for (generation, result) in finished {
+                self.saved(io, generation, &result);
+            }
+        }
+        for event in self.ingest.take_events() {
+            log_event(&event);
+        }
+    }
+
+    /// A save finished: answer every request waiting for a generation it covers.
+    fn saved(&mut self, io: &Io, generation: u64, result: &Result<(), String>) {
+        match result {
+            Ok(()) => debug!(generation, "static links saved"),
+            Err(e) => {
+                self.stats.totals.save_failures += 1;
+                warn!(error = %e, "static links not saved");
+            }
+        }
+        let code = if result.is_ok() { persisted::SAVED } else { persisted::FAILED };
+        let (ready, still): (Vec<Waiting>, Vec<Waiting>) =
+            std::mem::take(&mut self.waiting).into_iter().partition(|w| w.generation <= generation);
+        self.waiting = still;
+        for mut w in ready {
+            if w.in_value {
+                w.answer.reply.value = code;
+            } else {
+                w.answer.reply.stamps[0] = code as i64;
+            }
+            self.respond(io, w.active, &w.answer, w.client_id);
+        }
+    }
+
+    /// Saves what is left and answers everyone still waiting (at shutdown).
+    fn finish_saving(&mut self, io: &Io) {
+        let Some(saver) = self.saver.take() else { return };
+        let generation = self.ingest.generation();
+        if generation != self.asked {
+            saver.save(generation, self.ingest.statics());
+        }
+        for (generation, result) in saver.finish() {
+            self.saved(io, generation, &result);
+        }
+    }
+
+    /// Answers the requests that arrived, at most [`REQUESTS_PER_PASS`]; their number. Updates
+    /// sent before a request are applied before it is answered while the pass's batch budget
+    /// lasts, so a publisher in the same process usually sees its own updates (`flush` makes
+    /// sure).
+    fn answer_requests(&mut self, io: &Io, mut budget: usize) -> usize {
         let mut answered = 0;
-        loop {
+        while answered < REQUESTS_PER_PASS {
             let active = match io.server.receive() {
                 Ok(Some(active)) => active,
                 Ok(None) => break,
@@ -387,11 +548,16 @@ impl Core {
                 }
             };
             answered += 1;
-            // Updates sent before this request are applied before it is answered, so a
-            // publisher's flush (or a client in the same process) sees its own updates.
-            self.drain_updates(io);
+            self.drain_updates(io, &mut budget);
             let req = *active.payload();
-            let mut ctx = Context { buffer: &self.buffer, stats: &self.stats, streams: &mut self.streams };
+            let wall_ns = frametree::Stamp::now().as_nanos();
+            let mut ctx = Context {
+                buffer: &self.buffer,
+                stats: &self.stats,
+                streams: &mut self.streams,
+                ingest: &mut self.ingest,
+                wall_ns,
+            };
             let mut answer = handler::handle(&mut ctx, &req);
             self.stats.totals.requests += 1;
             if answer.reply.status == Status::BadRequest as u8
@@ -401,13 +567,21 @@ impl Core {
                 debug!(kind = req.kind, version = req.version, detail = answer.reply.detail, "bad request");
             }
             // Effects first: a client told of a new stream opens its ports at once.
+            let mut wait_for_save = None;
             match &answer.effect {
                 Effect::None => {}
-                Effect::Stored { child, is_static } => {
+                Effect::Stored { child, statics_changed } => {
                     self.streams.changed(child, 0);
                     let _ = io.changed.notify();
-                    if *is_static {
-                        self.save_statics();
+                    if *statics_changed {
+                        wait_for_save = Some(true);
+                    }
+                }
+                Effect::Removed { statics_changed } => {
+                    self.streams.all_changed();
+                    let _ = io.changed.notify();
+                    if *statics_changed {
+                        wait_for_save = Some(false);
                     }
                 }
                 Effect::NewStream(id) => {
@@ -423,17 +597,33 @@ impl Core {
                     }
                 }
             }
-            let sent = active.loan_slice_uninit(answer.records.len()).map(|mut response| {
-                *response.user_header_mut() = answer.reply;
-                response.write_from_fn(|i| answer.records[i]).send()
-            });
-            if !matches!(sent, Ok(Ok(()))) {
-                debug!(client = req.client_id, "the answer could not be sent (client gone?)");
+            match wait_for_save {
+                Some(in_value) if self.saver.is_some() => {
+                    let generation = self.ingest.generation();
+                    self.waiting.push(Waiting {
+                        generation,
+                        active,
+                        answer,
+                        client_id: req.client_id,
+                        in_value,
+                    });
+                }
+                _ => self.respond(io, active, &answer, req.client_id),
             }
-            drop(active);
-            self.wake_client(io, req.client_id);
         }
         answered
+    }
+
+    fn respond(&mut self, io: &Io, active: Active, answer: &Answer, client_id: u64) {
+        let sent = active.loan_slice_uninit(answer.records.len()).map(|mut response| {
+            *response.user_header_mut() = answer.reply;
+            response.write_from_fn(|i| answer.records[i]).send()
+        });
+        if !matches!(sent, Ok(Ok(()))) {
+            debug!(client = client_id, "the answer could not be sent (client gone?)");
+        }
+        drop(active);
+        self.wake_client(io, client_id);
     }
 
     fn wake_client(&mut self, io: &Io, client_id: u64) {
@@ -522,6 +712,25 @@ impl Core {
             self.stats.totals.dead_nodes_cleaned += cleaned.cleanups;
         }
         self.stats.tick(now);
+        // A publisher whose acknowledgement service lost its subscriber is gone: its links
+        // are released (and shown as fed by a dead publisher).
+        let wall = frametree::Stamp::now().as_nanos();
+        let gone: Vec<u64> = self
+            .ingest
+            .publisher_ids()
+            .into_iter()
+            .filter(|id| match self.acks.get(id) {
+                Some(Some(port)) => port.service.dynamic_config().number_of_subscribers() == 0,
+                _ => false,
+            })
+            .collect();
+        for id in gone {
+            self.ingest.publisher_gone(id, wall);
+            self.acks.remove(&id);
+        }
+        for event in self.ingest.take_events() {
+            log_event(&event);
+        }
         for trouble in self.stats.take_trouble() {
             warn!(
                 publisher = format_args!("{:016x}", trouble.publisher_id),
@@ -546,43 +755,26 @@ impl Core {
             debug!(stream = id, "idle stream closed");
         }
     }
-
-    fn save_statics(&mut self) {
-        self.statics_dirty = false;
-        let Some(path) = &self.state else { return };
-        let statics: Vec<StampedTransform> = self
-            .buffer
-            .links()
-            .into_iter()
-            .filter(|l| l.kind == LinkKind::Static)
-            .map(|l| StampedTransform {
-                parent: l.parent,
-                child: l.child,
-                stamp: l.newest,
-                transform: l.value,
-            })
-            .collect();
-        match persist::save(path, &statics) {
-            Ok(()) => {
-                debug!(count = statics.len(), "static links saved");
-                self.saved_statics =
-                    statics.into_iter().map(|t| (t.child, (t.parent, t.transform))).collect();
-            }
-            Err(e) => warn!(error = %e, "static links not saved"),
-        }
-    }
 }
 
-/// Stores one update record; its child and, for a static link, its (parent, value); or why it
-/// was refused.
-fn store(buffer: &Buffer, record: &WireTransform) -> Result<(FrameName, Option<(FrameName, Se2)>), String> {
-    let t = record.decode().map_err(|e| e.to_string())?;
-    let child = t.child.clone();
-    let stored = if record.is_static().map_err(|e| e.to_string())? {
-        let link = (t.parent.clone(), t.transform);
-        buffer.insert_static(t).map(|()| Some(link))
-    } else {
-        buffer.insert(t).map(|()| None)
-    };
-    stored.map(|link| (child, link)).map_err(|e| e.to_string())
+/// Says once what changed in the tree's ownership and kinds.
+fn log_event(event: &Event) {
+    match event {
+        Event::Owned { child, owner, from: None } => debug!(child, owner, "link owned"),
+        Event::Owned { child, owner, from: Some(from) } => info!(child, owner, from, "link handed over"),
+        Event::Contended { child, owner, contender } => {
+            warn!(child, owner, contender, "updates refused: another publisher owns the link")
+        }
+        Event::Released { publisher, links } => {
+            info!(publisher, links, "publisher gone: its links are released")
+        }
+        Event::Changed { child, what } => info!(child, what, "link changed"),
+        Event::TimeJump { publisher, from, to, cleared } => warn!(
+            publisher,
+            from = %from,
+            to = %to,
+            cleared,
+            "the publisher's clock jumped back: its dynamic history was cleared"
+        ),
+    }
 }

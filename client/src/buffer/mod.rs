@@ -566,6 +566,54 @@ impl Buffer {
             source_root: frames.name(source_root.0).to_string(),
         }
     }
+
+    // --- issue 9 stopgap: replaced by the mirror branch's versions at merge ---
+
+    /// Empties the link of `child`, static or dynamic, so the child becomes a root; whether
+    /// it held something.
+    pub fn remove_link(&self, child: &str) -> bool {
+        let _lock = self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let w = WriteToken::new_under_lock();
+        let frames = self.view(w.guard());
+        let Some(id) = frames.id(child) else { return false };
+        let link = frames.link(id);
+        let summary = link.summary(w.guard());
+        match link.newest_for_writer(&w) {
+            Newest::Root => false,
+            Newest::Dynamic { .. } => {
+                link.clear_dynamic(&w);
+                true
+            }
+            Newest::Static { parent } => {
+                // Back to dynamic through one sample of the same value, then emptied.
+                let (window, max) = (self.config.cache_duration, self.config.max_samples_per_link);
+                link.insert_dynamic(&w, (summary.static_stamp, parent, &summary.value), window, max);
+                link.clear_dynamic(&w);
+                true
+            }
+        }
+    }
+
+    /// Drops the dynamic samples of `child`'s link (a static value stays); whether it held
+    /// samples.
+    pub fn clear_link(&self, child: &str) -> bool {
+        let _lock = self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let w = WriteToken::new_under_lock();
+        let frames = self.view(w.guard());
+        let Some(id) = frames.id(child) else { return false };
+        let link = frames.link(id);
+        let held = matches!(link.newest_for_writer(&w), Newest::Dynamic { .. });
+        link.clear_dynamic(&w);
+        held
+    }
+
+    /// Empties every link, statics included.
+    pub fn remove_all(&self) {
+        let children: Vec<FrameName> = self.links().into_iter().map(|l| l.child).collect();
+        for child in children {
+            self.remove_link(&child);
+        }
+    }
 }
 
 fn table_link<'g>(frames: &Frames<'g>, id: FrameId) -> Option<&'g cache::Link> {

@@ -34,7 +34,7 @@ use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 use crate::wire::{
     self, DaemonStats, Decoded, PROTOCOL_VERSION, PublisherRecord, Record, Reply, Request, RequestKind,
-    Status, WireName, WireTransform,
+    Status, WireName,
 };
 
 /// How long a client waits for an answer unless told otherwise.
@@ -317,23 +317,19 @@ impl Client {
     }
 
     /// Stores a static link in the daemon (which also saves it to its state file, if it has
-    /// one) and waits until it is stored.
+    /// one) and waits until it is stored and saved.
     ///
     /// # Errors
-    /// As [`Client::insert`].
+    /// As [`Client::insert_static_persisted`].
     pub fn insert_static(&self, transform: &StampedTransform) -> Result<(), ClientError> {
         self.insert_kind(transform, wire::kind::STATIC)
     }
 
     fn insert_kind(&self, transform: &StampedTransform, kind: u8) -> Result<(), ClientError> {
-        transform.check()?;
-        let mut req = Request::new(RequestKind::Insert, self.inner.id);
-        req.transform = WireTransform::new(transform, kind);
-        self.call(req, |reply, _| match wire::insert_error(reply).map_err(|e| self.wire_error(e))? {
-            Decoded::Ok => Ok(()),
-            Decoded::Failed(e) => Err(ClientError::Insert(e)),
-            Decoded::Other(status) => Err(self.unexpected(status, "insert")),
-        })
+        match kind {
+            wire::kind::STATIC => self.insert_static_persisted(transform).map(|_| ()),
+            _ => self.insert_checked(transform, kind, false).map(|_| ()),
+        }
     }
 
     /// Opens the pose stream of `source` in `target`: the daemon recomputes the pose whenever

@@ -4,7 +4,7 @@
 use std::time::Duration;
 
 use crate::error::{InsertError, LookupError};
-use crate::wire::WireError;
+use crate::wire::{Refusal, WireError};
 
 /// Why a [`Client`](super::Client) call failed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -37,6 +37,20 @@ pub enum ClientError {
         root: String,
         /// What went wrong.
         detail: String,
+    },
+    /// The daemon refused by one of its own rules (ownership, link kinds, its clock).
+    #[error(transparent)]
+    Refused(Refusal),
+    /// The daemon stored the static link (or removed it) but could not write its state file:
+    /// the change is lost at a restart.
+    #[error(
+        "the daemon of {root:?} stored {child:?} but could not save it to its state file (lost at a restart)"
+    )]
+    NotPersisted {
+        /// The service root.
+        root: String,
+        /// The link's child.
+        child: String,
     },
     /// The daemon refused the request for lack of room (too many streams or clients).
     #[error("the daemon of {root:?} has no room for this {what}")]
@@ -93,13 +107,25 @@ pub enum PublisherError {
         /// Why.
         error: InsertError,
     },
-    /// No daemon serves the root: the batch was not delivered.
-    #[error("no frametree daemon serves {root:?}: the batch was not delivered")]
+    /// No daemon serves the root (or it died): the batch was not delivered, and `lost`
+    /// earlier updates that the dead daemon had queued are counted as lost.
+    #[error("no frametree daemon serves {root:?}: the batch was not delivered ({lost} earlier updates lost)")]
     DaemonUnavailable {
         /// The service root.
         root: String,
+        /// Earlier updates, accepted by `send`, that the daemon died with.
+        lost: u64,
     },
-    /// The daemon did not take the batch in time (its queue stayed full): not delivered.
+    /// `flush` gave up: the daemon lives but did not acknowledge everything in time.
+    #[error("the daemon of {root:?} did not acknowledge {pending} updates in time")]
+    Unconfirmed {
+        /// The service root.
+        root: String,
+        /// Updates still pending.
+        pending: u64,
+    },
+    /// The daemon did not take the batch in time (its queue stayed full: stopped or
+    /// overloaded): this batch was not delivered; what it has queued stays queued.
     #[error("the daemon of {root:?} did not take the batch within {after:?}: not delivered")]
     Backpressure {
         /// The service root.

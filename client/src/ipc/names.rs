@@ -8,6 +8,8 @@
 //! - `R/client/<id>`: event, one per client; the daemon wakes the client when its answer is ready.
 //! - `R/stream/<id>` and `R/stream/<id>/wake`: publish/subscribe and event, one per pose stream.
 //! - `R/changed`: event; the daemon notifies it whenever the tree changed (`wait_for` listens).
+//! - `R/publisher/<id>/acks`: publish/subscribe, one per publisher, made by the publisher; the
+//!   daemon acknowledges there what it took (stored, refused, lost) so nothing is lost unseen.
 
 use iceoryx2::config::Config;
 use iceoryx2::prelude::ServiceName;
@@ -135,6 +137,11 @@ impl Names {
     /// `R/client/<id>`.
     pub fn client_wake(&self, client_id: u64) -> ServiceName {
         self.name(&format!("client/{client_id:016x}"))
+    }
+
+    /// `R/publisher/<id>/acks`.
+    pub fn publisher_acks(&self, publisher_id: u64) -> ServiceName {
+        self.name(&format!("publisher/{publisher_id:016x}/acks"))
     }
 
     /// `R/stream/<id>`.

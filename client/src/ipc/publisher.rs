@@ -1,9 +1,22 @@
 //! [`Publisher`]: pushes transforms to the daemon without waiting for an answer, one by one or
 //! in batches (a batch travels as one zero-copy sample).
 //!
-//! Nothing is lost silently: each batch carries the publisher's id and a sequence number, so
-//! the daemon counts any batch that went missing; a batch the daemon cannot take (no daemon,
-//! or its queue stayed full for the publisher's timeout) is an error here, never a drop.
+//! # The delivery contract
+//! - `send` returning `Ok` means the batch is in a live daemon's queue; `Err` means none of
+//!   it was accepted (nothing of it will arrive).
+//! - Every accepted update then ends as exactly one of: **stored**, **refused** (with the
+//!   reason), or **lost** (the daemon died with it queued). The daemon acknowledges what it
+//!   took on the publisher's own feedback service (`<root>/publisher/<id>/acks`), with
+//!   cumulative counts keyed by the update numbers every batch carries, so [`Publisher::delivery`]
+//!   accounts for every update without a round trip; a daemon found dead turns everything
+//!   still pending into `lost`, a restarted one settles what its predecessor never took.
+//! - A stopped daemon (SIGSTOP) keeps its queue: sends fail with `Backpressure` once it is
+//!   full, and what is queued is delivered when it resumes (never discarded by a reconnect).
+//! - [`Publisher::flush`] waits until nothing is pending.
+//!
+//! Acknowledgements rather than a round trip per send: a publisher never waits for the daemon
+//! on its hot path, and one cumulative sample per daemon pass costs the daemon one send per
+//! active publisher, whatever the rate.
 
 use std::time::{Duration, Instant};
 
@@ -16,11 +29,18 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
+use iceoryx2::port::subscriber::Subscriber;
+
 use super::client::{Client, ClientBuilder};
 use super::error::{ClientError, PublisherError};
+use super::ledger::{Delivery, Ledger};
 use super::names::{self, Names};
 use crate::stamped::StampedTransform;
-use crate::wire::{self, PROTOCOL_VERSION, UpdateHeader, WireTransform};
+use crate::wire::{self, Ack, PROTOCOL_VERSION, UpdateHeader, WireName, WireTransform, update_flags};
+
+/// How long without an acknowledgement, with updates pending, before a publisher checks that
+/// its daemon still lives.
+const LIVENESS_CHECK: Duration = Duration::from_millis(200);
 
 /// How long a send waits for room in the daemon's queue unless told otherwise.
 pub const DEFAULT_SEND_TIMEOUT: Duration = Duration::from_millis(500);
@@ -30,6 +50,8 @@ pub const DEFAULT_SEND_TIMEOUT: Duration = Duration::from_millis(500);
 pub struct PublisherBuilder {
     root: String,
     timeout: Duration,
+    name: Option<String>,
+    takeover: bool,
 }
 
 impl Default for PublisherBuilder {
@@ -41,7 +63,12 @@ impl Default for PublisherBuilder {
 impl PublisherBuilder {
     /// A builder for the root named by `FRAMETREE_SERVICE` (or `frametree`).
     pub fn new() -> PublisherBuilder {
-        PublisherBuilder { root: names::root_from_env(), timeout: DEFAULT_SEND_TIMEOUT }
+        PublisherBuilder {
+            root: names::root_from_env(),
+            timeout: DEFAULT_SEND_TIMEOUT,
+            name: None,
+            takeover: false,
+        }
     }
 
     /// The service root of the daemon to publish to.
@@ -56,6 +83,20 @@ impl PublisherBuilder {
         self
     }
 
+    /// The name `frames`, `monitor` and the daemon's log show for this publisher (default: the
+    /// program's name and pid).
+    pub fn name(mut self, name: &str) -> PublisherBuilder {
+        self.name = Some(name.to_owned());
+        self
+    }
+
+    /// Take over the children this publisher sends from whoever owns them now (a deliberate
+    /// hand-over); without it, updates of a child another live publisher owns are refused.
+    pub fn takeover(mut self, takeover: bool) -> PublisherBuilder {
+        self.takeover = takeover;
+        self
+    }
+
     /// Makes the publisher; it connects on its first send, so no daemon is needed yet.
     ///
     /// # Errors
@@ -65,21 +106,51 @@ impl PublisherBuilder {
         let transport = |detail: String| PublisherError::Transport { root: self.root.clone(), detail };
         let names = Names::new(&self.root).map_err(|e| transport(e.to_string()))?;
         let node = names::node("frametree-publisher").map_err(transport)?;
+        let id = names::random_id();
+        let acks_service = node
+            .service_builder(&names.publisher_acks(id))
+            .publish_subscribe::<Ack>()
+            .max_publishers(1)
+            .max_subscribers(1)
+            .max_nodes(4)
+            .history_size(1)
+            .subscriber_max_buffer_size(2)
+            .enable_safe_overflow(true)
+            .create()
+            .map_err(|e| transport(format!("cannot create the acknowledgement service: {e:?}")))?;
+        let acks = acks_service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| transport(format!("cannot subscribe to acknowledgements: {e:?}")))?;
+        let name = self.name.unwrap_or_else(default_name);
         Ok(Publisher {
             names,
             node,
             timeout: self.timeout,
-            id: names::random_id(),
+            id,
+            name: WireName::new(&name),
+            takeover: self.takeover,
             seq: 0,
             connection: None,
-            unflushed: false,
             flusher: None,
+            _acks_service: acks_service,
+            acks,
+            ledger: Ledger::default(),
+            last_news: Instant::now(),
+            last_check: Instant::now(),
         })
     }
 }
 
+/// The program's file name and pid.
+fn default_name() -> String {
+    let exe = std::env::current_exe().ok();
+    let program = exe.as_ref().and_then(|p| p.file_name()).and_then(|n| n.to_str()).unwrap_or("publisher");
+    format!("{program}:{}", std::process::id())
+}
+
 struct Connection {
-    _updates: PubSubFactory<ipc::Service, [WireTransform], UpdateHeader>,
+    updates: PubSubFactory<ipc::Service, [WireTransform], UpdateHeader>,
     port: Port<ipc::Service, [WireTransform], UpdateHeader>,
     _daemon_wake: EventFactory<ipc::Service>,
     wake_daemon: Notifier<ipc::Service>,
@@ -100,12 +171,19 @@ pub struct Publisher {
     node: Node<ipc::Service>,
     timeout: Duration,
     id: u64,
+    name: WireName,
+    takeover: bool,
     seq: u64,
     connection: Option<Connection>,
-    /// Batches were sent since the last flush.
-    unflushed: bool,
     /// The client a flush makes its round trip with.
     flusher: Option<Client>,
+    _acks_service: PubSubFactory<ipc::Service, Ack, ()>,
+    acks: Subscriber<ipc::Service, Ack, ()>,
+    ledger: Ledger,
+    /// When the last acknowledgement with news arrived.
+    last_news: Instant,
+    /// When the daemon's liveness was last checked.
+    last_check: Instant,
 }
 
 impl Drop for Publisher {
@@ -122,6 +200,7 @@ impl std::fmt::Debug for Publisher {
             .field("root", &self.names.root())
             .field("id", &self.id)
             .field("seq", &self.seq)
+            .field("delivery", &self.ledger.delivery())
             .finish()
     }
 }
@@ -150,6 +229,11 @@ impl Publisher {
         self.seq
     }
 
+    /// The name the daemon shows for this publisher.
+    pub fn name(&self) -> &str {
+        self.name.decode().unwrap_or("?")
+    }
+
     /// Sends one dynamic sample.
     ///
     /// # Errors
@@ -168,8 +252,9 @@ impl Publisher {
         self.send_kind(batch, wire::kind::DYNAMIC)
     }
 
-    /// Sends static links as one batch. The daemon stores them without answering; use
-    /// [`Client::insert_static`](super::Client::insert_static) to know when one is stored.
+    /// Sends static links as one batch. The daemon stores them without answering (refusals
+    /// and losses show in [`Publisher::delivery`]); use
+    /// [`Client::insert_static`](super::Client::insert_static) to know that one is saved.
     ///
     /// # Errors
     /// As [`Publisher::send_batch`].
@@ -177,34 +262,88 @@ impl Publisher {
         self.send_kind(batch, wire::kind::STATIC)
     }
 
-    /// Waits until the daemon has applied every batch sent so far (one round trip; the daemon
-    /// applies the updates sent before a request before it answers it). A publisher that is
-    /// dropped flushes by itself; call this to know that it worked.
+    /// What became of every update sent so far (reads the daemon's newest acknowledgement
+    /// first; no round trip).
+    pub fn delivery(&mut self) -> Delivery {
+        self.read_acks();
+        self.ledger.delivery()
+    }
+
+    /// Waits (at most the publisher's timeout) until the daemon has acknowledged every update
+    /// sent so far; then [`Publisher::delivery`] says how many were stored and refused. A
+    /// publisher that is dropped flushes by itself; call this to know that it worked.
     ///
     /// # Errors
-    /// [`PublisherError::DaemonUnavailable`] when the daemon is gone (what was not applied yet
-    /// is lost), [`PublisherError::Transport`] otherwise.
+    /// [`PublisherError::DaemonUnavailable`] when the daemon is gone (what it had not taken is
+    /// counted as lost), [`PublisherError::Unconfirmed`] when it did not acknowledge in time,
+    /// [`PublisherError::Transport`] otherwise.
     pub fn flush(&mut self) -> Result<(), PublisherError> {
-        if !self.unflushed {
-            return Ok(());
-        }
+        let deadline = Instant::now() + self.timeout;
         let root = self.names.root().to_owned();
-        if self.flusher.is_none() {
-            let client = ClientBuilder::new().service(&root).timeout(self.timeout).build();
-            self.flusher = Some(
-                client
-                    .map_err(|e| PublisherError::Transport { root: root.clone(), detail: e.to_string() })?,
-            );
-        }
-        let client = self.flusher.as_ref().expect("made above");
-        client.hello().map_err(|e| match e {
-            ClientError::DaemonUnavailable { .. } | ClientError::Timeout { .. } => {
-                PublisherError::DaemonUnavailable { root }
+        loop {
+            self.read_acks();
+            let pending = self.ledger.delivery().pending;
+            if pending == 0 {
+                return Ok(());
             }
-            other => PublisherError::Transport { root, detail: other.to_string() },
-        })?;
-        self.unflushed = false;
-        Ok(())
+            if self.flusher.is_none() {
+                let client = ClientBuilder::new().service(&root).timeout(self.timeout).build();
+                self.flusher =
+                    Some(client.map_err(|e| PublisherError::Transport {
+                        root: root.clone(),
+                        detail: e.to_string(),
+                    })?);
+            }
+            // The round trip wakes the daemon, which applies what was sent before answering
+            // when its budget allows; the acknowledgement follows.
+            match self.flusher.as_ref().expect("made above").hello() {
+                Ok(()) => {}
+                Err(ClientError::DaemonUnavailable { .. }) => {
+                    let lost = self.gone();
+                    return Err(PublisherError::DaemonUnavailable { root, lost });
+                }
+                Err(ClientError::Timeout { .. }) => {}
+                Err(other) => return Err(PublisherError::Transport { root, detail: other.to_string() }),
+            }
+            self.read_acks();
+            if self.ledger.delivery().pending == 0 {
+                return Ok(());
+            }
+            if self.daemon_died() {
+                let lost = self.gone();
+                return Err(PublisherError::DaemonUnavailable { root, lost });
+            }
+            if Instant::now() >= deadline {
+                return Err(PublisherError::Unconfirmed { root, pending: self.ledger.delivery().pending });
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    }
+
+    /// Takes the daemon's acknowledgements (copied out of shared memory before use).
+    fn read_acks(&mut self) {
+        while let Ok(Some(sample)) = self.acks.receive() {
+            let ack: Ack = *sample.payload();
+            drop(sample);
+            if ack.version == PROTOCOL_VERSION && self.ledger.on_ack(&ack) {
+                self.last_news = Instant::now();
+            }
+        }
+    }
+
+    /// Whether the daemon this publisher sends to is dead (its process gone, found by
+    /// iceoryx2's dead-node cleanup of the update service).
+    fn daemon_died(&mut self) -> bool {
+        self.last_check = Instant::now();
+        let Some(conn) = &self.connection else { return false };
+        conn.updates.try_cleanup_dead_nodes();
+        conn.updates.dynamic_config().number_of_subscribers() == 0
+    }
+
+    /// The daemon is gone: forget the connection; what it had not taken is lost. The number lost.
+    fn gone(&mut self) -> u64 {
+        self.connection = None;
+        self.ledger.daemon_gone()
     }
 
     fn send_kind(&mut self, batch: &[StampedTransform], kind: u8) -> Result<(), PublisherError> {
@@ -214,14 +353,19 @@ impl Publisher {
         for (index, t) in batch.iter().enumerate() {
             t.check().map_err(|error| PublisherError::Invalid { index, error })?;
         }
+        self.read_acks();
+        let now = Instant::now();
+        if self.ledger.delivery().pending > 0
+            && now.duration_since(self.last_news) > LIVENESS_CHECK
+            && now.duration_since(self.last_check) > LIVENESS_CHECK
+            && self.daemon_died()
+        {
+            self.gone();
+        }
         if self.connection.is_none() {
             self.connection = Some(self.connect()?);
         }
-        let result = self.deliver(batch, kind);
-        if result.is_err() {
-            self.connection = None;
-        }
-        result
+        self.deliver(batch, kind)
     }
 
     fn deliver(&mut self, batch: &[StampedTransform], kind: u8) -> Result<(), PublisherError> {
@@ -233,25 +377,41 @@ impl Publisher {
         };
         let mut sample =
             conn.port.loan_slice_uninit(batch.len()).map_err(|e| transport("cannot loan a sample", &e))?;
+        // Until the daemon acknowledged a batch, every batch asks for the hand-over.
+        let takeover = self.takeover && !self.ledger.acknowledged();
         *sample.user_header_mut() = UpdateHeader {
             version: PROTOCOL_VERSION,
-            reserved: 0,
+            flags: if takeover { update_flags::TAKEOVER } else { 0 },
             publisher_id: self.id,
             seq: self.seq,
+            updates_before: self.ledger.sent(),
             sent_ns: names::monotonic_ns(),
+            name: self.name,
         };
         let sample = sample.write_from_fn(|i| WireTransform::new(&batch[i], kind));
         let started = Instant::now();
         match sample.send() {
-            Ok(0) => return Err(PublisherError::DaemonUnavailable { root }),
+            Ok(0) => {
+                let lost = self.gone();
+                return Err(PublisherError::DaemonUnavailable { root, lost });
+            }
             Ok(_) => {}
             Err(iceoryx2::port::SendError::UnableToDeliver) => {
+                // Dead, or only stopped? A stopped daemon keeps its queue: stay connected.
+                if self.daemon_died() {
+                    let lost = self.gone();
+                    return Err(PublisherError::DaemonUnavailable { root, lost });
+                }
                 return Err(PublisherError::Backpressure { root, after: started.elapsed() });
             }
-            Err(e) => return Err(transport("cannot send", &e)),
+            Err(e) => {
+                let error = transport("cannot send", &e);
+                self.gone();
+                return Err(error);
+            }
         }
         self.seq += 1;
-        self.unflushed = true;
+        self.ledger.on_sent(batch.len() as u64);
         // A lost wake-up only costs latency: the daemon also wakes on its own interval.
         let _ = conn.wake_daemon.notify();
         Ok(())
@@ -272,7 +432,7 @@ impl Publisher {
         {
             Ok(s) => s,
             Err(PublishSubscribeOpenError::DoesNotExist) => {
-                return Err(PublisherError::DaemonUnavailable { root: root.to_owned() });
+                return Err(PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 });
             }
             Err(e) => return Err(transport("cannot open the daemon's update service", &e)),
         };
@@ -296,9 +456,9 @@ impl Publisher {
             .service_builder(&self.names.daemon_wake())
             .event()
             .open()
-            .map_err(|_| PublisherError::DaemonUnavailable { root: root.to_owned() })?;
+            .map_err(|_| PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 })?;
         let wake_daemon =
             daemon_wake.notifier_builder().create().map_err(|e| transport("cannot notify the daemon", &e))?;
-        Ok(Connection { _updates: updates, port, _daemon_wake: daemon_wake, wake_daemon })
+        Ok(Connection { updates, port, _daemon_wake: daemon_wake, wake_daemon })
     }
 }

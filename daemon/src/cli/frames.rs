@@ -9,8 +9,13 @@
 //!                 "publisher": str | null,    // 16 hex digits; null: stored by a request or the state file
 //!                 "rate_hz": f64, "newest_ns": i64 | null,
 //!                 "delay_ns": i64 | null,     // now − newest stamp (dynamic links)
-//!                 "samples": u64 } ... ],     // sorted by frame
-//!   "publishers": [ { "publisher": str, "batches": u64, "updates": u64,
+//!                 "samples": u64,
+//!                 "owner": str | null,        // the owning publisher's name
+//!                 "owner_alive": bool | null, "owner_since_ns": i64 | null,
+//!                 "contender": str | null,    // the last publisher refused: another owns it
+//!                 "contended": u64 } ... ],   // sorted by frame
+//!   "publishers": [ { "publisher": str, "name": str, "alive": bool, "since_ns": i64,
+//!                     "batches": u64, "updates": u64,
 //!                     "refused": u64, "gaps": u64 } ... ] }
 //! ```
 
@@ -21,7 +26,7 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 use clap::Args;
-use frametree::ipc::{ClientBuilder, LinkStats};
+use frametree::ipc::{ClientBuilder, LinkOwner, LinkStats};
 use frametree::wire::PublisherRecord;
 use frametree::{LinkKind, Stamp};
 use petgraph::graph::{DiGraph, NodeIndex};
@@ -68,6 +73,16 @@ pub struct FrameRow {
     pub delay_ns: Option<i64>,
     /// Samples held.
     pub samples: u64,
+    /// The owning publisher's name.
+    pub owner: Option<String>,
+    /// Whether the owner lives.
+    pub owner_alive: Option<bool>,
+    /// Since when the owner is alive (owns it) or dead.
+    pub owner_since_ns: Option<i64>,
+    /// The last publisher refused because another owns the link.
+    pub contender: Option<String>,
+    /// Updates refused to contenders.
+    pub contended: u64,
 }
 
 /// The JSON document.
@@ -86,6 +101,12 @@ pub struct Document {
 pub struct PublisherRow {
     /// 16 hex digits.
     pub publisher: String,
+    /// Its name.
+    pub name: String,
+    /// Whether its process lives.
+    pub alive: bool,
+    /// Since when it is alive or dead.
+    pub since_ns: i64,
     /// Batches received.
     pub batches: u64,
     /// Updates received.
@@ -117,6 +138,11 @@ pub fn rows(links: &[LinkStats], now: Stamp) -> Vec<FrameRow> {
                 newest_ns: Some(l.info.newest.as_nanos()),
                 delay_ns: dynamic.then(|| now.nanos_since(l.info.newest)),
                 samples: l.info.samples as u64,
+                owner: None,
+                owner_alive: None,
+                owner_since_ns: None,
+                contender: None,
+                contended: 0,
             },
         );
     }
@@ -131,9 +157,28 @@ pub fn rows(links: &[LinkStats], now: Stamp) -> Vec<FrameRow> {
             newest_ns: None,
             delay_ns: None,
             samples: 0,
+            owner: None,
+            owner_alive: None,
+            owner_since_ns: None,
+            contender: None,
+            contended: 0,
         });
     }
     rows.into_values().collect()
+}
+
+/// Fills in who owns each link.
+pub fn add_owners(rows: &mut [FrameRow], owners: &[LinkOwner]) {
+    for o in owners {
+        let Some(row) = rows.iter_mut().find(|r| r.frame == o.child) else { continue };
+        if let Some((_, name)) = &o.owner {
+            row.owner = Some(name.clone());
+            row.owner_alive = Some(o.alive);
+            row.owner_since_ns = o.since.map(|s| s.as_nanos());
+        }
+        row.contender = o.contender.as_ref().map(|(_, name)| name.clone());
+        row.contended = o.contended;
+    }
 }
 
 /// The tree as a graph: an edge from each parent to each child.
@@ -176,8 +221,23 @@ pub fn text(rows: &[FrameRow]) -> String {
                 let _ = write!(out, ", newest {}", Stamp::from_nanos(n));
             }
             let _ = write!(out, ", {} sample{}", row.samples, if row.samples == 1 { "" } else { "s" });
-            if let Some(p) = &row.publisher {
-                let _ = write!(out, ", publisher {p}");
+            match (&row.owner, row.owner_alive) {
+                (Some(owner), Some(alive)) => {
+                    let state = if alive { "alive" } else { "dead" };
+                    let _ = write!(out, ", publisher {owner} ({state}");
+                    if let Some(since) = row.owner_since_ns {
+                        let _ = write!(out, " since {}", Stamp::from_nanos(since));
+                    }
+                    out.push(')');
+                }
+                _ => {
+                    if let Some(p) = &row.publisher {
+                        let _ = write!(out, ", publisher {p}");
+                    }
+                }
+            }
+            if let Some(c) = &row.contender {
+                let _ = write!(out, ", {} updates refused from {c}", row.contended);
             }
             out.push(']');
         }
@@ -214,9 +274,11 @@ pub fn run(args: FramesArgs) -> anyhow::Result<()> {
     let timeout = Duration::try_from_secs_f64(args.timeout).context("--timeout must be a positive number")?;
     let client = ClientBuilder::new().service(&args.service.root).timeout(timeout).build()?;
     let links = client.links()?;
+    let owners = client.owners()?;
     let (_, publishers) = client.stats()?;
     let now = Stamp::now();
-    let rows = rows(&links, now);
+    let mut rows = rows(&links, now);
+    add_owners(&mut rows, &owners);
     if args.json {
         let doc = Document {
             now_ns: now.as_nanos(),
@@ -242,6 +304,9 @@ pub fn run(args: FramesArgs) -> anyhow::Result<()> {
 fn publisher_row(p: &PublisherRecord) -> PublisherRow {
     PublisherRow {
         publisher: format!("{:016x}", p.publisher_id),
+        name: p.name.decode().unwrap_or("?").to_owned(),
+        alive: p.alive != 0,
+        since_ns: p.since_ns,
         batches: p.batches,
         updates: p.updates,
         refused: p.refused,

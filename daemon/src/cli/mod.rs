@@ -1,6 +1,7 @@
 //! The subcommands of the `frametree` binary: their arguments (clap) and what each does.
 
 mod bench;
+mod clear;
 mod demo;
 mod echo;
 mod frames;
@@ -46,8 +47,11 @@ pub struct Service {
 pub enum Command {
     /// Run the daemon in the foreground (SIGINT/SIGTERM stop it).
     Serve(serve::ServeArgs),
-    /// Store a static transform PARENT -> CHILD in the daemon, and exit once it is stored.
+    /// Store a static transform PARENT -> CHILD in the daemon, and exit once it is stored and
+    /// saved (or remove one with --remove CHILD).
     Static(static_link::StaticArgs),
+    /// Remove every link (tf2's clear), or with --dynamic-only every dynamic sample.
+    Clear(clear::ClearArgs),
     /// Print the pose of SOURCE in TARGET (tf2_echo's argument order).
     Echo(echo::EchoArgs),
     /// Show the frame tree: text, --json, --dot, or --svg FILE.
@@ -73,6 +77,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Serve(args) => serve::run(args),
         Command::Static(args) => static_link::run(args),
+        Command::Clear(args) => clear::run(args),
         Command::Echo(args) => echo::run(args),
         Command::Odometry(args) => odometry::run(args),
         Command::Frames(args) => frames::run(args),

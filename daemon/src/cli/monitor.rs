@@ -15,6 +15,7 @@ use frametree::{At, LinkKind, Stamp};
 
 use super::Service;
 use super::frames::publisher_name;
+use frametree::ipc::LinkOwner;
 
 /// Arguments of `frametree monitor`.
 #[derive(Debug, Args)]
@@ -52,6 +53,7 @@ fn ms(ns: i64) -> String {
 pub fn render(
     links: &[LinkStats],
     publishers: &[PublisherRecord],
+    owners: &[LinkOwner],
     chain: Option<&Chain>,
     now: Stamp,
 ) -> String {
@@ -90,10 +92,27 @@ pub fn render(
             rate,
             avg,
             max,
-            publisher_name(l.publisher_id).unwrap_or_else(|| "-".to_owned()),
+            publisher
+                .and_then(|p| p
+                    .name
+                    .decode()
+                    .ok()
+                    .filter(|n| !n.is_empty())
+                    .map(|n| { if p.alive != 0 { n.to_owned() } else { format!("{n} (dead)") } }))
+                .or_else(|| publisher_name(l.publisher_id))
+                .unwrap_or_else(|| "-".to_owned()),
             publisher.map_or("-".to_owned(), |p| p.gaps.to_string()),
             publisher.map_or("-".to_owned(), |p| p.refused.to_string()),
         );
+    }
+    for o in owners {
+        if let (Some((_, owner)), Some((_, contender))) = (&o.owner, &o.contender) {
+            let _ = writeln!(
+                out,
+                "{}: owned by {owner}; {} updates refused from {contender}",
+                o.child, o.contended
+            );
+        }
     }
     if let Some(c) = chain {
         let (target, source) = &c.pair;
@@ -138,7 +157,8 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
                     frames: client.chain(target, source, At::Latest).map_err(|e| e.to_string()),
                     latest: client.lookup(target, source, At::Latest).ok().map(|t| t.stamp),
                 });
-                render(&links, &publishers, chain.as_ref(), Stamp::now())
+                let owners = client.owners().unwrap_or_default();
+                render(&links, &publishers, &owners, chain.as_ref(), Stamp::now())
             }
             (Err(e @ ClientError::DaemonUnavailable { .. }), _)
             | (_, Err(e @ ClientError::DaemonUnavailable { .. })) => {
@@ -186,13 +206,20 @@ mod tests {
             delay_max_ns: 4_000_000,
         };
         let links = [link("map", "odom", LinkKind::Static, 0), link("odom", "base", LinkKind::Dynamic, 7)];
-        let publishers = [PublisherRecord { publisher_id: 7, batches: 10, updates: 10, refused: 2, gaps: 1 }];
+        let publishers = [PublisherRecord {
+            publisher_id: 7,
+            batches: 10,
+            updates: 10,
+            refused: 2,
+            gaps: 1,
+            ..PublisherRecord::default()
+        }];
         let chain = Chain {
             pair: ("map".into(), "base".into()),
             frames: Ok(vec!["base".into(), "odom".into(), "map".into()]),
             latest: Some(Stamp::from_nanos(9_000_000_000)),
         };
-        let view = render(&links, &publishers, Some(&chain), Stamp::from_nanos(9_020_000_000));
+        let view = render(&links, &publishers, &[], Some(&chain), Stamp::from_nanos(9_020_000_000));
         let base = view.lines().find(|l| l.starts_with("odom -> base")).unwrap();
         for field in ["dynamic", "49.5 Hz", "1.5 ms", "4.0 ms", "0000000000000007", " 1 ", " 2"] {
             assert!(base.contains(field), "{field} in {base:?}");

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use clap::Args;
-use frametree::ipc::{Publisher, PublisherBuilder};
+use frametree::ipc::{Delivery, Publisher, PublisherBuilder};
 use frametree::odometry::DiffDrive;
 use frametree::{Se2, Stamp, StampedTransform};
 
@@ -57,6 +57,12 @@ pub struct OdometryArgs {
     /// Stop the simulation after this many seconds (default: at SIGINT/SIGTERM).
     #[arg(long, value_name = "SECONDS")]
     seconds: Option<f64>,
+    /// Take the link over from the publisher that owns it now (a deliberate hand-over).
+    #[arg(long)]
+    takeover: bool,
+    /// The name the daemon shows for this publisher.
+    #[arg(long, default_value = "frametree-odometry")]
+    name: String,
 }
 
 fn positive(what: &str, value: f64) -> anyhow::Result<f64> {
@@ -71,7 +77,11 @@ fn positive(what: &str, value: f64) -> anyhow::Result<f64> {
 pub fn run(args: OdometryArgs) -> anyhow::Result<()> {
     let rate = positive("--rate", args.rate)?;
     let drive = DiffDrive::new(args.wheel_radius, args.wheel_base)?;
-    let mut publisher = PublisherBuilder::new().service(&args.service.root).build()?;
+    let mut publisher = PublisherBuilder::new()
+        .service(&args.service.root)
+        .name(&args.name)
+        .takeover(args.takeover)
+        .build()?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))
@@ -109,7 +119,25 @@ pub fn run(args: OdometryArgs) -> anyhow::Result<()> {
         let until = args.seconds.map(|s| positive("--seconds", s)).transpose()?.map(Duration::from_secs_f64);
         simulate(&mut publisher, Simulation::new(drive, profile), rate, frames, &stop, until, |_, _| {})?;
     }
-    publisher.flush().context("the daemon did not confirm the last updates")?;
+    let flushed = publisher.flush();
+    report(&publisher.delivery())?;
+    flushed.context("the daemon did not confirm the last updates")?;
+    Ok(())
+}
+
+/// Says what became of the updates; an error when some were sent and none was taken.
+///
+/// # Errors
+/// When every update sent was refused or lost.
+pub fn report(d: &Delivery) -> anyhow::Result<()> {
+    if d.refused > 0 || d.lost > 0 || d.pending > 0 {
+        let reason = d.last_refusal.as_ref().map_or_else(String::new, |r| format!(" (last refusal: {r})"));
+        eprintln!(
+            "{} updates sent: {} stored, {} refused, {} lost, {} unconfirmed{reason}",
+            d.sent, d.stored, d.refused, d.lost, d.pending
+        );
+    }
+    anyhow::ensure!(d.sent == 0 || d.stored > 0, "none of the {} updates sent was stored", d.sent);
     Ok(())
 }
 

@@ -37,6 +37,13 @@ pub struct ServeArgs {
     /// Pose streams open at once.
     #[arg(long, default_value_t = 256, value_name = "N")]
     max_streams: usize,
+    /// Refuse updates stamped further ahead of the daemon's clock than this many seconds
+    /// (`off`: no check, for publishers on simulated time).
+    #[arg(long, default_value = "60", value_name = "SECONDS|off")]
+    max_ahead: String,
+    /// Links (children) the daemon takes at most.
+    #[arg(long, default_value_t = 1 << 20, value_name = "N")]
+    max_links: usize,
 }
 
 /// Runs the daemon until SIGINT or SIGTERM.
@@ -55,6 +62,18 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     opts.limits.clients = args.max_clients.max(1);
     opts.limits.publishers = args.max_publishers.max(1);
     opts.limits.streams = args.max_streams.max(1);
+    opts.rules.max_publishers = opts.limits.publishers * 4;
+    opts.rules.max_links = args.max_links.max(1);
+    opts.rules.max_ahead = match args.max_ahead.as_str() {
+        "off" => None,
+        secs => {
+            let s: f64 =
+                secs.parse().ok().filter(|s: &f64| s.is_finite() && *s >= 0.0).with_context(|| {
+                    format!("--max-ahead must be a number of seconds or `off`, not {secs:?}")
+                })?;
+            Some(Duration::from_secs_f64(s))
+        }
+    };
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))
