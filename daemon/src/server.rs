@@ -146,6 +146,8 @@ struct StreamPorts {
 struct AckPort {
     service: PubSubFactory<ipc::Service, Ack, ()>,
     publisher: Publisher<ipc::Service, Ack, ()>,
+    /// When its liveness was last looked at outside housekeeping.
+    checked: Option<Instant>,
 }
 
 type Active = ActiveRequest<ipc::Service, Request, (), [Record], Reply>;
@@ -440,12 +442,39 @@ impl Core {
     fn store(&mut self, from: Sender, record: &WireTransform, wall: i64) -> Result<String, wire::Refusal> {
         let t = record.decode().map_err(wire::Refusal::Malformed)?;
         let child = t.child.to_string();
-        if record.is_static().map_err(wire::Refusal::Malformed)? {
-            self.ingest.static_link(&self.buffer, from, t)?;
-        } else {
-            self.ingest.dynamic(&self.buffer, from, t, wall)?;
+        let is_static = record.is_static().map_err(wire::Refusal::Malformed)?;
+        let mut retried = false;
+        loop {
+            let stored = if is_static {
+                self.ingest.static_link(&self.buffer, from, t.clone()).map(|_| ())
+            } else {
+                self.ingest.dynamic(&self.buffer, from, t.clone(), wall)
+            };
+            match stored {
+                // The owner may have died since housekeeping last looked: look now, once.
+                Err(wire::Refusal::NotOwner { owner_id, .. })
+                    if !retried && self.publisher_died(owner_id) =>
+                {
+                    self.ingest.publisher_gone(owner_id, wall);
+                    retried = true;
+                }
+                other => return other.map(|()| child),
+            }
         }
-        Ok(child)
+    }
+
+    /// Whether a publisher's process is gone (its acknowledgement service lost its
+    /// subscriber, after a cleanup of that service's dead nodes). Looked at most every 100 ms
+    /// per publisher, so contention cannot make the loop scan on every update.
+    fn publisher_died(&mut self, publisher_id: u64) -> bool {
+        let now = Instant::now();
+        let Some(Some(port)) = self.acks.get_mut(&publisher_id) else { return false };
+        if port.checked.is_some_and(|at| now.duration_since(at) < Duration::from_millis(100)) {
+            return false;
+        }
+        port.checked = Some(now);
+        port.service.try_cleanup_dead_nodes();
+        port.service.dynamic_config().number_of_subscribers() == 0
     }
 
     /// Opens the acknowledgement port of a publisher heard from for the first time.
@@ -466,7 +495,7 @@ impl Core {
                 .open()
                 .ok()?;
             let publisher = service.publisher_builder().create().ok()?;
-            Some(AckPort { service, publisher })
+            Some(AckPort { service, publisher, checked: None })
         })();
         if port.is_none() {
             debug!(publisher = format_args!("{publisher_id:016x}"), "a publisher without acknowledgements");

@@ -226,6 +226,11 @@ fn a_static_published_again_unchanged_does_not_rewrite_the_state_file() {
     let laser = StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.25, 0.0, 0.0));
     publisher.send_static_batch(std::slice::from_ref(&laser)).unwrap();
     publisher.flush().unwrap();
+    // Saved off the serving thread: the file follows the acknowledgement.
+    let saved = eventually(Duration::from_secs(5), || {
+        std::fs::read_to_string(&state).ok().filter(|s| s.contains("laser")).map(|_| ())
+    });
+    assert!(saved.is_some(), "saved");
     let written = std::fs::metadata(&state).unwrap().modified().unwrap();
     for _ in 0..5 {
         publisher.send_static_batch(std::slice::from_ref(&laser)).unwrap();
@@ -235,5 +240,8 @@ fn a_static_published_again_unchanged_does_not_rewrite_the_state_file() {
     let moved = StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.30, 0.0, 0.0));
     publisher.send_static_batch(&[moved]).unwrap();
     publisher.flush().unwrap();
-    assert!(std::fs::read_to_string(&state).unwrap().contains("0.3"), "a new value is saved");
+    let resaved = eventually(Duration::from_secs(5), || {
+        std::fs::read_to_string(&state).ok().filter(|s| s.contains("0.3")).map(|_| ())
+    });
+    assert!(resaved.is_some(), "a new value is saved");
 }
