@@ -18,7 +18,7 @@ fn small_tree(root: &str) -> u64 {
     c.insert_static(&StampedTransform::new("map", "odom", Stamp::now(), Se2::new(1.0, 0.0, 0.0))).unwrap();
     c.insert_static(&StampedTransform::new("base_link", "laser", Stamp::now(), Se2::new(0.2, 0.0, 0.0)))
         .unwrap();
-    let mut p = PublisherBuilder::new().service(root).build().unwrap();
+    let mut p = PublisherBuilder::new().service(root).name("odometer").build().unwrap();
     for i in 0..5 {
         p.send(&StampedTransform::new("odom", "base_link", Stamp::now(), Se2::new(i as f64, 0.0, 0.0)))
             .unwrap();
@@ -47,7 +47,8 @@ fn frames_prints_the_tree_as_text_json_dot_and_svg() {
     assert!(lines[1].starts_with("  odom  [static, newest "), "{text}");
     assert!(lines[2].starts_with("    base_link  [dynamic, ") && lines[2].contains("5 samples"), "{text}");
     assert!(
-        lines[2].contains(&format!("publisher {publisher:016x}")) && lines[2].contains("delay "),
+        lines[2].contains(&format!("publisher odometer {publisher:016x} (dead since "))
+            && lines[2].contains("delay "),
         "{text}"
     );
     assert!(lines[3].starts_with("      laser  [static"), "{text}");
@@ -100,7 +101,8 @@ fn monitor_shows_links_and_the_chain_of_a_pair() {
     let publisher = small_tree(&daemon.root);
     let view = stdout(&["monitor", "map", "laser", "--count", "1", "--service", &daemon.root]);
     let base = view.lines().find(|l| l.starts_with("odom -> base_link")).expect("the dynamic link");
-    assert!(base.contains("dynamic") && base.contains(&format!("{publisher:016x}")), "{view}");
+    assert!(base.contains("dynamic") && base.contains("odometer"), "{view}");
+    let _ = publisher;
     assert!(view.lines().any(|l| l.starts_with("map -> odom") && l.contains("static")), "{view}");
     assert!(view.contains("chain laser -> map: laser -> base_link -> odom -> map; net delay "), "{view}");
 }

@@ -224,7 +224,11 @@ pub fn text(rows: &[FrameRow]) -> String {
             match (&row.owner, row.owner_alive) {
                 (Some(owner), Some(alive)) => {
                     let state = if alive { "alive" } else { "dead" };
-                    let _ = write!(out, ", publisher {owner} ({state}");
+                    let _ = write!(out, ", publisher {owner}");
+                    if let Some(p) = &row.publisher {
+                        let _ = write!(out, " {p}");
+                    }
+                    let _ = write!(out, " ({state}");
                     if let Some(since) = row.owner_since_ns {
                         let _ = write!(out, " since {}", Stamp::from_nanos(since));
                     }

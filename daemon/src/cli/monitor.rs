@@ -226,6 +226,45 @@ mod tests {
         }
         assert!(view.lines().any(|l| l.starts_with("map -> odom") && l.contains("static")));
         assert!(view.contains("chain base -> map: base -> odom -> map; net delay 20.0 ms"), "{view}");
-        assert!(render(&[], &[], None, Stamp::ZERO).contains("the frame tree is empty"));
+        assert!(render(&[], &[], &[], None, Stamp::ZERO).contains("the frame tree is empty"));
+    }
+
+    #[test]
+    fn contention_shows_both_publishers_and_a_dead_owner_says_so() {
+        let links = [LinkStats {
+            info: LinkInfo {
+                child: "base".into(),
+                parent: "odom".into(),
+                kind: LinkKind::Dynamic,
+                samples: 1,
+                oldest: None,
+                newest: Stamp::ZERO,
+                value: Se2::identity(),
+                inserts: 1,
+                pruned: 0,
+            },
+            publisher_id: 7,
+            rate_hz: 0.0,
+            received: None,
+            delay_avg_ns: 0,
+            delay_max_ns: 0,
+        }];
+        let publishers = [PublisherRecord {
+            publisher_id: 7,
+            name: frametree::wire::WireName::new("wheels"),
+            alive: 0,
+            ..PublisherRecord::default()
+        }];
+        let owners = [LinkOwner {
+            child: "base".into(),
+            owner: Some((7, "wheels".into())),
+            alive: false,
+            since: None,
+            contender: Some((8, "slam".into())),
+            contended: 12,
+        }];
+        let view = render(&links, &publishers, &owners, None, Stamp::ZERO);
+        assert!(view.contains("wheels (dead)"), "{view}");
+        assert!(view.contains("base: owned by wheels; 12 updates refused from slam"), "{view}");
     }
 }
