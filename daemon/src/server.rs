@@ -7,7 +7,7 @@
 //! (publishers and clients notify it) with a timeout, so an idle daemon costs about nothing and
 //! a busy one answers in microseconds.
 //!
-//! No one peer holds the loop: every pass takes at most [`BATCHES_PER_PASS`] update batches
+//! No one peer holds the loop: every pass takes at most [`UPDATES_PER_PASS`] updates
 //! and [`REQUESTS_PER_PASS`] requests, so a publisher sending flat out cannot delay answers,
 //! housekeeping or a SIGTERM by more than one pass. Each pass ends by acknowledging to every
 //! publisher what it took (see `Publisher`'s delivery contract). Static links are saved by a
@@ -49,8 +49,8 @@ use crate::saver::Saver;
 use crate::stats::Stats;
 use crate::streams::Streams;
 
-/// Update batches one pass of the loop takes at most.
-pub const BATCHES_PER_PASS: usize = 64;
+/// Updates one pass of the loop takes at most (whole batches: a pass takes at least one).
+pub const UPDATES_PER_PASS: usize = 64;
 /// Requests one pass of the loop answers at most.
 pub const REQUESTS_PER_PASS: usize = 32;
 
@@ -253,9 +253,10 @@ impl Server {
         let mut next_housekeeping = Instant::now() + self.housekeeping;
         let mut idle_since: Option<Instant> = None;
         while !stop.load(Ordering::Relaxed) {
-            let mut budget = BATCHES_PER_PASS;
+            let mut budget = UPDATES_PER_PASS;
             let work =
                 self.core.drain_updates(&self.io, &mut budget) + self.core.answer_requests(&self.io, budget);
+            let budget_spent = budget == 0;
             self.core.after_pass(&self.io);
             self.core.publish_streams();
             let now = Instant::now();
@@ -265,6 +266,10 @@ impl Server {
             }
             if work > 0 {
                 idle_since = None;
+                if budget_spent {
+                    // Flooded: give a client woken by its answer the core before the next pass.
+                    std::thread::yield_now();
+                }
                 continue;
             }
             let idle = *idle_since.get_or_insert(now);
@@ -370,8 +375,8 @@ impl Io {
 }
 
 impl Core {
-    /// Applies the batches that arrived, at most `budget` of them (taken from it); the number
-    /// of batches.
+    /// Applies the batches that arrived while `budget` (updates) lasts, taken from it; the
+    /// number of batches.
     fn drain_updates(&mut self, io: &Io, budget: &mut usize) -> usize {
         let (mut batches, mut stored) = (0, false);
         while *budget > 0 {
@@ -383,7 +388,7 @@ impl Core {
                     break;
                 }
             };
-            *budget -= 1;
+            *budget = budget.saturating_sub(sample.payload().len().max(1));
             batches += 1;
             // Copied out of the publisher's memory first, then checked, then used.
             let header: UpdateHeader = *sample.user_header();

@@ -12,9 +12,15 @@
 //!   checked by the daemon), the daemon's CPU, and its CPU when idle.
 //! - `fanout`: 1, 4 and 16 concurrent clients looking up: total lookups per second and p99.
 //! - `inprocess`: the `Buffer` against the `transforms` crate, for reference.
+//! - `flood`: one client's lookups alone, then while a publisher floods flat out (p99 ratio),
+//!   and how long a SIGTERM takes to end the flooded daemon.
+//! - `soak`: 8 publishers × 100 links × 100 Hz and 4 lookup clients for the duration: sent =
+//!   received, refused, lost, lookup p99, the daemon's RSS at start and end.
 
+mod flood;
 pub mod peers;
 mod scenarios;
+mod soak;
 
 use std::time::Duration;
 
@@ -30,7 +36,7 @@ pub struct Options {
     pub duration: Duration,
     /// Links on the looked-up path.
     pub depth: usize,
-    /// Which scenarios (`lookup`, `stream`, `ingest`, `fanout`, `inprocess`).
+    /// Which scenarios (`lookup`, `stream`, `ingest`, `fanout`, `inprocess`, `flood`, `soak`).
     pub scenarios: Vec<String>,
     /// Show progress on stderr.
     pub progress: bool,
@@ -181,6 +187,8 @@ impl Report {
                 });
             }
         }
+        // Scenarios may have judged their own goals already: keep them, after these.
+        goals.append(&mut self.goals);
         self.goals = goals;
     }
 

@@ -19,23 +19,23 @@ use super::peers::{self, UdsClient, chain_at};
 use super::{Latency, Options, Report, Throughput};
 use crate::child::ChildProcess;
 
-const SAMPLES: usize = 100;
+pub(super) const SAMPLES: usize = 100;
 
-fn histogram() -> Histogram<u64> {
+pub(super) fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds")
 }
 
 /// A stamp between two stored samples, varying over the history.
-fn query_stamp(i: u64) -> Stamp {
+pub(super) fn query_stamp(i: u64) -> Stamp {
     Stamp::from_nanos(5_000_000 + (i % (SAMPLES as u64 - 2)) as i64 * 10_000_000)
 }
 
-fn frame(i: usize) -> String {
+pub(super) fn frame(i: usize) -> String {
     format!("f{i}")
 }
 
 /// Times `op` back to back for `duration` (after 10 % of it as warm-up).
-fn measure(
+pub(super) fn measure(
     duration: Duration,
     mut op: impl FnMut(u64) -> anyhow::Result<()>,
 ) -> anyhow::Result<(Histogram<u64>, Duration)> {
@@ -57,13 +57,13 @@ fn measure(
 }
 
 /// A daemon child on a private root.
-struct Daemon {
-    root: String,
-    process: ChildProcess,
+pub(super) struct Daemon {
+    pub(super) root: String,
+    pub(super) process: ChildProcess,
 }
 
 impl Daemon {
-    fn start(name: &str, extra: &[&str]) -> anyhow::Result<Daemon> {
+    pub(super) fn start(name: &str, extra: &[&str]) -> anyhow::Result<Daemon> {
         let root = format!("frametree-bench-{}-{name}", std::process::id());
         let mut args = vec!["serve", "-q", "--service", root.as_str()];
         args.extend_from_slice(extra);
@@ -83,14 +83,14 @@ impl Daemon {
         Ok(())
     }
 
-    fn client(&self, spin: Duration) -> anyhow::Result<Client> {
+    pub(super) fn client(&self, spin: Duration) -> anyhow::Result<Client> {
         let client = ClientBuilder::new().service(&self.root).spin(spin).build()?;
         client.hello()?;
         Ok(client)
     }
 
     /// Publishes the benchmark chain and waits until it is stored.
-    fn fill(&self, depth: usize) -> anyhow::Result<()> {
+    pub(super) fn fill(&self, depth: usize) -> anyhow::Result<()> {
         let mut p = PublisherBuilder::new().service(&self.root).build()?;
         for k in 0..SAMPLES as i64 {
             p.send_batch(&chain_at(depth, k))?;
@@ -481,7 +481,7 @@ fn in_process(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyho
 /// # Errors
 /// A peer that does not start, or a failed operation (the run stops there).
 pub fn run(opts: &Options) -> anyhow::Result<Report> {
-    let all = ["lookup", "stream", "ingest", "fanout", "inprocess"];
+    let all = ["lookup", "stream", "ingest", "fanout", "inprocess", "flood", "soak"];
     let chosen: Vec<&str> = all
         .iter()
         .copied()
@@ -497,6 +497,8 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "stream" => 2,
             "ingest" => 3,
             "fanout" => 3,
+            "flood" => 3,
+            "soak" => 1,
             _ => 1,
         })
         .sum();
@@ -524,6 +526,8 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "stream" => streams(opts, &mut report, &step)?,
             "ingest" => ingest(opts, &mut report, &step)?,
             "fanout" => fanout(opts, &mut report, &step)?,
+            "flood" => super::flood::run(opts, &mut report, &step)?,
+            "soak" => super::soak::run(opts, &mut report, &step)?,
             _ => in_process(opts, &mut report, &step)?,
         }
     }

@@ -1,0 +1,123 @@
+//! The `soak` scenario: a robot's worth of traffic for the whole duration (8 publishers × 100
+//! links × 100 Hz, 4 clients looking up meanwhile), then the books: every update sent is
+//! received (stored + refused), nothing lost, the lookups' p99, and the daemon's resident
+//! memory at the start and the end.
+
+use std::time::{Duration, Instant};
+
+use frametree::ipc::{ClientBuilder, Delivery, PublisherBuilder};
+use frametree::{At, Se2, Stamp, StampedTransform};
+use hdrhistogram::Histogram;
+
+use super::scenarios::{Daemon, frame, histogram, measure, query_stamp};
+use super::{Goal, Latency, Options, Report, Throughput};
+
+const PUBLISHERS: usize = 8;
+const LINKS: usize = 100;
+const RATE_HZ: u64 = 100;
+const CLIENTS: usize = 4;
+
+/// The resident memory of a process, bytes.
+fn rss(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Runs the scenario.
+///
+/// # Errors
+/// A daemon that does not start, a failed lookup, or a publisher error.
+pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
+    step("soak: 8 publishers × 100 links × 100 Hz, 4 clients");
+    let daemon = Daemon::start("soak", &[])?;
+    daemon.fill(opts.depth)?;
+    let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
+    let (before, _) = client.stats()?;
+    let rss_start = rss(daemon.process.pid()).unwrap_or(0);
+    let publishers: Vec<_> = (0..PUBLISHERS)
+        .map(|p| {
+            let (root, duration) = (daemon.root.clone(), opts.duration);
+            std::thread::spawn(move || -> anyhow::Result<Delivery> {
+                let mut publisher = PublisherBuilder::new()
+                    .service(&root)
+                    .name(&format!("soak-{p}"))
+                    .timeout(Duration::from_secs(2))
+                    .build()?;
+                let children: Vec<String> = (0..LINKS).map(|c| format!("soak_{p}_{c}")).collect();
+                let period = Duration::from_nanos(1_000_000_000 / RATE_HZ);
+                let (started, mut next) = (Instant::now(), Instant::now());
+                while started.elapsed() < duration {
+                    let stamp = Stamp::now();
+                    let batch: Vec<StampedTransform> = children
+                        .iter()
+                        .map(|c| StampedTransform::new("world", c, stamp, Se2::new(1.0, 0.0, 0.0)))
+                        .collect();
+                    publisher.send_batch(&batch)?;
+                    next += period;
+                    if let Some(wait) = next.checked_duration_since(Instant::now()) {
+                        std::thread::sleep(wait);
+                    }
+                }
+                publisher.flush()?;
+                Ok(publisher.delivery())
+            })
+        })
+        .collect();
+    let clients: Vec<_> = (0..CLIENTS)
+        .map(|_| {
+            let (root, duration, leaf) = (daemon.root.clone(), opts.duration, frame(opts.depth));
+            std::thread::spawn(move || -> anyhow::Result<(Histogram<u64>, Duration)> {
+                let client = ClientBuilder::new().service(&root).build()?;
+                client.hello()?;
+                measure(duration, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))
+            })
+        })
+        .collect();
+    let mut books = Delivery::default();
+    for p in publishers {
+        let d = p.join().map_err(|_| anyhow::anyhow!("a publisher panicked"))??;
+        books.sent += d.sent;
+        books.stored += d.stored;
+        books.refused += d.refused;
+        books.lost += d.lost;
+        books.pending += d.pending;
+    }
+    let mut lookups = histogram();
+    let mut elapsed = Duration::ZERO;
+    for c in clients {
+        let (h, e) = c.join().map_err(|_| anyhow::anyhow!("a client panicked"))??;
+        lookups.add(&h)?;
+        elapsed = elapsed.max(e);
+    }
+    let (after, _) = client.stats()?;
+    let rss_end = rss(daemon.process.pid()).unwrap_or(0);
+    let received = after.updates - before.updates;
+    let lookup = Latency::of("soak, lookup (4 clients)", &lookups, elapsed);
+    report.goals.push(Goal {
+        goal: "soak: sent = received by the daemon, none lost or unconfirmed".to_owned(),
+        measured: format!(
+            "sent {}, received {received}, stored {}, refused {}, lost {}, unconfirmed {}, lookup p99 {:.1} µs",
+            books.sent, books.stored, books.refused, books.lost, books.pending, lookup.p99_us
+        ),
+        met: books.sent == received && books.lost == 0 && books.pending == 0,
+    });
+    report.goals.push(Goal {
+        goal: "soak: the daemon's RSS stays bounded (end ≤ 2 × start + 16 MiB)".to_owned(),
+        measured: format!(
+            "{:.1} MiB at start, {:.1} MiB at end",
+            rss_start as f64 / 1048576.0,
+            rss_end as f64 / 1048576.0
+        ),
+        met: rss_end <= 2 * rss_start + (16 << 20),
+    });
+    report.throughputs.push(Throughput {
+        name: "soak, updates".to_owned(),
+        per_second: received as f64 / opts.duration.as_secs_f64(),
+        lost: books.lost,
+        daemon_cores: 0.0,
+    });
+    report.latencies.push(lookup);
+    Ok(())
+}
