@@ -50,7 +50,7 @@ use crate::stats::Stats;
 use crate::streams::Streams;
 
 /// Updates one pass of the loop takes at most (whole batches: a pass takes at least one).
-pub const UPDATES_PER_PASS: usize = 64;
+pub const UPDATES_PER_PASS: usize = 256;
 /// Requests one pass of the loop answers at most.
 pub const REQUESTS_PER_PASS: usize = 32;
 
@@ -256,7 +256,6 @@ impl Server {
             let mut budget = UPDATES_PER_PASS;
             let work =
                 self.core.drain_updates(&self.io, &mut budget) + self.core.answer_requests(&self.io, budget);
-            let budget_spent = budget == 0;
             self.core.after_pass(&self.io);
             self.core.publish_streams();
             let now = Instant::now();
@@ -266,10 +265,6 @@ impl Server {
             }
             if work > 0 {
                 idle_since = None;
-                if budget_spent {
-                    // Flooded: give a client woken by its answer the core before the next pass.
-                    std::thread::yield_now();
-                }
                 continue;
             }
             let idle = *idle_since.get_or_insert(now);

@@ -75,6 +75,11 @@ pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
             })
         })
         .collect();
+    // Once the 10 s cache is full the memory must stop growing: compare the end with then.
+    let warm_at = (opts.duration / 2)
+        .max(opts.duration.saturating_sub(Duration::from_secs(5)).min(Duration::from_secs(12)));
+    std::thread::sleep(warm_at);
+    let rss_warm = rss(daemon.process.pid()).unwrap_or(0);
     let mut books = Delivery::default();
     for p in publishers {
         let d = p.join().map_err(|_| anyhow::anyhow!("a publisher panicked"))??;
@@ -103,14 +108,18 @@ pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
         ),
         met: books.sent == received && books.lost == 0 && books.pending == 0,
     });
+    let mib = |b: u64| b as f64 / 1048576.0;
     report.goals.push(Goal {
-        goal: "soak: the daemon's RSS stays bounded (end ≤ 2 × start + 16 MiB)".to_owned(),
+        goal: "soak: the daemon's RSS stops growing once the cache is full (end ≤ 1.25 × warm + 4 MiB)"
+            .to_owned(),
         measured: format!(
-            "{:.1} MiB at start, {:.1} MiB at end",
-            rss_start as f64 / 1048576.0,
-            rss_end as f64 / 1048576.0
+            "{:.1} MiB at start, {:.1} MiB at {:.0} s (warm), {:.1} MiB at the end",
+            mib(rss_start),
+            mib(rss_warm),
+            warm_at.as_secs_f64(),
+            mib(rss_end)
         ),
-        met: rss_end <= 2 * rss_start + (16 << 20),
+        met: rss_end as f64 <= 1.25 * rss_warm as f64 + 4.0 * 1048576.0,
     });
     report.throughputs.push(Throughput {
         name: "soak, updates".to_owned(),
