@@ -12,7 +12,6 @@ pub mod handler;
 pub mod ingest;
 pub mod logging;
 pub mod persist;
-pub mod saver;
 pub mod server;
 pub mod stats;
 pub mod streams;

@@ -24,7 +24,7 @@ fn every_update_sent_into_a_killed_daemon_is_counted_lost() {
     for i in 0..50 {
         publisher.send(&odom(Stamp::now(), i as f64)).unwrap();
     }
-    publisher.flush().unwrap();
+    assert!(eventually(Duration::from_secs(10), || publisher.flush().ok()).is_some());
     assert_eq!(publisher.delivery().stored, 50);
     daemon.kill9();
     // Send at 1 kHz until the publisher notices: everything it accepted meanwhile is lost.

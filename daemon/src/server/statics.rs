@@ -1,7 +1,7 @@
-//! Saving the static links off the serving thread: the loop hands each new generation of the
-//! statics to a saver thread and goes on serving; the thread coalesces a burst into one write
-//! (file + fsync + directory fsync) of the newest generation and reports which generation is
-//! on disk, so the loop can still answer each static insert with "persisted" or not, exactly.
+//! The static links' side of the loop: saving them off the serving thread (a saver thread
+//! coalesces a burst into one write of the newest generation: file + fsync + directory fsync),
+//! and answering each static insert, removal or clear once its generation is on disk, with
+//! "persisted" or not, exactly.
 
 use std::path::PathBuf;
 use std::sync::mpsc::{self, Receiver, Sender};
@@ -10,6 +10,12 @@ use std::thread::JoinHandle;
 use frametree::StampedTransform;
 
 use crate::persist;
+use tracing::{debug, warn};
+
+use super::Core;
+use super::ports::{Active, Io};
+use crate::handler::Answer;
+use frametree::wire::persisted;
 
 /// A saved generation, or why it could not be saved.
 pub type Saved = (u64, Result<(), String>);
@@ -64,6 +70,69 @@ impl Saver {
             let _ = thread.join();
         }
         self.done.try_iter().collect()
+    }
+}
+
+/// An answer waiting until the statics of its generation are saved.
+pub(super) struct Waiting {
+    pub(super) generation: u64,
+    pub(super) active: Active,
+    pub(super) answer: Answer,
+    pub(super) client_id: u64,
+    /// Where the persistence code goes: `reply.value` (insert) or `reply.stamps[0]`.
+    pub(super) in_value: bool,
+}
+
+impl Core {
+    /// Hands a new generation of the statics to the saver, and answers whoever waited for
+    /// the saves that finished.
+    pub(super) fn save_statics(&mut self, io: &Io) {
+        if let Some(saver) = &self.saver {
+            let generation = self.ingest.generation();
+            if generation != self.asked {
+                saver.save(generation, self.ingest.statics());
+                self.asked = generation;
+            }
+            let finished = saver.finished();
+            for (generation, result) in finished {
+                self.saved(io, generation, &result);
+            }
+        }
+    }
+
+    /// A save finished: answer every request waiting for a generation it covers.
+    pub(super) fn saved(&mut self, io: &Io, generation: u64, result: &Result<(), String>) {
+        match result {
+            Ok(()) => debug!(generation, "static links saved"),
+            Err(e) => {
+                self.stats.totals.save_failures += 1;
+                warn!(error = %e, "static links not saved");
+            }
+        }
+        let code = if result.is_ok() { persisted::SAVED } else { persisted::FAILED };
+        let (ready, still): (Vec<Waiting>, Vec<Waiting>) =
+            std::mem::take(&mut self.waiting).into_iter().partition(|w| w.generation <= generation);
+        self.waiting = still;
+        for mut w in ready {
+            if w.in_value {
+                w.answer.reply.value = code;
+            } else {
+                w.answer.reply.stamps[0] = code as i64;
+            }
+            self.respond(io, w.active, &w.answer, w.client_id);
+        }
+    }
+
+    /// Saves what is left and answers everyone still waiting (at shutdown).
+    pub(super) fn finish_saving(&mut self, io: &Io) {
+        let Some(saver) = self.saver.take() else { return };
+        let generation = self.ingest.generation();
+        if generation != self.asked {
+            saver.save(generation, self.ingest.statics());
+        }
+        for (generation, result) in saver.finish() {
+            self.saved(io, generation, &result);
+        }
     }
 }
 

@@ -1,0 +1,180 @@
+//! The server: the one thread that owns every iceoryx2 port of the daemon.
+//!
+//! Its loop drains update batches into the buffer, answers requests through the pure
+//! [`handler`], publishes the pose streams that changed, and does its
+//! housekeeping (dead-node cleanup, rates, idle streams, log of refusals and gaps) once a
+//! second. When idle it spins for a bounded budget, then blocks on its wake-up event
+//! (publishers and clients notify it) with a timeout, so an idle daemon costs about nothing and
+//! a busy one answers in microseconds.
+//!
+//! No one peer holds the loop: every pass takes at most [`UPDATES_PER_PASS`] updates
+//! and [`REQUESTS_PER_PASS`] requests, so a publisher sending flat out cannot delay answers,
+//! housekeeping or a SIGTERM by more than one pass. Each pass ends by acknowledging to every
+//! publisher what it took (see `Publisher`'s delivery contract). Static links are saved by a
+//! saver thread ([`statics`]); a static insert is answered once its generation is on disk.
+//!
+//! One daemon per root: the request service allows a single server, so a second daemon on the
+//! same root is refused with [`ServeError::AlreadyServed`].
+
+mod pass;
+mod ports;
+mod statics;
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use frametree::ipc::names::{self, Limits, Names};
+use frametree::{Buffer, BufferConfig};
+use iceoryx2::prelude::*;
+use tracing::info;
+
+use crate::ingest::{Ingest, Rules};
+use crate::persist::{self, StateError};
+use crate::stats::Stats;
+use crate::streams::Streams;
+
+pub use pass::{REQUESTS_PER_PASS, UPDATES_PER_PASS};
+use ports::{AckPort, ClientWake, Io, StreamPorts};
+use statics::{Saver, Waiting};
+
+/// How the daemon runs.
+#[derive(Clone, Debug)]
+pub struct ServeOptions {
+    /// The service root.
+    pub root: String,
+    /// The buffer's limits.
+    pub buffer: BufferConfig,
+    /// Where static links are saved, if anywhere.
+    pub state: Option<PathBuf>,
+    /// How long the loop spins for more work before it blocks.
+    pub spin: Duration,
+    /// How many peers the services are made for.
+    pub limits: Limits,
+    /// How often housekeeping runs (and the longest the loop blocks).
+    pub housekeeping: Duration,
+    /// The rules of what goes into the tree (ownership, clock check, bounds).
+    pub rules: Rules,
+}
+
+impl ServeOptions {
+    /// The defaults for `root`: 10 s cache, no state file, 200 µs spin, default limits, 1 s
+    /// housekeeping.
+    pub fn new(root: &str) -> ServeOptions {
+        ServeOptions {
+            root: root.to_owned(),
+            buffer: BufferConfig::default(),
+            state: None,
+            spin: Duration::from_micros(200),
+            limits: Limits::default(),
+            housekeeping: Duration::from_secs(1),
+            rules: Rules::default(),
+        }
+    }
+}
+
+/// Why the daemon could not start or had to stop.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// The root is not a valid service name.
+    #[error(transparent)]
+    BadRoot(#[from] names::BadServiceName),
+    /// Another daemon serves the root.
+    #[error("another frametree daemon already serves {root:?}")]
+    AlreadyServed {
+        /// The root.
+        root: String,
+    },
+    /// iceoryx2 failed.
+    #[error("iceoryx2: {what}: {detail}")]
+    Ipc {
+        /// What the daemon was doing.
+        what: &'static str,
+        /// iceoryx2's error.
+        detail: String,
+    },
+    /// The state file cannot be used.
+    #[error(transparent)]
+    State(#[from] StateError),
+}
+
+fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ServeError {
+    move |e| ServeError::Ipc { what, detail: format!("{e:?}") }
+}
+
+/// Everything the loop changes.
+struct Core {
+    names: Names,
+    limits: Limits,
+    buffer: Buffer,
+    stats: Stats,
+    streams: Streams,
+    stream_ports: HashMap<u64, StreamPorts>,
+    clients: HashMap<u64, Option<ClientWake>>,
+    ingest: Ingest,
+    /// The acknowledgement port of each publisher (`None`: it has no feedback service).
+    acks: HashMap<u64, Option<AckPort>>,
+    saver: Option<Saver>,
+    /// The generation of the statics last handed to the saver.
+    asked: u64,
+    waiting: Vec<Waiting>,
+}
+
+/// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
+pub struct Server {
+    io: Io,
+    core: Core,
+    spin: Duration,
+    housekeeping: Duration,
+}
+
+impl Server {
+    /// Claims the root (refused if another daemon serves it), creates the services, and loads
+    /// the state file.
+    ///
+    /// # Errors
+    /// [`ServeError`].
+    pub fn new(opts: ServeOptions) -> Result<Server, ServeError> {
+        let names = Names::new(&opts.root)?;
+        let limits = opts.limits;
+        let buffer = Buffer::with_config(opts.buffer);
+        let daemon_id = names::random_id();
+        let mut ingest = Ingest::new(opts.rules, opts.buffer.cache_duration, daemon_id);
+        if let Some(path) = &opts.state {
+            let statics = persist::load(path)?;
+            for (index, t) in statics.iter().enumerate() {
+                buffer.insert_static(t.clone()).map_err(|error| StateError::Refused {
+                    path: path.clone(),
+                    index,
+                    error,
+                })?;
+            }
+            ingest.load_statics(&statics);
+            // Refuse to start with a state file that cannot be written: every static stored
+            // later would be lost at the next restart.
+            persist::save(path, &statics)?;
+            info!(count = statics.len(), path = %path.display(), "static links loaded");
+        }
+        let io = Io::create(&names, &limits)?;
+        let core = Core {
+            streams: Streams::new(limits.streams, daemon_id << 16),
+            names,
+            limits,
+            buffer,
+            stats: Stats::default(),
+            stream_ports: HashMap::new(),
+            clients: HashMap::new(),
+            ingest,
+            acks: HashMap::new(),
+            saver: opts.state.map(Saver::spawn),
+            asked: 0,
+            waiting: Vec::new(),
+        };
+        Ok(Server { io, core, spin: opts.spin, housekeeping: opts.housekeeping })
+    }
+
+    /// The buffer the daemon serves.
+    pub fn buffer(&self) -> &Buffer {
+        &self.core.buffer
+    }
+}

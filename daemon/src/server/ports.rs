@@ -1,0 +1,248 @@
+//! The iceoryx2 side of the daemon: the services and ports it creates at start (requests,
+//! updates, wake-ups, change announcements), those it opens on demand (a client's wake-up, a
+//! publisher's acknowledgements, a pose stream), and the liveness of peers seen through them.
+
+use std::time::{Duration, Instant};
+
+use frametree::ipc::names::{self, Limits, Names, REQUESTS_IN_FLIGHT};
+use frametree::wire::{Ack, Record, Reply, Request, StreamSample, UpdateHeader, WireTransform};
+use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::server::Server as RpcServer;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::service::port_factory::request_response::PortFactory as RpcFactory;
+use iceoryx2::service::port_factory::server::ServerCreateError;
+use tracing::{debug, warn};
+
+use super::{Core, ServeError, ipc};
+
+type UpdatesFactory = PubSubFactory<ipc::Service, [WireTransform], UpdateHeader>;
+
+/// The ports the loop reads from (all used through `&self`).
+pub(super) struct Io {
+    pub(super) node: Node<ipc::Service>,
+    pub(super) _rpc: RpcFactory<ipc::Service, Request, (), [Record], Reply>,
+    pub(super) server: RpcServer<ipc::Service, Request, (), [Record], Reply>,
+    pub(super) _updates: UpdatesFactory,
+    pub(super) updates: Subscriber<ipc::Service, [WireTransform], UpdateHeader>,
+    pub(super) _wake: EventFactory<ipc::Service>,
+    pub(super) woken: Listener<ipc::Service>,
+    pub(super) _changed: EventFactory<ipc::Service>,
+    pub(super) changed: Notifier<ipc::Service>,
+}
+
+/// The ports of one pose stream.
+pub(super) struct StreamPorts {
+    pub(super) service: PubSubFactory<ipc::Service, StreamSample, ()>,
+    pub(super) publisher: Publisher<ipc::Service, StreamSample, ()>,
+    pub(super) _wake_service: EventFactory<ipc::Service>,
+    pub(super) wake: Notifier<ipc::Service>,
+    pub(super) idle_since: Option<Instant>,
+}
+
+/// The port that acknowledges to one publisher.
+pub(super) struct AckPort {
+    pub(super) service: PubSubFactory<ipc::Service, Ack, ()>,
+    pub(super) publisher: Publisher<ipc::Service, Ack, ()>,
+    /// When its liveness was last looked at outside housekeeping.
+    pub(super) checked: Option<Instant>,
+}
+
+/// A request being answered.
+pub(super) type Active = ActiveRequest<ipc::Service, Request, (), [Record], Reply>;
+
+/// The notifier that wakes one client.
+pub(super) struct ClientWake {
+    pub(super) _service: EventFactory<ipc::Service>,
+    pub(super) notifier: Notifier<ipc::Service>,
+}
+
+impl Io {
+    pub(super) fn create(names: &Names, limits: &Limits) -> Result<Io, ServeError> {
+        let node = names::node("frametree-daemon").map_err(|e| ipc("creating the node")(&e))?;
+        let nodes = limits.nodes();
+        // The request service allows one server: whoever holds it is the daemon of the root.
+        let rpc = node
+            .service_builder(&names.rpc())
+            .request_response::<Request, [Record]>()
+            .response_user_header::<Reply>()
+            .max_servers(1)
+            .max_clients(limits.clients)
+            .max_nodes(nodes)
+            .max_active_requests_per_client(REQUESTS_IN_FLIGHT)
+            .max_response_buffer_size(REQUESTS_IN_FLIGHT)
+            .max_loaned_requests(REQUESTS_IN_FLIGHT)
+            .enable_fire_and_forget_requests(false)
+            .open_or_create()
+            .map_err(|e| ipc("creating the request service")(&e))?;
+        let server = match rpc
+            .server_builder()
+            .initial_max_slice_len(1)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+        {
+            Ok(server) => server,
+            Err(ServerCreateError::ExceedsMaxSupportedServers) => {
+                return Err(ServeError::AlreadyServed { root: names.root().to_owned() });
+            }
+            Err(e) => return Err(ipc("creating the request server")(&e)),
+        };
+        let updates = node
+            .service_builder(&names.updates())
+            .publish_subscribe::<[WireTransform]>()
+            .user_header::<UpdateHeader>()
+            .max_publishers(limits.publishers)
+            .max_subscribers(2)
+            .max_nodes(nodes)
+            .subscriber_max_buffer_size(limits.update_queue)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(false)
+            .open_or_create()
+            .map_err(|e| ipc("creating the update service")(&e))?;
+        let subscriber = updates
+            .subscriber_builder()
+            .buffer_size(limits.update_queue)
+            .create()
+            .map_err(|e| ipc("subscribing to updates")(&e))?;
+        let wake = node
+            .service_builder(&names.daemon_wake())
+            .event()
+            .max_listeners(2)
+            .max_notifiers(limits.clients + limits.publishers)
+            .max_nodes(nodes)
+            .open_or_create()
+            .map_err(|e| ipc("creating the wake-up event")(&e))?;
+        let woken = wake.listener_builder().create().map_err(|e| ipc("listening for wake-ups")(&e))?;
+        let changed_service = node
+            .service_builder(&names.changed())
+            .event()
+            .max_listeners(limits.clients)
+            .max_notifiers(1)
+            .max_nodes(nodes)
+            .open_or_create()
+            .map_err(|e| ipc("creating the change event")(&e))?;
+        let changed =
+            changed_service.notifier_builder().create().map_err(|e| ipc("notifying changes")(&e))?;
+        Ok(Io {
+            node,
+            _rpc: rpc,
+            server,
+            _updates: updates,
+            updates: subscriber,
+            _wake: wake,
+            woken,
+            _changed: changed_service,
+            changed,
+        })
+    }
+}
+
+impl Core {
+    /// Opens the acknowledgement port of a publisher heard from for the first time.
+    pub(super) fn open_acks(&mut self, io: &Io, publisher_id: u64) {
+        if self.acks.contains_key(&publisher_id) {
+            return;
+        }
+        if self.acks.len() >= self.limits.publishers * 4 {
+            // Forget the ports of publishers no longer tracked.
+            let ingest = &self.ingest;
+            self.acks.retain(|id, _| ingest.knows(*id));
+        }
+        let port = (|| {
+            let service = io
+                .node
+                .service_builder(&self.names.publisher_acks(publisher_id))
+                .publish_subscribe::<Ack>()
+                .open()
+                .ok()?;
+            let publisher = service.publisher_builder().create().ok()?;
+            Some(AckPort { service, publisher, checked: None })
+        })();
+        if port.is_none() {
+            debug!(publisher = format_args!("{publisher_id:016x}"), "a publisher without acknowledgements");
+        }
+        self.acks.insert(publisher_id, port);
+    }
+
+    /// Whether a publisher's process is gone (its acknowledgement service lost its
+    /// subscriber, after a cleanup of that service's dead nodes). Looked at most every 100 ms
+    /// per publisher, so contention cannot make the loop scan on every update.
+    pub(super) fn publisher_died(&mut self, publisher_id: u64) -> bool {
+        let now = Instant::now();
+        let Some(Some(port)) = self.acks.get_mut(&publisher_id) else { return false };
+        if port.checked.is_some_and(|at| now.duration_since(at) < Duration::from_millis(100)) {
+            return false;
+        }
+        port.checked = Some(now);
+        port.service.try_cleanup_dead_nodes();
+        port.service.dynamic_config().number_of_subscribers() == 0
+    }
+
+    pub(super) fn wake_client(&mut self, io: &Io, client_id: u64) {
+        if !self.clients.contains_key(&client_id) && self.clients.len() >= self.limits.clients * 2 {
+            // Ids from clients long gone (or made up): forget those that cannot be woken.
+            self.clients.retain(|_, wake| wake.is_some());
+        }
+        let names = &self.names;
+        let entry = self.clients.entry(client_id).or_insert_with(|| {
+            let service = io.node.service_builder(&names.client_wake(client_id)).event().open().ok()?;
+            let notifier = service.notifier_builder().create().ok()?;
+            Some(ClientWake { _service: service, notifier })
+        });
+        if let Some(wake) = entry
+            && !matches!(wake.notifier.notify(), Ok(n) if n > 0)
+        {
+            // The client's listener is gone: it will open a new one if it comes back.
+            self.clients.remove(&client_id);
+        }
+    }
+
+    /// Creates the ports of a new stream; whether it could (if not, the stream is closed).
+    pub(super) fn create_stream(&mut self, io: &Io, id: u64) -> bool {
+        let made = (|| -> Result<StreamPorts, ServeError> {
+            let service = io
+                .node
+                .service_builder(&self.names.stream(id))
+                .publish_subscribe::<StreamSample>()
+                .max_publishers(1)
+                .max_subscribers(self.limits.stream_subscribers)
+                .max_nodes(self.limits.nodes())
+                .history_size(1)
+                .subscriber_max_buffer_size(4)
+                .enable_safe_overflow(true)
+                .open_or_create()
+                .map_err(|e| ipc("creating a stream")(&e))?;
+            let publisher =
+                service.publisher_builder().create().map_err(|e| ipc("publishing a stream")(&e))?;
+            let wake_service = io
+                .node
+                .service_builder(&self.names.stream_wake(id))
+                .event()
+                .max_listeners(self.limits.stream_subscribers)
+                .max_notifiers(1)
+                .max_nodes(self.limits.nodes())
+                .open_or_create()
+                .map_err(|e| ipc("creating a stream event")(&e))?;
+            let wake = wake_service.notifier_builder().create().map_err(|e| ipc("notifying a stream")(&e))?;
+            Ok(StreamPorts { service, publisher, _wake_service: wake_service, wake, idle_since: None })
+        })();
+        match made {
+            Ok(ports) => {
+                self.stream_ports.insert(id, ports);
+                true
+            }
+            Err(e) => {
+                warn!(error = %e, "cannot create a stream");
+                self.streams.close(id);
+                false
+            }
+        }
+    }
+}
