@@ -490,17 +490,22 @@ impl Client {
             let receive = || {
                 pending.receive().map_err(|e| ClientError::protocol(root, format!("cannot receive: {e:?}")))
             };
+            // Copied out of the daemon's memory first, then checked, then used.
+            let copied = |a: &iceoryx2::response::Response<ipc::Service, [Record], Reply>| {
+                (*a.user_header(), a.payload().iter().copied().collect::<smallvec::SmallVec<[Record; 1]>>())
+            };
             if let Some(answer) = receive()? {
-                let reply = answer.user_header();
+                let (reply, records) = copied(&answer);
                 if reply.version != PROTOCOL_VERSION {
                     return Err(self.wire_error(wire::WireError::Version { theirs: reply.version }));
                 }
-                return read(reply, answer.payload());
+                return read(&reply, &records);
             }
             if !pending.is_connected() {
                 // The daemon let go of the request: answered just now, or gone.
                 if let Some(answer) = receive()? {
-                    return read(answer.user_header(), answer.payload());
+                    let (reply, records) = copied(&answer);
+                    return read(&reply, &records);
                 }
                 return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
             }
