@@ -11,6 +11,7 @@ pub mod child;
 pub mod cli;
 pub mod feed;
 pub mod handler;
+pub mod ingest;
 pub mod logging;
 pub mod persist;
 pub mod planar;

@@ -34,7 +34,7 @@ use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 use crate::wire::{
     self, DaemonStats, Decoded, PROTOCOL_VERSION, PublisherRecord, Record, Reply, Request, RequestKind,
-    Status, WireName, WireTransform,
+    Status, WireName,
 };
 
 /// How long a client waits for an answer unless told otherwise.
@@ -317,23 +317,19 @@ impl Client {
     }
 
     /// Stores a static link in the daemon (which also saves it to its state file, if it has
-    /// one) and waits until it is stored.
+    /// one) and waits until it is stored and saved.
     ///
     /// # Errors
-    /// As [`Client::insert`].
+    /// As [`Client::insert_static_persisted`].
     pub fn insert_static(&self, transform: &StampedTransform) -> Result<(), ClientError> {
         self.insert_kind(transform, wire::kind::STATIC)
     }
 
     fn insert_kind(&self, transform: &StampedTransform, kind: u8) -> Result<(), ClientError> {
-        transform.check()?;
-        let mut req = Request::new(RequestKind::Insert, self.inner.id);
-        req.transform = WireTransform::new(transform, kind);
-        self.call(req, |reply, _| match wire::insert_error(reply).map_err(|e| self.wire_error(e))? {
-            Decoded::Ok => Ok(()),
-            Decoded::Failed(e) => Err(ClientError::Insert(e)),
-            Decoded::Other(status) => Err(self.unexpected(status, "insert")),
-        })
+        match kind {
+            wire::kind::STATIC => self.insert_static_persisted(transform).map(|_| ()),
+            _ => self.insert_checked(transform, kind, false).map(|_| ()),
+        }
     }
 
     /// Opens the pose stream of `source` in `target`: the daemon recomputes the pose whenever
@@ -494,17 +490,22 @@ impl Client {
             let receive = || {
                 pending.receive().map_err(|e| ClientError::protocol(root, format!("cannot receive: {e:?}")))
             };
+            // Copied out of the daemon's memory first, then checked, then used.
+            let copied = |a: &iceoryx2::response::Response<ipc::Service, [Record], Reply>| {
+                (*a.user_header(), a.payload().iter().copied().collect::<smallvec::SmallVec<[Record; 1]>>())
+            };
             if let Some(answer) = receive()? {
-                let reply = answer.user_header();
+                let (reply, records) = copied(&answer);
                 if reply.version != PROTOCOL_VERSION {
                     return Err(self.wire_error(wire::WireError::Version { theirs: reply.version }));
                 }
-                return read(reply, answer.payload());
+                return read(&reply, &records);
             }
             if !pending.is_connected() {
                 // The daemon let go of the request: answered just now, or gone.
                 if let Some(answer) = receive()? {
-                    return read(answer.user_header(), answer.payload());
+                    let (reply, records) = copied(&answer);
+                    return read(&reply, &records);
                 }
                 return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
             }

@@ -1,14 +1,15 @@
-//! `frametree static PARENT CHILD X Y THETA`: store a static link and exit once it is stored;
-//! or `--urdf FILE` / `--file FILE`: a whole set of them, checked whole first (all stored or
-//! none, every problem listed).
+//! `frametree static PARENT CHILD X Y THETA`: store a static link and exit once it is stored
+//! (and saved, when the daemon has a state file); `--remove CHILD` removes one; `--urdf FILE` /
+//! `--file FILE` store a whole set, checked whole first (all stored or none, every problem
+//! listed). It says what it did; `-q` silences that.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context as _;
 use clap::Args;
-use frametree::ipc::{Client, ClientBuilder};
-use frametree::{Se2, Stamp, StampedTransform};
+use frametree::ipc::{Client, ClientBuilder, Persistence};
+use frametree::{FrameName, Se2, Stamp, StampedTransform};
 
 use super::Service;
 use crate::planar::Planar;
@@ -16,23 +17,28 @@ use crate::static_links::StaticSet;
 
 /// Arguments of `frametree static`.
 #[derive(Debug, Args)]
-#[command(allow_negative_numbers = true)]
 pub struct StaticArgs {
     /// The parent frame.
-    #[arg(required_unless_present_any = ["urdf", "file"])]
+    #[arg(required_unless_present_any = ["remove", "urdf", "file"])]
     parent: Option<String>,
     /// The child frame.
-    #[arg(required_unless_present_any = ["urdf", "file"])]
+    #[arg(required_unless_present_any = ["remove", "urdf", "file"])]
     child: Option<String>,
     /// x of the child's origin in the parent, metres.
-    #[arg(required_unless_present_any = ["urdf", "file"])]
+    #[arg(required_unless_present_any = ["remove", "urdf", "file"], allow_hyphen_values = true)]
     x: Option<f64>,
     /// y of the child's origin in the parent, metres.
-    #[arg(required_unless_present_any = ["urdf", "file"])]
+    #[arg(required_unless_present_any = ["remove", "urdf", "file"], allow_hyphen_values = true)]
     y: Option<f64>,
     /// Rotation of the child in the parent, radians.
-    #[arg(required_unless_present_any = ["urdf", "file"])]
+    #[arg(required_unless_present_any = ["remove", "urdf", "file"], allow_hyphen_values = true)]
     theta: Option<f64>,
+    /// Remove the link of CHILD (static or dynamic) instead: the frame becomes a root.
+    #[arg(long, value_name = "CHILD", conflicts_with_all = ["parent", "urdf", "file"])]
+    remove: Option<String>,
+    /// Replace the link even if it has another parent or is dynamic (a deliberate change).
+    #[arg(long, conflicts_with_all = ["urdf", "file"])]
+    replace: bool,
     /// Every fixed joint of this robot description (URDF) becomes a static link.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["file", "parent"])]
     urdf: Option<PathBuf>,
@@ -45,7 +51,8 @@ pub struct StaticArgs {
     /// Keep the yaw of URDF joints tilted beyond the tolerance instead of refusing them.
     #[arg(long)]
     project: bool,
-    /// Check the set against the daemon's tree and say what would be stored; store nothing.
+    /// With --urdf or --file: check the set against the daemon's tree and say what would be
+    /// stored; store nothing.
     #[arg(long)]
     check: bool,
     #[command(flatten)]
@@ -55,73 +62,125 @@ pub struct StaticArgs {
     timeout: f64,
 }
 
-/// Sends the link (or the set) and waits for the daemon's answer.
+/// Sends the link, its removal, or a set, and waits for the daemon's answer; says what it did
+/// unless `quiet`.
 ///
 /// # Errors
-/// When the daemon is absent, refuses a link, or does not answer in time; for a set, every
-/// problem found before anything was sent.
-pub fn run(args: StaticArgs) -> anyhow::Result<()> {
+/// When the daemon is absent, refuses a link, cannot save it, or does not answer in time; for
+/// a set, every problem found before anything was sent.
+pub fn run(args: StaticArgs, quiet: bool) -> anyhow::Result<()> {
+    let say = |line: String| {
+        if !quiet {
+            println!("{line}");
+        }
+    };
     let timeout = Duration::try_from_secs_f64(args.timeout).context("--timeout must be a positive number")?;
     let client = ClientBuilder::new().service(&args.service.root).timeout(timeout).build()?;
-    if let Some(path) = args.urdf.as_ref().or(args.file.as_ref()) {
-        if !(args.tilt_tolerance.is_finite() && args.tilt_tolerance >= 0.0) {
-            anyhow::bail!(
-                "--tilt-tolerance must be a non-negative number of radians, not {}",
-                args.tilt_tolerance
-            );
-        }
-        let planar = Planar { tolerance: args.tilt_tolerance, project: args.project };
-        return store_set(&client, path, planar, args.check);
+    if let Some(child) = &args.remove {
+        let removed = client.remove_link(child).with_context(|| format!("link of {child} not removed"))?;
+        anyhow::ensure!(removed, "{child} has no link to remove");
+        say(format!("removed the link of {child}: it is a root now"));
+        return Ok(());
     }
-    let (Some(parent), Some(child), Some(x), Some(y), Some(theta)) =
-        (args.parent, args.child, args.x, args.y, args.theta)
-    else {
-        anyhow::bail!("give PARENT CHILD X Y THETA, or --urdf FILE, or --file FILE");
-    };
-    let t = StampedTransform::new(&parent, &child, Stamp::now(), Se2::new(x, y, theta));
-    client.insert_static(&t).with_context(|| format!("static link {parent} -> {child} not stored"))?;
+    if let Some(path) = args.urdf.as_ref().or(args.file.as_ref()) {
+        anyhow::ensure!(
+            args.tilt_tolerance.is_finite() && args.tilt_tolerance >= 0.0,
+            "--tilt-tolerance must be a non-negative number of radians, not {}",
+            args.tilt_tolerance
+        );
+        let planar = Planar { tolerance: args.tilt_tolerance, project: args.project };
+        return store_set(&client, path, planar, args.check, &say);
+    }
+    let missing = || anyhow::anyhow!("give PARENT CHILD X Y THETA, --remove CHILD, --urdf FILE or --file FILE");
+    let (parent, child) = (args.parent.ok_or_else(missing)?, args.child.ok_or_else(missing)?);
+    let pose =
+        Se2::new(args.x.ok_or_else(missing)?, args.y.ok_or_else(missing)?, args.theta.ok_or_else(missing)?);
+    let t = StampedTransform::new(&parent, &child, Stamp::now(), pose);
+    let stored = if args.replace { client.replace_static(&t) } else { client.insert_static_persisted(&t) };
+    let persistence = stored.with_context(|| format!("static link {parent} -> {child} not stored"))?;
+    say(format!("stored {}", described(&t, persistence)));
     Ok(())
 }
 
-/// Loads, checks (alone and against the daemon's tree), then stores a set.
+/// `parent -> child: x, y, θ (saved or not)`.
+fn described(t: &StampedTransform, persistence: Persistence) -> String {
+    let saved = match persistence {
+        Persistence::Saved => "saved in the daemon's state file",
+        Persistence::NoStateFile => "not saved: the daemon has no --state file, so it is lost when it stops",
+    };
+    format!(
+        "{} -> {}: x {} m, y {} m, θ {} rad ({saved})",
+        t.parent,
+        t.child,
+        t.transform.x(),
+        t.transform.y(),
+        t.transform.theta()
+    )
+}
+
+/// Loads, checks (alone and against the daemon's tree), then stores a set: all of it, or,
+/// when the daemon refuses a link after the check (the tree changed meanwhile), none of it:
+/// what was stored is put back as it was.
 fn store_set(
     client: &Client,
-    path: &std::path::Path,
+    path: &Path,
     planar: Planar,
     check_only: bool,
+    say: &dyn Fn(String),
 ) -> anyhow::Result<()> {
     let set = StaticSet::load(path, planar).map_err(|p| anyhow::anyhow!("{}: {p}", path.display()))?;
     for joint in &set.moving {
-        println!("skipped {joint}");
+        say(format!("skipped {joint}"));
     }
     let current: Vec<_> = client.links()?.into_iter().map(|l| l.info).collect();
     set.check_against(&current).map_err(|p| anyhow::anyhow!("{}: {p}", path.display()))?;
     let now = Stamp::now();
-    for (i, t) in set.links.iter().enumerate() {
-        let t = StampedTransform { stamp: now, ..t.clone() };
-        let verb = if check_only { "would store" } else { "stored" };
-        if !check_only {
-            client.insert_static(&t).with_context(|| {
-                let rest: Vec<String> = set.links[i..].iter().map(|l| format!("{} -> {}", l.parent, l.child)).collect();
-                format!(
-                    "{} ({}) refused by the daemon after the check; {} of {} links were stored, not stored: {}",
-                    set.sources[i],
-                    path.display(),
-                    i,
-                    set.links.len(),
-                    rest.join(", ")
-                )
-            })?;
+    let links: Vec<StampedTransform> = set.links.iter().map(|t| StampedTransform { stamp: now, ..t.clone() }).collect();
+    if check_only {
+        for (t, source) in links.iter().zip(&set.sources) {
+            say(format!("would store {} -> {} ({source})", t.parent, t.child));
         }
-        println!(
-            "{verb} {} -> {}: x {} m, y {} m, θ {} rad ({})",
-            t.parent,
-            t.child,
-            t.transform.x(),
-            t.transform.y(),
-            t.transform.theta(),
-            set.sources[i]
-        );
+        return Ok(());
+    }
+    let mut done: Vec<(&StampedTransform, Persistence)> = Vec::new();
+    for (t, source) in links.iter().zip(&set.sources) {
+        match client.insert_static_persisted(t) {
+            Ok(p) => done.push((t, p)),
+            Err(e) => {
+                let undone = undo(client, &current, done.iter().map(|(t, _)| &t.child));
+                return Err(anyhow::anyhow!(e).context(format!(
+                    "{} -> {} ({source}) refused by the daemon; {undone}; nothing of {} is stored",
+                    t.parent,
+                    t.child,
+                    path.display()
+                )));
+            }
+        }
+    }
+    for (t, persistence) in done {
+        say(format!("stored {}", described(t, persistence)));
     }
     Ok(())
+}
+
+/// Puts the links of `children` back as `before` had them (removed if they were new); says
+/// what it did.
+fn undo<'a>(client: &Client, before: &[frametree::LinkInfo], children: impl Iterator<Item = &'a FrameName>) -> String {
+    let (mut restored, mut failed) = (0, Vec::new());
+    for child in children {
+        let put_back = match before.iter().find(|l| l.child == *child) {
+            Some(l) => client
+                .replace_static(&StampedTransform::new(&l.parent, &l.child, l.newest, l.value))
+                .map(|_| ()),
+            None => client.remove_link(child).map(|_| ()),
+        };
+        match put_back {
+            Ok(()) => restored += 1,
+            Err(e) => failed.push(format!("{child} ({e})")),
+        }
+    }
+    match failed.is_empty() {
+        true => format!("the {restored} links already stored were put back as they were"),
+        false => format!("could not put back: {}", failed.join(", ")),
+    }
 }

@@ -13,7 +13,7 @@ use std::collections::HashMap;
 use std::fmt;
 use std::path::Path;
 
-use frametree::{Buffer, InsertError, LinkInfo, Stamp, StampedTransform};
+use frametree::{Buffer, InsertError, LinkInfo, LinkKind, Stamp, StampedTransform};
 
 use crate::planar::Planar;
 
@@ -80,6 +80,12 @@ pub enum Problem {
         current: String,
         /// The parent the set gives it.
         given: String,
+    },
+    /// The tree holds the child as a dynamic (published) link: a static set does not take it over.
+    #[error("{child} is a dynamic link in the daemon's tree (published by someone); a static cannot replace it")]
+    Dynamic {
+        /// The child.
+        child: String,
     },
     /// The link would close a loop (within the set, or through links the daemon holds).
     #[error("{parent} -> {child} would close a loop")]
@@ -162,21 +168,22 @@ impl StaticSet {
     }
 
     /// The problems of storing this set into a tree that holds `current` now: children held
-    /// under another parent, and loops through existing links.
+    /// under another parent or as dynamic links, and loops through existing links.
     ///
     /// # Errors
     /// Every such problem.
     pub fn check_against(&self, current: &[LinkInfo]) -> Result<(), Problems> {
         let mut problems = Vec::new();
         for t in &self.links {
-            if let Some(now) = current.iter().find(|l| l.child == t.child)
-                && now.parent != t.parent
-            {
+            let Some(now) = current.iter().find(|l| l.child == t.child) else { continue };
+            if now.parent != t.parent {
                 problems.push(Problem::Reparents {
                     child: t.child.to_string(),
                     current: now.parent.to_string(),
                     given: t.parent.to_string(),
                 });
+            } else if now.kind == LinkKind::Dynamic {
+                problems.push(Problem::Dynamic { child: t.child.to_string() });
             }
         }
         let entries: Vec<(String, StampedTransform)> =
@@ -205,7 +212,7 @@ fn loops(current: &[LinkInfo], entries: &[(String, StampedTransform)]) -> Vec<Pr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use frametree::{LinkKind, Se2};
+    use frametree::Se2;
 
     fn entry(i: usize, parent: &str, child: &str) -> (String, StampedTransform) {
         (format!("link {i}"), StampedTransform::new(parent, child, Stamp::ZERO, Se2::identity()))
@@ -246,5 +253,8 @@ mod tests {
             "{p:?}"
         );
         assert!(p.iter().any(|p| matches!(p, Problem::Loop { .. })), "{p:?}");
+        let published = LinkInfo { kind: LinkKind::Dynamic, ..held("base", "laser") };
+        let Problems(p) = set.check_against(&[published]).unwrap_err();
+        assert!(matches!(&p[..], [Problem::Dynamic { child }] if child == "laser"), "{p:?}");
     }
 }
