@@ -20,8 +20,11 @@ pub struct Counters {
     pub undelivered: AtomicU64,
     /// Delivered to the daemon's queue (the daemon may still refuse some: see `daemon_refused`).
     pub forwarded: AtomicU64,
-    /// Of the forwarded, refused by the daemon (too old, a loop...), as the daemon counts them.
+    /// Of the forwarded, refused by the daemon (too old, a loop, owned by another publisher...),
+    /// as its acknowledgements say.
     pub daemon_refused: AtomicU64,
+    /// Of the forwarded, lost: the daemon died with them in its queue.
+    pub lost: AtomicU64,
     /// Links sent to ROS on `/tf`.
     pub sent_tf: AtomicU64,
     /// Links sent to ROS on `/tf_static` (each message carries every static link).
@@ -48,6 +51,8 @@ pub struct Snapshot {
     pub forwarded: u64,
     /// See [`Counters::daemon_refused`].
     pub daemon_refused: u64,
+    /// See [`Counters::lost`].
+    pub lost: u64,
     /// See [`Counters::sent_tf`].
     pub sent_tf: u64,
     /// See [`Counters::sent_static`].
@@ -73,6 +78,7 @@ impl Counters {
             undelivered: get(&self.undelivered),
             forwarded: get(&self.forwarded),
             daemon_refused: get(&self.daemon_refused),
+            lost: get(&self.lost),
             sent_tf: get(&self.sent_tf),
             sent_static: get(&self.sent_static),
             out_skipped: get(&self.out_skipped),
@@ -86,9 +92,10 @@ impl Snapshot {
         self.refused_tilted + self.refused_not_rigid + self.refused_bad_frame
     }
 
-    /// Forwarded and not refused by the daemon: stored in the tree.
+    /// Forwarded and neither refused by the daemon nor lost: stored in the tree (or, for the
+    /// newest few, still on their way).
     pub fn accepted(&self) -> u64 {
-        self.forwarded.saturating_sub(self.daemon_refused)
+        self.forwarded.saturating_sub(self.daemon_refused + self.lost)
     }
 }
 
@@ -97,7 +104,7 @@ impl fmt::Display for Snapshot {
         write!(
             f,
             "from ROS: received {}, accepted {}, refused {} (tilted {}, not rigid {}, bad frame {}, by the daemon {}), \
-             undelivered {}; to ROS: /tf {} (skipped {}), /tf_static {}",
+             undelivered {}, lost {}; to ROS: /tf {} (skipped {}), /tf_static {}",
             self.received,
             self.accepted(),
             self.refused() + self.daemon_refused,
@@ -106,6 +113,7 @@ impl fmt::Display for Snapshot {
             self.refused_bad_frame,
             self.daemon_refused,
             self.undelivered,
+            self.lost,
             self.sent_tf,
             self.out_skipped,
             self.sent_static,

@@ -35,6 +35,8 @@ pub(super) struct TreeSide {
     from_ros: HashSet<FrameName>,
     /// Refusals by the daemon's checks before sending, reported once per link.
     invalid_reported: HashSet<(FrameName, FrameName)>,
+    /// The daemon's newest refusal, as last logged.
+    last_refusal: Option<frametree::wire::Refusal>,
     /// Whether the last delivery worked (logs say when it changes).
     delivering: bool,
     /// Whether the last read of the links worked.
@@ -55,13 +57,14 @@ impl TreeSide {
     pub(super) fn connect(root: &str, counters: Arc<Counters>) -> Result<TreeSide, BridgeError> {
         let client = ClientBuilder::new().service(root).build()?;
         client.hello()?;
-        let publisher = PublisherBuilder::new().service(root).build()?;
+        let publisher = PublisherBuilder::new().service(root).name("frametree ros2").build()?;
         Ok(TreeSide {
             publisher,
             client,
             counters,
             from_ros: HashSet::new(),
             invalid_reported: HashSet::new(),
+            last_refusal: None,
             delivering: true,
             reading: true,
             statics_sent: BTreeMap::new(),
@@ -178,12 +181,16 @@ impl TreeSide {
         }
     }
 
-    /// The daemon's count of this bridge's refused updates.
-    fn refresh_daemon_refused(&self) {
-        if let Ok((_, publishers)) = self.client.stats()
-            && let Some(me) = publishers.iter().find(|p| p.publisher_id == self.publisher.id())
+    /// What the daemon did with the forwarded updates, as its acknowledgements say.
+    fn refresh_daemon_refused(&mut self) {
+        let delivery = self.publisher.delivery();
+        self.counters.daemon_refused.store(delivery.refused, Ordering::Relaxed);
+        self.counters.lost.store(delivery.lost, Ordering::Relaxed);
+        if let Some(refusal) = delivery.last_refusal
+            && self.last_refusal.as_ref() != Some(&refusal)
         {
-            self.counters.daemon_refused.store(me.refused, Ordering::Relaxed);
+            warn!("refused by the daemon: {refusal}");
+            self.last_refusal = Some(refusal);
         }
     }
 
