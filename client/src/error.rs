@@ -146,6 +146,15 @@ pub enum InsertError {
         /// The oldest stamp the link accepts now.
         oldest_allowed: Stamp,
     },
+    /// The transform names a new frame, but the tree holds as many frames as it may (the
+    /// daemon's `--max-frames`, the size of its shared-memory mirror).
+    #[error("no room for frame {frame:?}: the tree holds its limit of {limit} frames")]
+    TooManyFrames {
+        /// The new frame that did not fit.
+        frame: String,
+        /// The most frames the tree holds.
+        limit: usize,
+    },
     /// Making `parent` the parent of `child` would close a loop over the newest parents.
     #[error(
         "making {parent:?} the parent of {child:?} would close a loop ({child:?} is an ancestor of {parent:?})"

@@ -12,6 +12,7 @@
 //! - [`odometry`]: differential-drive kinematics and an exact odometry integrator.
 //! - [`ipc`]: the daemon's [`ipc::Client`] and [`ipc::Publisher`] over iceoryx2 shared memory;
 //!   [`TransformSource`] is what a `Buffer` and a `Client` have in common.
+//! - [`mirror`]: the daemon's tree in read-only shared memory, where a `Client`'s lookups run.
 //!
 //! ```
 //! use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
@@ -40,6 +41,7 @@ mod buffer;
 mod error;
 pub mod frame;
 pub mod ipc;
+pub mod mirror;
 pub mod odometry;
 mod se2;
 mod source;

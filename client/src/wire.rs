@@ -619,6 +619,12 @@ pub fn encode_insert_error(error: &InsertError) -> Reply {
         InsertError::Loop { parent, child } => {
             Reply { status: Status::InsertLoop as u8, names: names(&[parent, child]), ..base }
         }
+        InsertError::TooManyFrames { frame, limit } => Reply {
+            status: Status::Exhausted as u8,
+            names: names(&[frame]),
+            stamps: [*limit as i64, 0, 0],
+            ..base
+        },
     }
 }
 
@@ -688,6 +694,9 @@ pub fn insert_error(reply: &Reply) -> Result<Decoded<InsertError>, WireError> {
             oldest_allowed: Stamp::from_nanos(reply.stamps[1]),
         },
         Status::InsertLoop => InsertError::Loop { parent: name(reply, 0)?, child: name(reply, 1)? },
+        Status::Exhausted if reply.stamps[0] > 0 => {
+            InsertError::TooManyFrames { frame: name(reply, 0)?, limit: reply.stamps[0] as usize }
+        }
         other => return Ok(Decoded::Other(other)),
     }))
 }
@@ -742,6 +751,7 @@ mod tests {
                 oldest_allowed: Stamp::from_nanos(2),
             },
             InsertError::Loop { parent: "c".into(), child: "a".into() },
+            InsertError::TooManyFrames { frame: "f9".into(), limit: 8 },
         ];
         for e in errors {
             assert_eq!(insert_error(&encode_insert_error(&e)), Ok(Decoded::Failed(e)));

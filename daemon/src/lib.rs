@@ -1,6 +1,6 @@
 //! The frametree daemon and its tools, as a library so that tests and benchmarks can run them
 //! in process: [`server`] (the one iceoryx2 thread), [`handler`] (pure request handling),
-//! [`streams`], [`stats`], [`persist`] (the state file), [`feed`] (odometry sources), [`svg`]
+//! [`streams`], [`stats`], [`persist`] (the state file), [`mirror`] (the tree in read-only shared memory), [`feed`] (odometry sources), [`svg`]
 //! (plots drawn without other programs), [`bench`](mod@bench) (the latency harness), [`child`] (child
 //! processes that never outlive us), and [`cli`] (the subcommands of the `frametree` binary).
 
@@ -10,6 +10,7 @@ pub mod cli;
 pub mod feed;
 pub mod handler;
 pub mod logging;
+pub mod mirror;
 pub mod persist;
 pub mod server;
 pub mod stats;

@@ -54,6 +54,8 @@ pub struct ServeOptions {
     pub limits: Limits,
     /// How often housekeeping runs (and the longest the loop blocks).
     pub housekeeping: Duration,
+    /// The most frames the tree (and its shared-memory mirror) holds.
+    pub max_frames: usize,
 }
 
 impl ServeOptions {
@@ -62,11 +64,15 @@ impl ServeOptions {
     pub fn new(root: &str) -> ServeOptions {
         ServeOptions {
             root: root.to_owned(),
-            buffer: BufferConfig::default(),
+            buffer: BufferConfig {
+                max_samples_per_link: crate::mirror::DEFAULT_MAX_SAMPLES,
+                ..BufferConfig::default()
+            },
             state: None,
             spin: Duration::from_micros(200),
             limits: Limits::default(),
             housekeeping: Duration::from_secs(1),
+            max_frames: crate::mirror::DEFAULT_MAX_FRAMES,
         }
     }
 }
@@ -94,6 +100,9 @@ pub enum ServeError {
     /// The state file cannot be used.
     #[error(transparent)]
     State(#[from] StateError),
+    /// The shared-memory mirror cannot be made.
+    #[error(transparent)]
+    Mirror(#[from] frametree::mirror::MirrorError),
 }
 
 fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ServeError {
@@ -162,7 +171,9 @@ impl Server {
     pub fn new(opts: ServeOptions) -> Result<Server, ServeError> {
         let names = Names::new(&opts.root)?;
         let limits = opts.limits;
-        let buffer = Buffer::with_config(opts.buffer);
+        // Claim the root first: the mirror path is then ours to replace.
+        let io = Io::create(&names, &limits)?;
+        let buffer = crate::mirror::mirrored_buffer(&names, opts.buffer, opts.max_frames)?;
         if let Some(path) = &opts.state {
             let statics = persist::load(path)?;
             for t in &statics {
@@ -174,7 +185,6 @@ impl Server {
             }
             info!(count = statics.len(), path = %path.display(), "static links loaded");
         }
-        let io = Io::create(&names, &limits)?;
         let core = Core {
             streams: Streams::new(limits.streams, names::random_id() << 16),
             names,

@@ -13,10 +13,17 @@
 //! proves it is held). Every field is an atomic, so a racing read is a stale value, never
 //! undefined behaviour; anything computed from it (indices) is clamped before use.
 //!
-//! The ring's storage is replaced when it grows (doubling, up to the count bound); the old
-//! storage is freed through `crossbeam-epoch` once no reader can still hold it.
+//! # Storage: one reader and one writer for two homes
+//! The cells of a link ([`LinkCells`]: sequence, kind, head, length, counters, the static
+//! sample) and its ring of [`Slot`]s are reached through [`Store`], and every read and write
+//! (the seqlock, the search, interpolation, pruning) is written once over it. Two stores exist:
+//! [`HeapLink`], the in-process buffer's, whose ring is replaced when it grows (doubling, up to
+//! the count bound; the old storage is freed through `crossbeam-epoch` once no reader can still
+//! hold it), and [`FixedLink`], a link laid out inline in a mapped region (the shared-memory
+//! mirror) with a ring as large as the count bound, which never moves. The daemon applies each
+//! accepted change to both with the same code, so the two hold the same samples bit for bit.
 
-use std::sync::atomic::{AtomicI64, AtomicU8, AtomicU32, AtomicU64, AtomicUsize, Ordering, fence};
+use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU32, AtomicU64, Ordering, fence};
 use std::time::Duration;
 
 use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned};
@@ -47,12 +54,13 @@ impl WriteToken {
 /// The capacity a ring starts with when its first sample arrives.
 const INITIAL_CAPACITY: usize = 4;
 
-const KIND_DYNAMIC: u8 = 0;
-const KIND_STATIC: u8 = 1;
+const KIND_DYNAMIC: u64 = 0;
+const KIND_STATIC: u64 = 1;
 
 /// A transform stored as five `f64` bit patterns: x, y, cos θ, sin θ, θ.
 #[derive(Default)]
-struct AtomicSe2([AtomicU64; 5]);
+#[repr(C)]
+pub(crate) struct AtomicSe2([AtomicU64; 5]);
 
 impl AtomicSe2 {
     #[inline]
@@ -85,9 +93,10 @@ fn from_bits(b: [u64; 5]) -> Se2 {
     Se2::from_parts_unchecked(x, y, c, s, theta)
 }
 
-/// One stored sample: 56 bytes.
+/// One stored sample: 56 bytes, the same in memory and in the mirror's region.
 #[derive(Default)]
-struct Slot {
+#[repr(C)]
+pub(crate) struct Slot {
     stamp: AtomicI64,
     parent: AtomicU32,
     value: AtomicSe2,
@@ -98,14 +107,8 @@ struct Ring {
     slots: Box<[Slot]>,
 }
 
-impl Ring {
-    fn with_capacity(cap: usize) -> Ring {
-        Ring { slots: (0..cap).map(|_| Slot::default()).collect() }
-    }
-
-    fn mask(&self) -> usize {
-        self.slots.len() - 1
-    }
+fn new_ring(cap: usize) -> Box<[Slot]> {
+    (0..cap).map(|_| Slot::default()).collect()
 }
 
 /// A raw sample copied out of a link: stamp, parent id, value bits.
@@ -170,32 +173,305 @@ pub(crate) struct Summary {
     pub(crate) pruned: u64,
 }
 
-/// One link: the history of `parent_from_child` for one child frame.
-pub(crate) struct Link {
+/// The fixed part of one link: the sequence number, the kind, where the ring's samples are,
+/// the counters and the static sample. Laid out the same on the heap and in the mirror.
+#[derive(Default)]
+#[repr(C)]
+pub(crate) struct LinkCells {
     /// Even: stable; odd: a writer is in the middle of a change.
     seq: AtomicU64,
-    kind: AtomicU8,
-    static_sample: Slot,
-    head: AtomicUsize,
-    len: AtomicUsize,
-    ring: Atomic<Ring>,
+    kind: AtomicU64,
+    head: AtomicU64,
+    len: AtomicU64,
     inserts: AtomicU64,
     pruned: AtomicU64,
+    static_sample: Slot,
 }
 
-impl Default for Link {
-    fn default() -> Link {
-        Link {
-            seq: AtomicU64::new(0),
-            kind: AtomicU8::new(KIND_DYNAMIC),
-            static_sample: Slot::default(),
-            head: AtomicUsize::new(0),
-            len: AtomicUsize::new(0),
-            ring: Atomic::null(),
-            inserts: AtomicU64::new(0),
-            pruned: AtomicU64::new(0),
+/// Where a link's cells and ring live. Every read and write of a link is a provided method,
+/// written once over this.
+pub(crate) trait Store {
+    /// The link's fixed cells.
+    fn cells(&self) -> &LinkCells;
+    /// The ring as stored now (a power-of-two length, or empty).
+    fn slots(&self) -> &[Slot];
+    /// The most samples this storage can hold (a fixed ring cannot grow).
+    fn max_capacity(&self) -> usize;
+    /// Replaces the ring (writer only, inside a write): `None` drops it. A fixed ring keeps its
+    /// storage and ignores this (its capacity covers the count bound, so it never grows).
+    fn install_ring(&self, ring: Option<Box<[Slot]>>);
+    /// Whether a reader that found a write in progress `spins` times in a row gives up (and
+    /// takes a possibly torn value, flagged): only where the writer is another process that
+    /// may have died in the middle of a write.
+    fn gives_up(&self, spins: u32) -> bool {
+        let _ = spins;
+        false
+    }
+
+    /// Runs `read` until it saw a state no writer touched meanwhile.
+    #[inline(always)]
+    fn read<R>(&self, read: impl Fn(&LinkCells, View<'_>) -> R) -> R {
+        let cells = self.cells();
+        let mut spins = 0;
+        loop {
+            let before = cells.seq.load(Ordering::Acquire);
+            if before & 1 == 1 {
+                spins += 1;
+                if self.gives_up(spins) {
+                    return read(cells, self.view());
+                }
+                std::hint::spin_loop();
+                continue;
+            }
+            let result = read(cells, self.view());
+            fence(Ordering::Acquire);
+            if cells.seq.load(Ordering::Relaxed) == before {
+                return result;
+            }
         }
     }
+
+    /// The ring, head and length as currently stored; clamped so that even a racing read stays
+    /// in bounds (the seqlock then discards it).
+    #[inline(always)]
+    fn view(&self) -> View<'_> {
+        let slots = self.slots();
+        let cells = self.cells();
+        let len = (cells.len.load(Ordering::Relaxed) as usize).min(slots.len());
+        View { slots, head: cells.head.load(Ordering::Relaxed) as usize, len }
+    }
+
+    /// What the link holds at `t`: the sample there, the older sample across a change of
+    /// parent, or the interpolation of the two around it.
+    #[inline(always)]
+    fn sample_at(&self, t: Stamp) -> Sampled {
+        self.read(|cells, view| {
+            if cells.is_static() {
+                let s = cells.static_raw();
+                return Ok(Some((s.parent, s.value())));
+            }
+            if view.len == 0 {
+                return Ok(None);
+            }
+            let after = view.first_after(t);
+            if after == 0 || (after == view.len && view.stamp(view.len - 1) != t) {
+                let (oldest, newest) = (view.stamp(0), view.stamp(view.len - 1));
+                let kind = if view.len == 1 {
+                    Extrapolation::SingleSample
+                } else if after == 0 {
+                    Extrapolation::Past
+                } else {
+                    Extrapolation::Future
+                };
+                let parent = view.slot(view.len - 1).parent.load(Ordering::Relaxed);
+                return Err(Missing { kind, oldest, newest, parent });
+            }
+            let older = view.raw(after - 1);
+            if older.stamp == t || after == view.len {
+                return Ok(Some((older.parent, older.value())));
+            }
+            let newer = view.raw(after);
+            if older.parent != newer.parent {
+                return Ok(Some((older.parent, older.value())));
+            }
+            // A racing write can make the span anything; the seqlock discards the result then.
+            let span = newer.stamp.nanos_since(older.stamp) as f64;
+            let ratio = t.nanos_since(older.stamp) as f64 / span;
+            Ok(Some((older.parent, older.value().interpolate(&newer.value(), ratio))))
+        })
+    }
+
+    /// The newest state of the link.
+    #[inline]
+    fn newest(&self) -> Newest {
+        self.read(|cells, view| cells.newest_in(&view))
+    }
+
+    /// A consistent summary for statistics.
+    fn summary(&self) -> Summary {
+        self.read(|cells, view| {
+            let is_static = cells.is_static();
+            Summary {
+                newest: cells.newest_in(&view),
+                samples: if is_static { 1 } else { view.len },
+                oldest: (!is_static && view.len > 0).then(|| view.stamp(0)),
+                static_stamp: cells.static_raw().stamp,
+                value: if is_static {
+                    cells.static_raw().value()
+                } else if view.len > 0 {
+                    view.raw(view.len - 1).value()
+                } else {
+                    Se2::identity()
+                },
+                inserts: cells.inserts.load(Ordering::Relaxed),
+                pruned: cells.pruned.load(Ordering::Relaxed),
+            }
+        })
+    }
+
+    // ---- writer side: every method takes a `WriteToken`, so only one runs at a time ----
+
+    /// The newest state, read by the writer (no other writer can change it meanwhile).
+    fn newest_for_writer(&self, _w: &WriteToken) -> Newest {
+        self.cells().newest_in(&self.view())
+    }
+
+    /// Makes the link static with `parent_from_child = value` (the stamp is kept for stats).
+    fn set_static(&self, _w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2) {
+        let cells = self.cells();
+        let seq = cells.begin_write();
+        cells.kind.store(KIND_STATIC, Ordering::Relaxed);
+        write_slot(&cells.static_sample, stamp, parent, value);
+        cells.head.store(0, Ordering::Relaxed);
+        cells.len.store(0, Ordering::Relaxed);
+        self.install_ring(None);
+        bump(&cells.inserts, 1);
+        cells.end_write(seq);
+    }
+
+    /// Drops the dynamic history (a static value stays); whether there was any.
+    fn clear_dynamic(&self, _w: &WriteToken) -> bool {
+        let cells = self.cells();
+        if cells.is_static() || cells.len.load(Ordering::Relaxed) == 0 {
+            return false;
+        }
+        let seq = cells.begin_write();
+        cells.head.store(0, Ordering::Relaxed);
+        cells.len.store(0, Ordering::Relaxed);
+        self.install_ring(None);
+        cells.end_write(seq);
+        true
+    }
+
+    /// Empties the link, static or dynamic, so that its child becomes a root; whether it held
+    /// anything.
+    fn remove(&self, _w: &WriteToken) -> bool {
+        let cells = self.cells();
+        let held = cells.is_static() || cells.len.load(Ordering::Relaxed) > 0;
+        if !held {
+            return false;
+        }
+        let seq = cells.begin_write();
+        cells.kind.store(KIND_DYNAMIC, Ordering::Relaxed);
+        cells.head.store(0, Ordering::Relaxed);
+        cells.len.store(0, Ordering::Relaxed);
+        self.install_ring(None);
+        cells.end_write(seq);
+        true
+    }
+
+    /// Stores a dynamic sample (the caller checked it is not too old), then prunes samples
+    /// older than newest − `window` and beyond `max_samples`.
+    fn insert_dynamic(
+        &self,
+        _w: &WriteToken,
+        sample: (Stamp, u32, &Se2),
+        window: Duration,
+        max_samples: usize,
+    ) {
+        let cells = self.cells();
+        let (stamp, parent, value) = sample;
+        let was_static = cells.is_static();
+        let view = if was_static { View { slots: self.slots(), head: 0, len: 0 } } else { self.view() };
+        let pos = view.first_at_or_after(stamp);
+        if pos < view.len && view.stamp(pos) == stamp {
+            let seq = cells.begin_write();
+            write_slot(view.slot(pos), stamp, parent, value);
+            bump(&cells.inserts, 1);
+            cells.end_write(seq);
+            return;
+        }
+
+        let max_samples = max_samples.max(1).min(self.max_capacity());
+        // At the count bound the oldest sample makes room (unless the new one is older still).
+        let evict = usize::from(view.len >= max_samples);
+        if evict == 1 && pos == 0 {
+            bump(&cells.pruned, 1);
+            return;
+        }
+        let needed = view.len - evict + 1;
+        let grown = (needed > view.slots.len()).then(|| {
+            let ring = new_ring(needed.next_power_of_two().max(INITIAL_CAPACITY));
+            for i in evict..view.len {
+                copy_slot(view.slot(i), &ring[i - evict]);
+            }
+            ring
+        });
+
+        let seq = cells.begin_write();
+        if was_static {
+            cells.kind.store(KIND_DYNAMIC, Ordering::Relaxed);
+        }
+        let (head, len) = match grown {
+            Some(ring) => {
+                self.install_ring(Some(ring));
+                (0, view.len - evict)
+            }
+            None => (view.head + evict, view.len - evict),
+        };
+        let slots = self.slots();
+        let mask = slots.len() - 1;
+        let at = |i: usize| &slots[(head + i) & mask];
+        let pos = pos - evict;
+        for i in (pos..len).rev() {
+            copy_slot(at(i), at(i + 1));
+        }
+        write_slot(at(pos), stamp, parent, value);
+        let len = len + 1;
+        // Prune by age: keep the samples at or after newest − window.
+        let newest = Stamp::from_nanos(at(len - 1).stamp.load(Ordering::Relaxed));
+        let limit = newest.saturating_sub(window);
+        let mut first = 0;
+        while len - first > 1 && Stamp::from_nanos(at(first).stamp.load(Ordering::Relaxed)) < limit {
+            first += 1;
+        }
+        let (head, len) = (head + first, len - first);
+        let dropped = (evict + first) as u64;
+        cells.head.store((head & mask) as u64, Ordering::Relaxed);
+        cells.len.store(len as u64, Ordering::Relaxed);
+        bump(&cells.inserts, 1);
+        bump(&cells.pruned, dropped);
+        cells.end_write(seq);
+    }
+}
+
+impl LinkCells {
+    fn is_static(&self) -> bool {
+        self.kind.load(Ordering::Relaxed) == KIND_STATIC
+    }
+
+    fn static_raw(&self) -> RawSample {
+        raw(&self.static_sample)
+    }
+
+    fn newest_in(&self, view: &View<'_>) -> Newest {
+        if self.is_static() {
+            return Newest::Static { parent: self.static_sample.parent.load(Ordering::Relaxed) };
+        }
+        if view.len == 0 {
+            return Newest::Root;
+        }
+        let newest = view.raw(view.len - 1);
+        Newest::Dynamic { parent: newest.parent, stamp: newest.stamp }
+    }
+
+    fn begin_write(&self) -> u64 {
+        let seq = self.seq.load(Ordering::Relaxed);
+        self.seq.store(seq.wrapping_add(1), Ordering::Relaxed);
+        fence(Ordering::Release);
+        seq
+    }
+
+    fn end_write(&self, seq: u64) {
+        self.seq.store(seq.wrapping_add(2), Ordering::Release);
+    }
+}
+
+/// One link of the in-process buffer: its cells, and a ring on the heap that grows.
+#[derive(Default)]
+pub(crate) struct Link {
+    cells: LinkCells,
+    ring: Atomic<Ring>,
 }
 
 impl Drop for Link {
@@ -210,17 +486,114 @@ impl Drop for Link {
     }
 }
 
+impl Link {
+    /// The link as a [`Store`], its ring loaded under `guard`.
+    #[inline(always)]
+    pub(crate) fn at<'g>(&'g self, guard: &'g Guard) -> HeapLink<'g> {
+        HeapLink { link: self, guard }
+    }
+}
+
+/// A heap link with the guard its ring is loaded under.
+pub(crate) struct HeapLink<'g> {
+    link: &'g Link,
+    guard: &'g Guard,
+}
+
+impl Store for HeapLink<'_> {
+    #[inline(always)]
+    fn cells(&self) -> &LinkCells {
+        &self.link.cells
+    }
+
+    #[inline(always)]
+    fn slots(&self) -> &[Slot] {
+        // SAFETY: rings are only freed through `defer_destroy` after being unlinked, and the
+        // caller holds `guard`, so a ring loaded now stays alive while the guard lives.
+        let ring = unsafe { self.link.ring.load(Ordering::Acquire, self.guard).as_ref() };
+        ring.map_or(&[], |r| &r.slots)
+    }
+
+    fn max_capacity(&self) -> usize {
+        usize::MAX
+    }
+
+    fn install_ring(&self, ring: Option<Box<[Slot]>>) {
+        let old = match ring {
+            Some(slots) => self.link.ring.swap(Owned::new(Ring { slots }), Ordering::AcqRel, self.guard),
+            None => self.link.ring.swap(epoch::Shared::null(), Ordering::AcqRel, self.guard),
+        };
+        retire(old);
+    }
+}
+
+/// A link laid out in a mapped region: its cells and a ring of fixed, power-of-two capacity.
+#[derive(Clone, Copy)]
+pub(crate) struct FixedLink<'a> {
+    cells: &'a LinkCells,
+    slots: &'a [Slot],
+    stalled: Option<&'a AtomicBool>,
+}
+
+/// Reads of a write in progress after which a reader of another process's link stops
+/// waiting (yielding between them): far longer than any write, unless the writer died.
+const STALL_SPINS: u32 = 100_000;
+
+impl<'a> FixedLink<'a> {
+    /// A link over `cells` and `slots` (whose length must be a power of two). A reader passes
+    /// `stalled`: it is set when a read gave up on a write that never ended (the value read
+    /// then is not to be trusted).
+    pub(crate) fn new(
+        cells: &'a LinkCells,
+        slots: &'a [Slot],
+        stalled: Option<&'a AtomicBool>,
+    ) -> FixedLink<'a> {
+        debug_assert!(slots.len().is_power_of_two());
+        FixedLink { cells, slots, stalled }
+    }
+}
+
+impl Store for FixedLink<'_> {
+    #[inline(always)]
+    fn cells(&self) -> &LinkCells {
+        self.cells
+    }
+
+    #[inline(always)]
+    fn slots(&self) -> &[Slot] {
+        self.slots
+    }
+
+    fn max_capacity(&self) -> usize {
+        self.slots.len()
+    }
+
+    fn install_ring(&self, _: Option<Box<[Slot]>>) {}
+
+    fn gives_up(&self, spins: u32) -> bool {
+        let Some(stalled) = self.stalled else { return false };
+        if spins % 64 == 0 {
+            // The writer may have been preempted in the middle of a write: let it run.
+            std::thread::yield_now();
+        }
+        if spins >= STALL_SPINS {
+            stalled.store(true, Ordering::Relaxed);
+            return true;
+        }
+        false
+    }
+}
+
 /// A consistent view of the dynamic ring, valid for one read attempt.
-struct View<'g> {
-    ring: Option<&'g Ring>,
+pub(crate) struct View<'a> {
+    slots: &'a [Slot],
     head: usize,
     len: usize,
 }
 
 impl View<'_> {
     fn slot(&self, i: usize) -> &Slot {
-        let ring = self.ring.expect("a non-empty view has a ring");
-        &ring.slots[(self.head + i) & ring.mask()]
+        &self.slots[(self.head + i) & (self.slots.len() - 1)]
     }
 
     fn stamp(&self, i: usize) -> Stamp {
@@ -228,12 +601,7 @@ impl View<'_> {
     }
 
     fn raw(&self, i: usize) -> RawSample {
-        let slot = self.slot(i);
-        RawSample {
-            stamp: Stamp::from_nanos(slot.stamp.load(Ordering::Relaxed)),
-            parent: slot.parent.load(Ordering::Relaxed),
-            bits: slot.value.load(),
-        }
+        raw(self.slot(i))
     }
 
     /// The index of the first sample newer than `t` (all before it are at or before `t`).
@@ -292,246 +660,11 @@ impl View<'_> {
     }
 }
 
-impl Link {
-    /// Runs `read` until it saw a state no writer touched meanwhile.
-    #[inline(always)]
-    fn read<'g, R>(&self, guard: &'g Guard, read: impl Fn(&Link, View<'g>) -> R) -> R {
-        loop {
-            let before = self.seq.load(Ordering::Acquire);
-            if before & 1 == 1 {
-                std::hint::spin_loop();
-                continue;
-            }
-            let view = self.view(guard);
-            let result = read(self, view);
-            fence(Ordering::Acquire);
-            if self.seq.load(Ordering::Relaxed) == before {
-                return result;
-            }
-        }
-    }
-
-    /// The ring, head and length as currently stored; clamped so that even a racing read stays
-    /// in bounds (the seqlock then discards it).
-    #[inline(always)]
-    fn view<'g>(&self, guard: &'g Guard) -> View<'g> {
-        // SAFETY: rings are only freed through `defer_destroy` after being unlinked, and the
-        // caller holds `guard`, so a ring loaded now stays alive while the guard lives.
-        let ring = unsafe { self.ring.load(Ordering::Acquire, guard).as_ref() };
-        let cap = ring.map_or(0, |r| r.slots.len());
-        let len = self.len.load(Ordering::Relaxed).min(cap);
-        View { ring, head: self.head.load(Ordering::Relaxed), len }
-    }
-
-    fn is_static(&self) -> bool {
-        self.kind.load(Ordering::Relaxed) == KIND_STATIC
-    }
-
-    fn static_raw(&self) -> RawSample {
-        RawSample {
-            stamp: Stamp::from_nanos(self.static_sample.stamp.load(Ordering::Relaxed)),
-            parent: self.static_sample.parent.load(Ordering::Relaxed),
-            bits: self.static_sample.value.load(),
-        }
-    }
-
-    /// What the link holds at `t`: the sample there, the older sample across a change of
-    /// parent, or the interpolation of the two around it.
-    #[inline(always)]
-    pub(crate) fn sample_at(&self, t: Stamp, guard: &Guard) -> Sampled {
-        self.read(guard, |link, view| {
-            if link.is_static() {
-                let s = link.static_raw();
-                return Ok(Some((s.parent, s.value())));
-            }
-            if view.len == 0 {
-                return Ok(None);
-            }
-            let after = view.first_after(t);
-            if after == 0 || (after == view.len && view.stamp(view.len - 1) != t) {
-                let (oldest, newest) = (view.stamp(0), view.stamp(view.len - 1));
-                let kind = if view.len == 1 {
-                    Extrapolation::SingleSample
-                } else if after == 0 {
-                    Extrapolation::Past
-                } else {
-                    Extrapolation::Future
-                };
-                let parent = view.slot(view.len - 1).parent.load(Ordering::Relaxed);
-                return Err(Missing { kind, oldest, newest, parent });
-            }
-            let older = view.raw(after - 1);
-            if older.stamp == t || after == view.len {
-                return Ok(Some((older.parent, older.value())));
-            }
-            let newer = view.raw(after);
-            if older.parent != newer.parent {
-                return Ok(Some((older.parent, older.value())));
-            }
-            // A racing write can make the span anything; the seqlock discards the result then.
-            let span = newer.stamp.nanos_since(older.stamp) as f64;
-            let ratio = t.nanos_since(older.stamp) as f64 / span;
-            Ok(Some((older.parent, older.value().interpolate(&newer.value(), ratio))))
-        })
-    }
-
-    /// The newest state of the link.
-    #[inline]
-    pub(crate) fn newest(&self, guard: &Guard) -> Newest {
-        self.read(guard, |link, view| link.newest_in(&view))
-    }
-
-    fn newest_in(&self, view: &View<'_>) -> Newest {
-        if self.is_static() {
-            return Newest::Static { parent: self.static_sample.parent.load(Ordering::Relaxed) };
-        }
-        if view.len == 0 {
-            return Newest::Root;
-        }
-        let newest = view.raw(view.len - 1);
-        Newest::Dynamic { parent: newest.parent, stamp: newest.stamp }
-    }
-
-    /// A consistent summary for statistics.
-    pub(crate) fn summary(&self, guard: &Guard) -> Summary {
-        self.read(guard, |link, view| Summary {
-            newest: link.newest_in(&view),
-            samples: if link.is_static() { 1 } else { view.len },
-            oldest: (!link.is_static() && view.len > 0).then(|| view.stamp(0)),
-            static_stamp: link.static_raw().stamp,
-            value: if link.is_static() {
-                link.static_raw().value()
-            } else if view.len > 0 {
-                view.raw(view.len - 1).value()
-            } else {
-                Se2::identity()
-            },
-            inserts: link.inserts.load(Ordering::Relaxed),
-            pruned: link.pruned.load(Ordering::Relaxed),
-        })
-    }
-
-    // ---- writer side: every method takes a `WriteToken`, so only one runs at a time ----
-
-    fn begin_write(&self) -> u64 {
-        let seq = self.seq.load(Ordering::Relaxed);
-        self.seq.store(seq.wrapping_add(1), Ordering::Relaxed);
-        fence(Ordering::Release);
-        seq
-    }
-
-    fn end_write(&self, seq: u64) {
-        self.seq.store(seq.wrapping_add(2), Ordering::Release);
-    }
-
-    /// The newest state, read by the writer (no other writer can change it meanwhile).
-    pub(crate) fn newest_for_writer(&self, w: &WriteToken) -> Newest {
-        self.newest_in(&self.view(w.guard()))
-    }
-
-    /// Makes the link static with `parent_from_child = value` (the stamp is kept for stats).
-    pub(crate) fn set_static(&self, w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2) {
-        let seq = self.begin_write();
-        self.kind.store(KIND_STATIC, Ordering::Relaxed);
-        self.static_sample.stamp.store(stamp.as_nanos(), Ordering::Relaxed);
-        self.static_sample.parent.store(parent, Ordering::Relaxed);
-        self.static_sample.value.store(to_bits(value));
-        self.head.store(0, Ordering::Relaxed);
-        self.len.store(0, Ordering::Relaxed);
-        let old = self.ring.swap(epoch::Shared::null(), Ordering::AcqRel, w.guard());
-        bump(&self.inserts, 1);
-        self.end_write(seq);
-        retire(old);
-    }
-
-    /// Drops the dynamic history (a static value stays).
-    pub(crate) fn clear_dynamic(&self, w: &WriteToken) {
-        if self.is_static() {
-            return;
-        }
-        let seq = self.begin_write();
-        self.head.store(0, Ordering::Relaxed);
-        self.len.store(0, Ordering::Relaxed);
-        let old = self.ring.swap(epoch::Shared::null(), Ordering::AcqRel, w.guard());
-        self.end_write(seq);
-        retire(old);
-    }
-
-    /// Stores a dynamic sample (the caller checked it is not too old), then prunes samples
-    /// older than newest − `window` and beyond `max_samples`.
-    pub(crate) fn insert_dynamic(
-        &self,
-        w: &WriteToken,
-        sample: (Stamp, u32, &Se2),
-        window: Duration,
-        max_samples: usize,
-    ) {
-        let guard = w.guard();
-        let (stamp, parent, value) = sample;
-        let was_static = self.is_static();
-        let view = if was_static { View { ring: None, head: 0, len: 0 } } else { self.view(guard) };
-        let pos = view.first_at_or_after(stamp);
-        if pos < view.len && view.stamp(pos) == stamp {
-            let seq = self.begin_write();
-            write_slot(view.slot(pos), stamp, parent, value);
-            bump(&self.inserts, 1);
-            self.end_write(seq);
-            return;
-        }
-
-        let max_samples = max_samples.max(1);
-        // At the count bound the oldest sample makes room (unless the new one is older still).
-        let evict = usize::from(view.len >= max_samples);
-        if evict == 1 && pos == 0 {
-            bump(&self.pruned, 1);
-            return;
-        }
-        let needed = view.len - evict + 1;
-        let cap = view.ring.map_or(0, |r| r.slots.len());
-        let grown = (needed > cap).then(|| {
-            let new_cap = needed.next_power_of_two().max(INITIAL_CAPACITY);
-            let ring = Ring::with_capacity(new_cap);
-            for i in evict..view.len {
-                copy_slot(view.slot(i), &ring.slots[i - evict]);
-            }
-            Owned::new(ring)
-        });
-
-        let seq = self.begin_write();
-        if was_static {
-            self.kind.store(KIND_DYNAMIC, Ordering::Relaxed);
-        }
-        let (head, len) = match grown {
-            Some(ring) => {
-                let old = self.ring.swap(ring, Ordering::AcqRel, guard);
-                retire(old);
-                (0, view.len - evict)
-            }
-            None => (view.head + evict, view.len - evict),
-        };
-        // SAFETY: as in `view`; the writer holds `guard` and the ring it just stored is live.
-        let ring = unsafe { self.ring.load(Ordering::Relaxed, guard).deref() };
-        let at = |i: usize| &ring.slots[(head + i) & ring.mask()];
-        let pos = pos - evict;
-        for i in (pos..len).rev() {
-            copy_slot(at(i), at(i + 1));
-        }
-        write_slot(at(pos), stamp, parent, value);
-        let len = len + 1;
-        // Prune by age: keep the samples at or after newest − window.
-        let newest = Stamp::from_nanos(at(len - 1).stamp.load(Ordering::Relaxed));
-        let limit = newest.saturating_sub(window);
-        let mut first = 0;
-        while len - first > 1 && Stamp::from_nanos(at(first).stamp.load(Ordering::Relaxed)) < limit {
-            first += 1;
-        }
-        let (head, len) = (head + first, len - first);
-        let dropped = (evict + first) as u64;
-        self.head.store(head & ring.mask(), Ordering::Relaxed);
-        self.len.store(len, Ordering::Relaxed);
-        bump(&self.inserts, 1);
-        bump(&self.pruned, dropped);
-        self.end_write(seq);
+fn raw(slot: &Slot) -> RawSample {
+    RawSample {
+        stamp: Stamp::from_nanos(slot.stamp.load(Ordering::Relaxed)),
+        parent: slot.parent.load(Ordering::Relaxed),
+        bits: slot.value.load(),
     }
 }
 

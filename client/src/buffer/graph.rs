@@ -15,7 +15,7 @@ use crossbeam_epoch::{Atomic, Guard};
 use rustc_hash::FxHashMap;
 use smallvec::SmallVec;
 
-use super::cache::{Link, Missing, Newest};
+use super::cache::{HeapLink, Link, Missing, Newest, Store};
 use crate::frame::{FrameId, FrameName};
 use crate::se2::Se2;
 use crate::time::Stamp;
@@ -90,17 +90,60 @@ impl<'g> Frames<'g> {
 
     /// The link whose child is `id`.
     #[inline]
-    pub(crate) fn link(&self, id: FrameId) -> &'g Link {
-        &self.covering(id.0).links[id.index()]
+    pub(crate) fn link(&self, id: FrameId) -> HeapLink<'g> {
+        self.covering(id.0).links[id.index()].at(self.guard)
     }
 
-    pub(crate) fn name(&self, id: u32) -> &'g FrameName {
+    pub(crate) fn name_ref(&self, id: u32) -> &'g FrameName {
         &self.covering(id).names[id as usize]
     }
+}
+
+/// What the one walk reads: the interned frames and each frame's link. The in-process buffer's
+/// table and the shared-memory mirror are two of these; every query is written once over it.
+pub(crate) trait Graph {
+    /// A link as this graph stores it.
+    type Link<'a>: Store
+    where
+        Self: 'a;
+
+    /// Frames known to this view (every id below it has a name and a link).
+    fn frame_count(&self) -> usize;
+    /// The id of `name`, if known.
+    fn id(&self, name: &str) -> Option<FrameId>;
+    /// The name of frame `id`.
+    fn name(&self, id: u32) -> FrameName;
+    /// The link whose child is `id`, or `None` for an id this graph does not know.
+    fn link(&self, id: FrameId) -> Option<Self::Link<'_>>;
 
     /// The most steps a walk can take without repeating a frame.
     fn max_steps(&self) -> usize {
-        self.table.get().len() + 1
+        self.frame_count() + 1
+    }
+}
+
+impl<'g> Graph for Frames<'g> {
+    type Link<'a>
+        = HeapLink<'g>
+    where
+        Self: 'a;
+
+    fn frame_count(&self) -> usize {
+        self.table.get().len()
+    }
+
+    fn id(&self, name: &str) -> Option<FrameId> {
+        Frames::id(self, name)
+    }
+
+    fn name(&self, id: u32) -> FrameName {
+        self.name_ref(id).clone()
+    }
+
+    #[inline]
+    fn link(&self, id: FrameId) -> Option<HeapLink<'g>> {
+        // Ids from links are always covered; an identity query may carry no id at all.
+        self.covering(id.0).links.get(id.index()).map(|l| l.at(self.guard))
     }
 }
 
@@ -143,13 +186,29 @@ pub(crate) trait Accumulator {
 
     /// Steps up from `frame` through its link: its parent and the value accumulated up to the
     /// parent, or `None` when `frame` is a root.
-    fn step(
+    fn step<L: Store>(
         &mut self,
         side: Side,
         frame: FrameId,
-        link: &Link,
+        link: &L,
         acc: Self::Acc,
     ) -> Result<Option<(FrameId, Self::Acc)>, Self::Error>;
+}
+
+/// One step of a side: through the frame's link, or none at a frame the graph does not know
+/// (a root).
+#[inline(always)]
+fn step<G: Graph, A: Accumulator>(
+    frames: &G,
+    acc: &mut A,
+    side: Side,
+    frame: FrameId,
+    value: A::Acc,
+) -> Result<Option<(FrameId, A::Acc)>, A::Error> {
+    match frames.link(frame) {
+        Some(link) => acc.step(side, frame, &link, value),
+        None => Ok(None),
+    }
 }
 
 /// A finished walk: its shape, the common ancestor, and what each side accumulated from its
@@ -175,8 +234,8 @@ pub(crate) enum WalkError<E> {
 
 /// The one walk from `source` and `target` to their common ancestor.
 #[inline]
-pub(crate) fn walk<A: Accumulator>(
-    frames: &Frames<'_>,
+pub(crate) fn walk<G: Graph, A: Accumulator>(
+    frames: &G,
     acc: &mut A,
     target: FrameId,
     source: FrameId,
@@ -212,7 +271,7 @@ pub(crate) fn walk<A: Accumulator>(
         if chain.len() > frames.max_steps() {
             return Err(WalkError::Loop { frame });
         }
-        match acc.step(Side::Source, frame, frames.link(frame), value) {
+        match step(frames, acc, Side::Source, frame, value) {
             Ok(Some((parent, up))) => (frame, value) = (parent, up),
             Ok(None) => break,
             Err(e) => {
@@ -238,7 +297,7 @@ pub(crate) fn walk<A: Accumulator>(
                 source_steps: i,
             });
         }
-        match acc.step(Side::Target, frame, frames.link(frame), value) {
+        match step(frames, acc, Side::Target, frame, value) {
             Ok(Some((parent, up))) => (frame, value) = (parent, up),
             Ok(None) => {
                 return Err(match stuck {
@@ -253,9 +312,8 @@ pub(crate) fn walk<A: Accumulator>(
 }
 
 /// Composes transforms at one stamp: the lookup.
-pub(crate) struct AtStamp<'g> {
+pub(crate) struct AtStamp {
     pub(crate) stamp: Stamp,
-    pub(crate) guard: &'g Guard,
 }
 
 /// A link without data at the stamp: its child, and what it holds.
@@ -264,7 +322,7 @@ pub(crate) struct MissingAt {
     pub(crate) missing: Missing,
 }
 
-impl Accumulator for AtStamp<'_> {
+impl Accumulator for AtStamp {
     /// `frame_from_start` where `frame` is the current frame of the side.
     type Acc = Se2;
     type Error = MissingAt;
@@ -274,14 +332,14 @@ impl Accumulator for AtStamp<'_> {
     }
 
     #[inline]
-    fn step(
+    fn step<L: Store>(
         &mut self,
         _: Side,
         frame: FrameId,
-        link: &Link,
+        link: &L,
         acc: Se2,
     ) -> Result<Option<(FrameId, Se2)>, MissingAt> {
-        match link.sample_at(self.stamp, self.guard) {
+        match link.sample_at(self.stamp) {
             Ok(Some((parent, parent_from_frame))) => Ok(Some((FrameId(parent), parent_from_frame * acc))),
             Ok(None) => Ok(None),
             Err(missing) => Err(MissingAt { child: frame, missing }),
@@ -291,11 +349,9 @@ impl Accumulator for AtStamp<'_> {
 
 /// Follows the newest parents and keeps the minimum newest stamp of the dynamic links: the
 /// latest common time, and the shape of the tree now.
-pub(crate) struct NewestStamps<'g> {
-    pub(crate) guard: &'g Guard,
-}
+pub(crate) struct NewestStamps;
 
-impl Accumulator for NewestStamps<'_> {
+impl Accumulator for NewestStamps {
     /// The minimum newest stamp so far (`Stamp::MAX` while only static links were crossed).
     type Acc = Stamp;
     type Error = std::convert::Infallible;
@@ -304,14 +360,14 @@ impl Accumulator for NewestStamps<'_> {
         Stamp::MAX
     }
 
-    fn step(
+    fn step<L: Store>(
         &mut self,
         _: Side,
         _: FrameId,
-        link: &Link,
+        link: &L,
         acc: Stamp,
     ) -> Result<Option<(FrameId, Stamp)>, Self::Error> {
-        Ok(match link.newest(self.guard) {
+        Ok(match link.newest() {
             Newest::Root => None,
             Newest::Static { parent } => Some((FrameId(parent), acc)),
             Newest::Dynamic { parent, stamp } => Some((FrameId(parent), acc.min(stamp))),
@@ -334,11 +390,11 @@ impl<A: Accumulator> Accumulator for Visits<A> {
         self.inner.start()
     }
 
-    fn step(
+    fn step<L: Store>(
         &mut self,
         side: Side,
         frame: FrameId,
-        link: &Link,
+        link: &L,
         acc: A::Acc,
     ) -> Result<Option<(FrameId, A::Acc)>, A::Error> {
         let up = self.inner.step(side, frame, link, acc)?;
@@ -353,13 +409,13 @@ impl<A: Accumulator> Accumulator for Visits<A> {
 }
 
 /// Whether `from` reaches `to` by following the newest parents (the loop check of inserts).
-pub(crate) fn reaches(frames: &Frames<'_>, from: FrameId, to: FrameId, guard: &Guard) -> bool {
+pub(crate) fn reaches<G: Graph>(frames: &G, from: FrameId, to: FrameId) -> bool {
     let mut frame = from;
     for _ in 0..=frames.max_steps() {
         if frame == to {
             return true;
         }
-        match frames.link(frame).newest(guard).parent() {
+        match frames.link(frame).and_then(|l| l.newest().parent()) {
             Some(parent) => frame = FrameId(parent),
             None => return false,
         }

@@ -9,9 +9,17 @@
 //! take no lock: each link is a seqlock (see `cache.rs`) and the frame table is published
 //! through `crossbeam-epoch`, so readers never block each other nor a writer, and never see a
 //! torn sample. Writers are serialised by one lock that readers never touch.
+//!
+//! # A second home
+//! A buffer made with a [`Sink`] (the daemon's, through `mirror::MirrorWriter`) applies every
+//! accepted change to the sink's fixed links too, under the same lock and with the same code,
+//! so the shared-memory mirror holds what the buffer holds; its capacity (frames, samples per
+//! link) then bounds the buffer, and an insert past it is refused.
 
-mod cache;
-mod graph;
+pub(crate) mod cache;
+pub(crate) mod graph;
+pub(crate) mod query;
+mod sink;
 
 use std::sync::Mutex;
 use std::sync::atomic::Ordering;
@@ -19,17 +27,14 @@ use std::time::Duration;
 
 use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned};
 
-use self::cache::{Missing, Newest, WriteToken};
-use self::graph::{AtStamp, End, Frames, MissingAt, NewestStamps, Table, Visits, WalkError, Walked, walk};
-use crate::error::{Extrapolation, InsertError, LookupError};
-use crate::frame::{self, FrameId, FrameName};
+use self::cache::{Newest, Store, WriteToken};
+use self::graph::{Frames, Graph, Table};
+pub(crate) use self::sink::Sink;
+use crate::error::{InsertError, LookupError};
+use crate::frame::{FrameId, FrameName};
 use crate::se2::Se2;
 use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
-
-/// How often a lookup at [`At::Latest`] resolves the latest common time again when a writer
-/// pruned it between resolving and reading.
-const LATEST_RETRIES: u32 = 8;
 
 /// How much history a [`Buffer`] keeps per link.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -103,6 +108,7 @@ pub struct Buffer {
     config: BufferConfig,
     table: Atomic<Table>,
     writer: Mutex<()>,
+    sink: Option<Box<dyn Sink>>,
 }
 
 impl Default for Buffer {
@@ -129,6 +135,7 @@ impl std::fmt::Debug for Buffer {
         f.debug_struct("Buffer")
             .field("config", &self.config)
             .field("frames", &self.view(&guard).snapshot().len())
+            .field("mirrored", &self.sink.is_some())
             .finish()
     }
 }
@@ -146,7 +153,14 @@ impl Buffer {
 
     /// An empty buffer with the given limits.
     pub fn with_config(config: BufferConfig) -> Buffer {
-        Buffer { config, table: Atomic::new(Table::default()), writer: Mutex::new(()) }
+        Buffer { config, table: Atomic::new(Table::default()), writer: Mutex::new(()), sink: None }
+    }
+
+    /// An empty buffer that copies every change into `sink`; the count bound becomes the
+    /// sink's, so that both hold the same samples.
+    pub(crate) fn with_sink(config: BufferConfig, sink: Box<dyn Sink>) -> Buffer {
+        let config = BufferConfig { max_samples_per_link: sink.max_samples(), ..config };
+        Buffer { config, table: Atomic::new(Table::default()), writer: Mutex::new(()), sink: Some(sink) }
     }
 
     /// The limits this buffer was made with.
@@ -154,8 +168,18 @@ impl Buffer {
         self.config
     }
 
+    /// The most frames this buffer takes (`None`: unbounded; a mirrored buffer is bounded by
+    /// its mirror).
+    pub fn max_frames(&self) -> Option<usize> {
+        self.sink.as_ref().map(|s| s.max_frames())
+    }
+
     fn view<'g>(&'g self, guard: &'g Guard) -> Frames<'g> {
         Frames::load(&self.table, guard)
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, ()> {
+        self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 
     /// Stores a dynamic sample of `parent_from_child`.
@@ -165,7 +189,7 @@ impl Buffer {
     ///
     /// # Errors
     /// [`InsertError`]: an invalid id, child == parent, a non-finite number, a stamp older than
-    /// the cache keeps, or a parent that would close a loop.
+    /// the cache keeps, a parent that would close a loop, or (mirrored) no room for a new frame.
     pub fn insert(&self, transform: StampedTransform) -> Result<(), InsertError> {
         self.store(&transform, LinkKind::Dynamic)
     }
@@ -182,7 +206,7 @@ impl Buffer {
     fn store(&self, t: &StampedTransform, kind: LinkKind) -> Result<(), InsertError> {
         t.check()?;
 
-        let _lock = self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let _lock = self.lock();
         let w = WriteToken::new_under_lock();
         let guard = w.guard();
         let frames = self.view(guard);
@@ -206,7 +230,7 @@ impl Buffer {
             };
             if let Some(parent) = parent {
                 let reparents = newest.parent() != Some(parent.0);
-                if becomes_newest && reparents && graph::reaches(&frames, parent, child, guard) {
+                if becomes_newest && reparents && graph::reaches(&frames, parent, child) {
                     return Err(InsertError::Loop {
                         parent: t.parent.to_string(),
                         child: t.child.to_string(),
@@ -214,19 +238,37 @@ impl Buffer {
                 }
             }
         }
+        if let Some(limit) = self.max_frames() {
+            let new = usize::from(parent.is_none()) + usize::from(child.is_none());
+            if frames.frame_count() + new > limit {
+                let frame = if parent.is_none() { &t.parent } else { &t.child };
+                return Err(InsertError::TooManyFrames { frame: frame.to_string(), limit });
+            }
+        }
 
         // Every check passed: intern the new names, then write.
         let parent = self.intern(&w, &t.parent, parent);
         let child = self.intern(&w, &t.child, child);
-        let link = self.view(guard).link(child);
-        match kind {
+        let value = (t.stamp, parent.0, &t.transform);
+        self.write(&w, child, |link| match kind {
             LinkKind::Static => link.set_static(&w, parent.0, t.stamp, &t.transform),
             LinkKind::Dynamic => {
                 let (window, max) = (self.config.cache_duration, self.config.max_samples_per_link);
-                link.insert_dynamic(&w, (t.stamp, parent.0, &t.transform), window, max);
+                link.insert_dynamic(&w, value, window, max);
             }
-        }
+        });
         Ok(())
+    }
+
+    /// Applies `change` to the link of `child`, and to its mirror; what the buffer's own link
+    /// answered.
+    fn write<R>(&self, w: &WriteToken, child: FrameId, change: impl Fn(&dyn StoreDyn) -> R) -> R {
+        let result = change(&self.view(w.guard()).link(child));
+        if let Some(sink) = &self.sink {
+            change(&sink.link(child));
+            sink.changed();
+        }
+        result
     }
 
     /// The id of `name`, adding it to the table (and publishing a new table) if it is new.
@@ -235,6 +277,10 @@ impl Buffer {
             return id;
         }
         let (next, id) = graph::load(&self.table, w.guard()).with_frame(name);
+        if let Some(sink) = &self.sink {
+            // Named in the mirror before any link there can name it.
+            sink.add_frame(id, name);
+        }
         let old = self.table.swap(Owned::new(next), Ordering::AcqRel, w.guard());
         cache::retire(old);
         id
@@ -243,27 +289,47 @@ impl Buffer {
     /// Drops every dynamic sample; static links stay. Frames stay known, so a lookup through a
     /// cleared link reports the frames as not connected rather than unknown.
     pub fn clear(&self) {
-        let _lock = self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        self.for_each_link(|w, link| link.clear_dynamic(w));
+    }
+
+    /// Empties every link, statics included; frames stay known (every frame becomes a root).
+    pub fn remove_all(&self) {
+        self.for_each_link(|w, link| link.remove(w));
+    }
+
+    fn for_each_link(&self, change: impl Fn(&WriteToken, &dyn StoreDyn) -> bool) {
+        let _lock = self.lock();
         let w = WriteToken::new_under_lock();
-        for (_, _, link) in self.view(w.guard()).snapshot().iter() {
-            link.clear_dynamic(&w);
+        for i in 0..self.view(w.guard()).frame_count() {
+            self.write(&w, FrameId(i as u32), |link| change(&w, link));
+        }
+    }
+
+    /// Empties the link of `child`, static or dynamic, so that `child` becomes a root; whether
+    /// it held anything. An unknown or invalid name holds nothing.
+    pub fn remove_link(&self, child: &str) -> bool {
+        self.change_link(child, |w, link| link.remove(w))
+    }
+
+    /// Drops the dynamic samples of the link of `child` (a static value stays); whether
+    /// anything was dropped.
+    pub fn clear_link(&self, child: &str) -> bool {
+        self.change_link(child, |w, link| link.clear_dynamic(w))
+    }
+
+    fn change_link(&self, child: &str, change: impl Fn(&WriteToken, &dyn StoreDyn) -> bool) -> bool {
+        let _lock = self.lock();
+        let w = WriteToken::new_under_lock();
+        match self.view(w.guard()).id(child) {
+            Some(id) => self.write(&w, id, |link| change(&w, link)),
+            None => false,
         }
     }
 
     /// The frames in the tree now (those with a link, or the parent of one), sorted.
     pub fn frames(&self) -> Vec<String> {
         let guard = epoch::pin();
-        let frames = self.view(&guard);
-        let mut in_tree = std::collections::BTreeSet::new();
-        for (id, _, link) in frames.snapshot().iter() {
-            if let Some(parent) = link.newest(&guard).parent() {
-                in_tree.insert(id.0);
-                in_tree.insert(parent);
-            }
-        }
-        let mut names: Vec<String> = in_tree.into_iter().map(|id| frames.name(id).to_string()).collect();
-        names.sort();
-        names
+        query::frames(&self.view(&guard))
     }
 
     /// Every link with data, sorted by child frame.
@@ -274,7 +340,7 @@ impl Buffer {
             .snapshot()
             .iter()
             .filter_map(|(_, child, link)| {
-                let summary = link.summary(&guard);
+                let summary = link.at(&guard).summary();
                 let (kind, parent, newest) = match summary.newest {
                     Newest::Root => return None,
                     Newest::Static { parent } => (LinkKind::Static, parent, summary.static_stamp),
@@ -282,7 +348,7 @@ impl Buffer {
                 };
                 Some(LinkInfo {
                     child: child.clone(),
-                    parent: frames.name(parent).clone(),
+                    parent: frames.name_ref(parent).clone(),
                     kind,
                     samples: summary.samples,
                     oldest: summary.oldest,
@@ -308,32 +374,8 @@ impl Buffer {
     /// path without data at the time (never extrapolated), or a loop in old history.
     pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
         let guard = epoch::pin();
-        let (frames, target_id, source_id) = self.resolve(target, source, &guard)?;
-        let mut attempts = 0;
-        loop {
-            let stamp = self.resolve_at(&frames, target_id, source_id, at, &guard)?;
-            match self.transform_at(&frames, target_id, source_id, stamp, &guard) {
-                Ok(transform) => {
-                    // The interned names: a fixed-size copy, no zeroing.
-                    let name = |id: FrameId, given: &str| match id.index() < frames.snapshot().len() {
-                        true => frames.name(id.0).clone(),
-                        false => FrameName::new(given),
-                    };
-                    let (parent, child) = (name(target_id, target), name(source_id, source));
-                    return Ok(StampedTransform { parent, child, stamp, transform });
-                }
-                // The latest common time was pruned between the two walks by a writer racing
-                // ahead: resolve it again.
-                Err(LookupError::Extrapolation { kind: Extrapolation::Past, .. })
-                    if at == At::Latest && attempts < LATEST_RETRIES =>
-                {
-                    attempts += 1;
-                }
-                Err(e) => return Err(e),
-            }
-        }
+        query::lookup(&self.view(&guard), target, source, at)
     }
-
     /// tf2's time-travel lookup: the pose at `source_at` of `source`, in `target` as it was at
     /// `target_at`, assuming `fixed` does not move between the two times:
     /// `target_from_fixed(target_at) * fixed_from_source(source_at)`. The result carries the
@@ -362,14 +404,8 @@ impl Buffer {
         source_at: At,
         fixed: &str,
     ) -> Result<StampedTransform, LookupError> {
-        let fixed_from_source = self.lookup(fixed, source, source_at)?;
-        let target_from_fixed = self.lookup(target, fixed, target_at)?;
-        Ok(StampedTransform {
-            parent: target_from_fixed.parent,
-            child: fixed_from_source.child,
-            stamp: target_from_fixed.stamp,
-            transform: target_from_fixed.transform * fixed_from_source.transform,
-        })
+        let guard = epoch::pin();
+        query::lookup_between(&self.view(&guard), target, target_at, source, source_at, fixed)
     }
 
     /// Whether [`Buffer::lookup`] would succeed now.
@@ -384,8 +420,7 @@ impl Buffer {
     /// An invalid or unknown frame, or frames not connected.
     pub fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, LookupError> {
         let guard = epoch::pin();
-        let (frames, target_id, source_id) = self.resolve(target, source, &guard)?;
-        self.resolve_at(&frames, target_id, source_id, At::Latest, &guard)
+        query::latest_common_time(&self.view(&guard), target, source)
     }
 
     /// The frames the lookup from `source` to `target` at `at` passes through, from `source`
@@ -405,169 +440,32 @@ impl Buffer {
     /// As [`Buffer::lookup`].
     pub fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, LookupError> {
         let guard = epoch::pin();
-        let (frames, target_id, source_id) = self.resolve(target, source, &guard)?;
-        let stamp = self.resolve_at(&frames, target_id, source_id, at, &guard)?;
-        if target_id == source_id {
-            return Ok(vec![target.to_owned()]);
-        }
-        let mut visits = Visits {
-            inner: AtStamp { stamp, guard: &guard },
-            source: vec![source_id],
-            target: vec![target_id],
-        };
-        let walked = walk(&frames, &mut visits, target_id, source_id)
-            .map_err(|e| self.walk_error(&frames, e, target_id, source_id, stamp, &guard))?;
-        let name = |id: &FrameId| frames.name(id.0).to_string();
-        let up = visits.source[..=walked.source_steps].iter().map(name);
-        let down_len =
-            visits.target.iter().position(|f| *f == walked.ancestor).unwrap_or(visits.target.len());
-        let down = visits.target[..down_len].iter().rev().map(name);
-        Ok(up.chain(down).collect())
-    }
-
-    /// Validates and interns the two frames of a query.
-    fn resolve<'g>(
-        &'g self,
-        target: &str,
-        source: &str,
-        guard: &'g Guard,
-    ) -> Result<(Frames<'g>, FrameId, FrameId), LookupError> {
-        for frame in [target, source] {
-            frame::validate(frame)
-                .map_err(|reason| LookupError::InvalidFrame { frame: frame.to_owned(), reason })?;
-        }
-        let frames = self.view(guard);
-        let id = |frame: &str| {
-            frames.id(frame).ok_or_else(|| LookupError::UnknownFrame { frame: frame.to_owned() })
-        };
-        if target == source {
-            // Identity, even for a frame never seen: give it no id but the other's.
-            let id = frames.id(target).unwrap_or(FrameId(u32::MAX));
-            return Ok((frames, id, id));
-        }
-        let ids = (id(target)?, id(source)?);
-        Ok((frames, ids.0, ids.1))
-    }
-
-    /// The stamp a query at `at` uses.
-    fn resolve_at(
-        &self,
-        frames: &Frames<'_>,
-        target: FrameId,
-        source: FrameId,
-        at: At,
-        guard: &Guard,
-    ) -> Result<Stamp, LookupError> {
-        match at {
-            At::Stamp(stamp) => Ok(stamp),
-            At::Latest if target == source => Ok(match table_link(frames, source).map(|l| l.newest(guard)) {
-                Some(Newest::Dynamic { stamp, .. }) => stamp,
-                _ => Stamp::ZERO,
-            }),
-            At::Latest => {
-                let walked = self.walk_newest(frames, target, source, guard)?;
-                let lct = walked.source_acc.min(walked.target_acc);
-                Ok(if lct == Stamp::MAX { Stamp::ZERO } else { lct })
-            }
-        }
-    }
-
-    /// The walk over the newest parents.
-    fn walk_newest(
-        &self,
-        frames: &Frames<'_>,
-        target: FrameId,
-        source: FrameId,
-        guard: &Guard,
-    ) -> Result<Walked<Stamp>, LookupError> {
-        walk(frames, &mut NewestStamps { guard }, target, source).map_err(|e| match e {
-            WalkError::NotConnected { source_root, target_root } => {
-                self.not_connected(frames, target, source, target_root, source_root)
-            }
-            WalkError::Loop { frame } => {
-                LookupError::Loop { frame: frames.name(frame.0).to_string(), at: Stamp::MAX }
-            }
-            WalkError::Step(never) => match never {},
-        })
-    }
-
-    /// `target_from_source` at `stamp`.
-    #[inline]
-    fn transform_at(
-        &self,
-        frames: &Frames<'_>,
-        target: FrameId,
-        source: FrameId,
-        stamp: Stamp,
-        guard: &Guard,
-    ) -> Result<Se2, LookupError> {
-        let walked = walk(frames, &mut AtStamp { stamp, guard }, target, source)
-            .map_err(|e| self.walk_error(frames, e, target, source, stamp, guard))?;
-        Ok(match walked.end {
-            End::Identity => Se2::identity(),
-            End::TargetIsAncestor => walked.source_acc,
-            End::SourceIsAncestor => walked.target_acc.inverse(),
-            End::Full => walked.target_acc.inv_mul(&walked.source_acc),
-        })
-    }
-
-    /// Turns a failed walk at `stamp` into the error the user sees. A link without data is
-    /// reported only if the frames are connected now: disconnected trees are `NotConnected`
-    /// whatever the stamps.
-    #[cold]
-    fn walk_error(
-        &self,
-        frames: &Frames<'_>,
-        error: WalkError<MissingAt>,
-        target: FrameId,
-        source: FrameId,
-        stamp: Stamp,
-        guard: &Guard,
-    ) -> LookupError {
-        match error {
-            WalkError::NotConnected { source_root, target_root } => {
-                match self.walk_newest(frames, target, source, guard) {
-                    // Connected now, but not at `stamp` (a re-parent in between).
-                    Ok(_) => self.not_connected(frames, target, source, target_root, source_root),
-                    Err(e) => e,
-                }
-            }
-            WalkError::Loop { frame } => {
-                LookupError::Loop { frame: frames.name(frame.0).to_string(), at: stamp }
-            }
-            WalkError::Step(MissingAt { child, missing: Missing { kind, oldest, newest, parent } }) => {
-                match self.walk_newest(frames, target, source, guard) {
-                    Err(e) => e,
-                    Ok(_) => LookupError::Extrapolation {
-                        child: frames.name(child.0).to_string(),
-                        parent: frames.name(parent).to_string(),
-                        kind,
-                        requested: stamp,
-                        oldest,
-                        newest,
-                    },
-                }
-            }
-        }
-    }
-
-    fn not_connected(
-        &self,
-        frames: &Frames<'_>,
-        target: FrameId,
-        source: FrameId,
-        target_root: FrameId,
-        source_root: FrameId,
-    ) -> LookupError {
-        LookupError::NotConnected {
-            target: frames.name(target.0).to_string(),
-            source: frames.name(source.0).to_string(),
-            target_root: frames.name(target_root.0).to_string(),
-            source_root: frames.name(source_root.0).to_string(),
-        }
+        query::chain(&self.view(&guard), target, source, at)
     }
 }
 
-fn table_link<'g>(frames: &Frames<'g>, id: FrameId) -> Option<&'g cache::Link> {
-    (id.index() < frames.snapshot().len()).then(|| frames.link(id))
+/// A link as a trait object, so one closure changes the buffer's link and the mirror's.
+trait StoreDyn {
+    fn set_static(&self, w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2);
+    fn insert_dynamic(&self, w: &WriteToken, sample: (Stamp, u32, &Se2), window: Duration, max: usize);
+    fn clear_dynamic(&self, w: &WriteToken) -> bool;
+    fn remove(&self, w: &WriteToken) -> bool;
+}
+
+impl<S: Store> StoreDyn for S {
+    fn set_static(&self, w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2) {
+        Store::set_static(self, w, parent, stamp, value);
+    }
+
+    fn insert_dynamic(&self, w: &WriteToken, sample: (Stamp, u32, &Se2), window: Duration, max: usize) {
+        Store::insert_dynamic(self, w, sample, window, max);
+    }
+
+    fn clear_dynamic(&self, w: &WriteToken) -> bool {
+        Store::clear_dynamic(self, w)
+    }
+
+    fn remove(&self, w: &WriteToken) -> bool {
+        Store::remove(self, w)
+    }
 }

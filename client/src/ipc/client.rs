@@ -1,5 +1,13 @@
-//! [`Client`]: lookups through the daemon, with the same arguments and the same errors as the
-//! in-process [`Buffer`](crate::Buffer), plus transport errors.
+//! [`Client`]: lookups with the same arguments and the same errors as the in-process
+//! [`Buffer`](crate::Buffer), plus transport errors.
+//!
+//! Reads (`lookup`, `lookup_between`, `can_lookup`, `latest_common_time`, `chain`, `frames`)
+//! run in the caller's thread on the daemon's read-only shared-memory [mirror](crate::mirror),
+//! with the buffer's own query code: no message, no wake-up, nothing the daemon's loop can
+//! delay. A killed daemon is noticed within [`LIVENESS_PERIOD`](crate::mirror::LIVENESS_PERIOD)
+//! (those calls then fail with [`ClientError::DaemonUnavailable`]), and a restarted daemon's
+//! new mirror is picked up by the next call. Everything else (inserts, statistics, links,
+//! streams) is a request to the daemon:
 //!
 //! A client connects lazily and reconnects by itself: when the daemon is absent a call fails
 //! with [`ClientError::DaemonUnavailable`] at once; when it dies mid-call the call fails with
@@ -30,6 +38,7 @@ use super::stream::PoseStream;
 use crate::buffer::{LinkInfo, LinkKind};
 use crate::error::LookupError;
 use crate::frame::{self, FrameName};
+use crate::mirror::{MirrorError, MirrorReader, ReadError};
 use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 use crate::wire::{
@@ -106,6 +115,7 @@ impl ClientBuilder {
             id: names::random_id(),
             node,
             connection: RefCell::new(None),
+            mirror: RefCell::new(None),
         };
         Ok(Client { inner: Rc::new(inner) })
     }
@@ -139,6 +149,7 @@ pub(crate) struct Inner {
     id: u64,
     node: Node<ipc::Service>,
     connection: RefCell<Option<Connection>>,
+    mirror: RefCell<Option<MirrorReader>>,
 }
 
 /// A connection to the frametree daemon of one service root.
@@ -207,11 +218,29 @@ impl Client {
     }
 
     /// The pose of `source` in `target` at `at`: `target_from_source`, as
-    /// [`Buffer::lookup`](crate::Buffer::lookup) answers it, computed by the daemon.
+    /// [`Buffer::lookup`](crate::Buffer::lookup) answers it, computed in this process on the
+    /// daemon's mirror.
+    ///
+    /// # Errors
+    /// [`ClientError::Lookup`] with the buffer's error, [`ClientError::DaemonUnavailable`], or
+    /// [`ClientError::Protocol`] (a mirror of another layout version).
+    #[inline]
+    pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, ClientError> {
+        validate_lookup(&[target, source])?;
+        self.on_mirror(|m| m.lookup(target, source, at))
+    }
+
+    /// The same lookup answered by the daemon through a request (a round trip through its
+    /// loop): for comparison with [`Client::lookup`] and for diagnosis.
     ///
     /// # Errors
     /// [`ClientError::Lookup`] with the buffer's error, or a transport error.
-    pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, ClientError> {
+    pub fn lookup_through_daemon(
+        &self,
+        target: &str,
+        source: &str,
+        at: At,
+    ) -> Result<StampedTransform, ClientError> {
         validate_lookup(&[target, source])?;
         let mut req = Request::new(RequestKind::Lookup, self.inner.id);
         (req.target, req.source, req.target_at) = (WireName::new(target), WireName::new(source), at.into());
@@ -231,11 +260,7 @@ impl Client {
         fixed: &str,
     ) -> Result<StampedTransform, ClientError> {
         validate_lookup(&[target, source, fixed])?;
-        let mut req = Request::new(RequestKind::LookupBetween, self.inner.id);
-        (req.target, req.source, req.fixed) =
-            (WireName::new(target), WireName::new(source), WireName::new(fixed));
-        (req.target_at, req.source_at) = (target_at.into(), source_at.into());
-        self.call(req, |reply, records| self.transform_answer(reply, records, target, source))
+        self.on_mirror(|m| m.lookup_between(target, target_at, source, source_at, fixed))
     }
 
     /// Whether the lookup would succeed now.
@@ -243,12 +268,21 @@ impl Client {
     /// # Errors
     /// Only transport errors: a lookup that would fail is `Ok(false)`.
     pub fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, ClientError> {
-        if validate_lookup(&[target, source]).is_err() {
-            return Ok(false);
+        match self.lookup(target, source, at) {
+            Ok(_) => Ok(true),
+            Err(ClientError::Lookup(_)) => Ok(false),
+            Err(e) => Err(e),
         }
-        let mut req = Request::new(RequestKind::CanLookup, self.inner.id);
-        (req.target, req.source, req.target_at) = (WireName::new(target), WireName::new(source), at.into());
-        self.call(req, |reply, _| self.lookup_outcome(reply, "can_lookup").map(|()| reply.value == 1))
+    }
+
+    /// The latest common time of the path between the two frames, as
+    /// [`Buffer::latest_common_time`](crate::Buffer::latest_common_time).
+    ///
+    /// # Errors
+    /// As [`Client::lookup`].
+    pub fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, ClientError> {
+        validate_lookup(&[target, source])?;
+        self.on_mirror(|m| m.latest_common_time(target, source))
     }
 
     /// The frames in the daemon's tree, sorted.
@@ -256,12 +290,7 @@ impl Client {
     /// # Errors
     /// Transport errors.
     pub fn frames(&self) -> Result<Vec<String>, ClientError> {
-        let links = self.links()?;
-        let mut frames: Vec<String> =
-            links.iter().flat_map(|l| [l.info.parent.to_string(), l.info.child.to_string()]).collect();
-        frames.sort();
-        frames.dedup();
-        Ok(frames)
+        self.on_mirror(|m| m.frames())
     }
 
     /// Every link in the daemon's tree with its statistics, sorted by child.
@@ -283,15 +312,7 @@ impl Client {
     /// [`ClientError::Lookup`] with the buffer's error, or a transport error.
     pub fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, ClientError> {
         validate_lookup(&[target, source])?;
-        let mut req = Request::new(RequestKind::Chain, self.inner.id);
-        (req.target, req.source, req.target_at) = (WireName::new(target), WireName::new(source), at.into());
-        self.call(req, |reply, records| {
-            self.lookup_outcome(reply, "chain")?;
-            records
-                .iter()
-                .map(|r| r.link.transform.child.decode().map(str::to_owned).map_err(|e| self.wire_error(e)))
-                .collect()
-        })
+        self.on_mirror(|m| m.chain(target, source, at))
     }
 
     /// The daemon's counters, and each publisher's.
@@ -405,7 +426,44 @@ impl Client {
         }
     }
 
-    // ---- the exchange ----    // ---- the exchange ----
+    // ---- the mirror ----
+
+    /// Runs `read` on the daemon's mirror, opening it first if needed; a mirror whose daemon
+    /// is gone is dropped, and the current one (a restarted daemon's) tried at once.
+    #[inline]
+    fn on_mirror<R>(
+        &self,
+        read: impl Fn(&mut MirrorReader) -> Result<R, ReadError>,
+    ) -> Result<R, ClientError> {
+        let mut slot = self.inner.mirror.borrow_mut();
+        for fresh in [false, true] {
+            if slot.is_none() {
+                let path = self.inner.names.mirror_path();
+                *slot = Some(MirrorReader::open(&path).map_err(|e| self.mirror_error(e))?);
+            }
+            let reader = slot.as_mut().expect("opened above");
+            match read(reader) {
+                Ok(r) => return Ok(r),
+                Err(ReadError::Lookup(e)) => return Err(ClientError::Lookup(e)),
+                Err(ReadError::Unavailable(e)) => {
+                    *slot = None;
+                    if fresh || !e.is_unavailable() {
+                        return Err(self.mirror_error(e));
+                    }
+                }
+            }
+        }
+        unreachable!("the second attempt returns")
+    }
+
+    fn mirror_error(&self, e: MirrorError) -> ClientError {
+        match e.is_unavailable() {
+            true => ClientError::DaemonUnavailable { root: self.root().to_owned() },
+            false => ClientError::protocol(self.root(), e),
+        }
+    }
+
+    // ---- the exchange ----
 
     fn connect(&self) -> Result<Connection, ClientError> {
         let (names, node, root) = (&self.inner.names, &self.inner.node, self.root());

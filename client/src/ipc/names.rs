@@ -142,6 +142,27 @@ impl Names {
         self.name(&format!("stream/{stream_id}"))
     }
 
+    /// The file of the root's shared-memory mirror: on tmpfs (`/dev/shm`, else the temporary
+    /// directory), private to the user, named after the root (made safe for a file name, with
+    /// a hash so that two roots never share one).
+    pub fn mirror_path(&self) -> std::path::PathBuf {
+        let shm = std::path::Path::new("/dev/shm");
+        let dir = if shm.is_dir() { shm.to_owned() } else { std::env::temp_dir() };
+        let safe: String = self
+            .root
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
+            .collect();
+        // FNV-1a: stable across builds and processes.
+        let hash = self
+            .root
+            .bytes()
+            .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
+        // SAFETY: getuid cannot fail.
+        let uid = unsafe { libc::getuid() };
+        dir.join(format!("frametree.{uid}.{safe}.{hash:016x}.mirror"))
+    }
+
     /// `R/stream/<id>/wake`.
     pub fn stream_wake(&self, stream_id: u64) -> ServiceName {
         self.name(&format!("stream/{stream_id}/wake"))
@@ -181,6 +202,9 @@ mod tests {
         assert!(Names::new(&"x".repeat(201)).is_err());
         let names = Names::new("r").unwrap();
         assert_eq!(names.client_wake(255).as_str(), "r/client/00000000000000ff");
+        let (a, b) = (Names::new("a/b").unwrap().mirror_path(), Names::new("a_b").unwrap().mirror_path());
+        assert_ne!(a, b);
+        assert!(a.to_string_lossy().contains(".a_b."));
     }
 
     #[test]

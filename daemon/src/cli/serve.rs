@@ -25,9 +25,13 @@ pub struct ServeArgs {
     /// Microseconds the loop spins for more work before it blocks (0: block at once).
     #[arg(long, default_value_t = 200, value_name = "MICROS")]
     spin_us: u64,
-    /// Most samples kept per link.
-    #[arg(long, default_value_t = 16_384, value_name = "N")]
+    /// Most samples kept per link (each link of the shared-memory mirror holds this many).
+    #[arg(long, default_value_t = crate::mirror::DEFAULT_MAX_SAMPLES, value_name = "N")]
     max_samples: usize,
+    /// Most frames the tree holds (the shared-memory mirror is sized for them; a transform
+    /// naming one more is refused).
+    #[arg(long, default_value_t = crate::mirror::DEFAULT_MAX_FRAMES, value_name = "N")]
+    max_frames: usize,
     /// Clients the services are made for.
     #[arg(long, default_value_t = 128, value_name = "N")]
     max_clients: usize,
@@ -55,6 +59,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     opts.limits.clients = args.max_clients.max(1);
     opts.limits.publishers = args.max_publishers.max(1);
     opts.limits.streams = args.max_streams.max(1);
+    opts.max_frames = args.max_frames.max(1);
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))

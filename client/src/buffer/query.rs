@@ -1,0 +1,226 @@
+//! The queries (lookup, time travel, latest common time, the frame chain, the frame list),
+//! written once over a [`Graph`]: the in-process buffer and the shared-memory mirror answer
+//! them with this same code, so their answers (and errors) agree bit for bit.
+
+use super::cache::{Missing, Newest, Store};
+use super::graph::{AtStamp, End, Graph, MissingAt, NewestStamps, Visits, WalkError, Walked, walk};
+use crate::error::{Extrapolation, LookupError};
+use crate::frame::{self, FrameId, FrameName};
+use crate::se2::Se2;
+use crate::stamped::StampedTransform;
+use crate::time::{At, Stamp};
+
+/// How often a lookup at [`At::Latest`] resolves the latest common time again when a writer
+/// pruned it between resolving and reading.
+const LATEST_RETRIES: u32 = 8;
+
+/// `target_from_source` at `at`, as [`Buffer::lookup`](crate::Buffer::lookup) documents it.
+#[inline]
+pub(crate) fn lookup<G: Graph>(
+    frames: &G,
+    target: &str,
+    source: &str,
+    at: At,
+) -> Result<StampedTransform, LookupError> {
+    let (target_id, source_id) = resolve(frames, target, source)?;
+    let mut attempts = 0;
+    loop {
+        let stamp = resolve_at(frames, target_id, source_id, at)?;
+        match transform_at(frames, target_id, source_id, stamp) {
+            Ok(transform) => {
+                // The interned names: a fixed-size copy, no zeroing.
+                let name = |id: FrameId, given: &str| match id.index() < frames.frame_count() {
+                    true => frames.name(id.0),
+                    false => FrameName::new(given),
+                };
+                let (parent, child) = (name(target_id, target), name(source_id, source));
+                return Ok(StampedTransform { parent, child, stamp, transform });
+            }
+            // The latest common time was pruned between the two walks by a writer racing
+            // ahead: resolve it again.
+            Err(LookupError::Extrapolation { kind: Extrapolation::Past, .. })
+                if at == At::Latest && attempts < LATEST_RETRIES =>
+            {
+                attempts += 1;
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// tf2's time-travel lookup, as [`Buffer::lookup_between`](crate::Buffer::lookup_between).
+pub(crate) fn lookup_between<G: Graph>(
+    frames: &G,
+    target: &str,
+    target_at: At,
+    source: &str,
+    source_at: At,
+    fixed: &str,
+) -> Result<StampedTransform, LookupError> {
+    let fixed_from_source = lookup(frames, fixed, source, source_at)?;
+    let target_from_fixed = lookup(frames, target, fixed, target_at)?;
+    Ok(StampedTransform {
+        parent: target_from_fixed.parent,
+        child: fixed_from_source.child,
+        stamp: target_from_fixed.stamp,
+        transform: target_from_fixed.transform * fixed_from_source.transform,
+    })
+}
+
+/// The latest common time of the path between the two frames.
+pub(crate) fn latest_common_time<G: Graph>(
+    frames: &G,
+    target: &str,
+    source: &str,
+) -> Result<Stamp, LookupError> {
+    let (target_id, source_id) = resolve(frames, target, source)?;
+    resolve_at(frames, target_id, source_id, At::Latest)
+}
+
+/// The frames the lookup passes through, as [`Buffer::chain`](crate::Buffer::chain).
+pub(crate) fn chain<G: Graph>(
+    frames: &G,
+    target: &str,
+    source: &str,
+    at: At,
+) -> Result<Vec<String>, LookupError> {
+    let (target_id, source_id) = resolve(frames, target, source)?;
+    let stamp = resolve_at(frames, target_id, source_id, at)?;
+    if target_id == source_id {
+        return Ok(vec![target.to_owned()]);
+    }
+    let mut visits = Visits { inner: AtStamp { stamp }, source: vec![source_id], target: vec![target_id] };
+    let walked = walk(frames, &mut visits, target_id, source_id)
+        .map_err(|e| walk_error(frames, e, target_id, source_id, stamp))?;
+    let name = |id: &FrameId| frames.name(id.0).to_string();
+    let up = visits.source[..=walked.source_steps].iter().map(name);
+    let down_len = visits.target.iter().position(|f| *f == walked.ancestor).unwrap_or(visits.target.len());
+    let down = visits.target[..down_len].iter().rev().map(name);
+    Ok(up.chain(down).collect())
+}
+
+/// The frames in the tree now (those with a link, or the parent of one), sorted.
+pub(crate) fn frames<G: Graph>(frames: &G) -> Vec<String> {
+    let mut in_tree = std::collections::BTreeSet::new();
+    for id in 0..frames.frame_count() as u32 {
+        if let Some(parent) = frames.link(FrameId(id)).and_then(|l| l.newest().parent()) {
+            in_tree.insert(id);
+            in_tree.insert(parent);
+        }
+    }
+    let mut names: Vec<String> = in_tree.into_iter().map(|id| frames.name(id).to_string()).collect();
+    names.sort();
+    names
+}
+
+/// Validates and interns the two frames of a query.
+fn resolve<G: Graph>(frames: &G, target: &str, source: &str) -> Result<(FrameId, FrameId), LookupError> {
+    for frame in [target, source] {
+        frame::validate(frame)
+            .map_err(|reason| LookupError::InvalidFrame { frame: frame.to_owned(), reason })?;
+    }
+    let id =
+        |frame: &str| frames.id(frame).ok_or_else(|| LookupError::UnknownFrame { frame: frame.to_owned() });
+    if target == source {
+        // Identity, even for a frame never seen: give it no id but the other's.
+        let id = frames.id(target).unwrap_or(FrameId(u32::MAX));
+        return Ok((id, id));
+    }
+    Ok((id(target)?, id(source)?))
+}
+
+/// The stamp a query at `at` uses.
+fn resolve_at<G: Graph>(frames: &G, target: FrameId, source: FrameId, at: At) -> Result<Stamp, LookupError> {
+    match at {
+        At::Stamp(stamp) => Ok(stamp),
+        At::Latest if target == source => Ok(match frames.link(source).map(|l| l.newest()) {
+            Some(Newest::Dynamic { stamp, .. }) => stamp,
+            _ => Stamp::ZERO,
+        }),
+        At::Latest => {
+            let walked = walk_newest(frames, target, source)?;
+            let lct = walked.source_acc.min(walked.target_acc);
+            Ok(if lct == Stamp::MAX { Stamp::ZERO } else { lct })
+        }
+    }
+}
+
+/// The walk over the newest parents.
+fn walk_newest<G: Graph>(frames: &G, target: FrameId, source: FrameId) -> Result<Walked<Stamp>, LookupError> {
+    walk(frames, &mut NewestStamps, target, source).map_err(|e| match e {
+        WalkError::NotConnected { source_root, target_root } => {
+            not_connected(frames, target, source, target_root, source_root)
+        }
+        WalkError::Loop { frame } => {
+            LookupError::Loop { frame: frames.name(frame.0).to_string(), at: Stamp::MAX }
+        }
+        WalkError::Step(never) => match never {},
+    })
+}
+
+/// `target_from_source` at `stamp`.
+#[inline]
+fn transform_at<G: Graph>(
+    frames: &G,
+    target: FrameId,
+    source: FrameId,
+    stamp: Stamp,
+) -> Result<Se2, LookupError> {
+    let walked = walk(frames, &mut AtStamp { stamp }, target, source)
+        .map_err(|e| walk_error(frames, e, target, source, stamp))?;
+    Ok(match walked.end {
+        End::Identity => Se2::identity(),
+        End::TargetIsAncestor => walked.source_acc,
+        End::SourceIsAncestor => walked.target_acc.inverse(),
+        End::Full => walked.target_acc.inv_mul(&walked.source_acc),
+    })
+}
+
+/// Turns a failed walk at `stamp` into the error the user sees. A link without data is
+/// reported only if the frames are connected now: disconnected trees are `NotConnected`
+/// whatever the stamps.
+#[cold]
+fn walk_error<G: Graph>(
+    frames: &G,
+    error: WalkError<MissingAt>,
+    target: FrameId,
+    source: FrameId,
+    stamp: Stamp,
+) -> LookupError {
+    match error {
+        WalkError::NotConnected { source_root, target_root } => match walk_newest(frames, target, source) {
+            // Connected now, but not at `stamp` (a re-parent in between).
+            Ok(_) => not_connected(frames, target, source, target_root, source_root),
+            Err(e) => e,
+        },
+        WalkError::Loop { frame } => LookupError::Loop { frame: frames.name(frame.0).to_string(), at: stamp },
+        WalkError::Step(MissingAt { child, missing: Missing { kind, oldest, newest, parent } }) => {
+            match walk_newest(frames, target, source) {
+                Err(e) => e,
+                Ok(_) => LookupError::Extrapolation {
+                    child: frames.name(child.0).to_string(),
+                    parent: frames.name(parent).to_string(),
+                    kind,
+                    requested: stamp,
+                    oldest,
+                    newest,
+                },
+            }
+        }
+    }
+}
+
+fn not_connected<G: Graph>(
+    frames: &G,
+    target: FrameId,
+    source: FrameId,
+    target_root: FrameId,
+    source_root: FrameId,
+) -> LookupError {
+    LookupError::NotConnected {
+        target: frames.name(target.0).to_string(),
+        source: frames.name(source.0).to_string(),
+        target_root: frames.name(target_root.0).to_string(),
+        source_root: frames.name(source_root.0).to_string(),
+    }
+}

@@ -1,0 +1,201 @@
+//! [`MirrorWriter`]: the daemon's side of the mirror. It creates the file (under a temporary
+//! name, locked, sized with `posix_fallocate` so that a full tmpfs is an error now rather than
+//! a SIGBUS later, initialised, then renamed into place so that a reader never sees it half
+//! made), holds an exclusive lock on it for its whole life (a reader that can take a shared
+//! lock knows the daemon is gone), and on drop marks it stopped and unlinks it.
+
+use std::fs::{File, OpenOptions};
+use std::os::fd::AsRawFd;
+use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+
+use super::MirrorError;
+use super::layout::{LAYOUT_VERSION, Layout, MAGIC, Region, STATE_SERVING, STATE_STOPPED};
+use crate::buffer::cache::FixedLink;
+use crate::buffer::{Buffer, BufferConfig, Sink};
+use crate::frame::FrameId;
+
+/// How large a mirror is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Capacity {
+    /// The most frames the tree may hold.
+    pub frames: usize,
+    /// The most samples one link holds (rounded up to a power of two in the region; the
+    /// buffer keeps exactly this many).
+    pub samples_per_link: usize,
+}
+
+impl Default for Capacity {
+    /// 1,024 frames of 2,048 samples (10 s at 200 Hz): 118 MiB of tmpfs.
+    fn default() -> Capacity {
+        Capacity { frames: 1024, samples_per_link: 2048 }
+    }
+}
+
+impl Capacity {
+    /// The bytes a mirror of this capacity takes.
+    pub fn bytes(&self) -> Option<usize> {
+        Layout::new(self.frames, self.samples_per_link.max(1).checked_next_power_of_two()?)
+            .map(|l| l.total_len)
+    }
+}
+
+/// The writable mirror of one daemon. Hand it to [`MirrorWriter::into_buffer`].
+pub struct MirrorWriter {
+    region: Region,
+    samples_per_link: usize,
+    path: PathBuf,
+    file: File,
+}
+
+impl std::fmt::Debug for MirrorWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MirrorWriter")
+            .field("path", &self.path)
+            .field("layout", self.region.layout())
+            .finish()
+    }
+}
+
+impl MirrorWriter {
+    /// Creates the mirror at `path`, replacing whatever file is there (the caller is the one
+    /// daemon of its root, so a file there is a dead predecessor's).
+    ///
+    /// # Errors
+    /// [`MirrorError`]: a capacity that does not fit, no room on the file system, or I/O.
+    pub fn create(path: &Path, capacity: Capacity) -> Result<MirrorWriter, MirrorError> {
+        let bad =
+            || MirrorError::Capacity { frames: capacity.frames, samples_per_link: capacity.samples_per_link };
+        if capacity.samples_per_link == 0 {
+            return Err(bad());
+        }
+        let ring = capacity.samples_per_link.checked_next_power_of_two().ok_or_else(bad)?;
+        let layout = Layout::new(capacity.frames, ring).ok_or_else(bad)?;
+        let io = |what: &'static str| {
+            let path = path.to_owned();
+            move |e: std::io::Error| MirrorError::Io { path: path.clone(), what, detail: e.to_string() }
+        };
+
+        let temporary = path.with_extension(format!("new.{}", std::process::id()));
+        let _ = std::fs::remove_file(&temporary);
+        let file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .open(&temporary)
+            .map_err(io("cannot create"))?;
+        let made = (|| {
+            file.lock().map_err(io("cannot lock"))?;
+            // SAFETY: a valid descriptor of a file opened for writing.
+            let err = unsafe { libc::posix_fallocate(file.as_raw_fd(), 0, layout.total_len as libc::off_t) };
+            if err != 0 {
+                return Err(match err {
+                    libc::ENOSPC => MirrorError::NoRoom { path: path.to_owned(), bytes: layout.total_len },
+                    e => io("cannot size")(std::io::Error::from_raw_os_error(e)),
+                });
+            }
+            // SAFETY: a fresh shared mapping of the whole (now allocated) file.
+            let ptr = unsafe {
+                libc::mmap(
+                    std::ptr::null_mut(),
+                    layout.total_len,
+                    libc::PROT_READ | libc::PROT_WRITE,
+                    libc::MAP_SHARED,
+                    file.as_raw_fd(),
+                    0,
+                )
+            };
+            if ptr == libc::MAP_FAILED {
+                return Err(io("cannot map")(std::io::Error::last_os_error()));
+            }
+            // SAFETY: mapped above with this length; the region unmaps it.
+            let region = unsafe { Region::new(ptr.cast(), layout) };
+            let h = region.header();
+            for (cell, v) in [
+                (&h.magic, MAGIC),
+                (&h.version, LAYOUT_VERSION),
+                (&h.max_frames, layout.max_frames as u64),
+                (&h.ring_capacity, layout.ring_capacity as u64),
+                (&h.generation, crate::ipc::names::random_id()),
+                (&h.pid, u64::from(std::process::id())),
+                (&h.total_len, layout.total_len as u64),
+                (&h.frames, 0),
+                (&h.changes, 0),
+            ] {
+                cell.store(v, Ordering::Relaxed);
+            }
+            h.state.store(STATE_SERVING, Ordering::Release);
+            std::fs::rename(&temporary, path).map_err(io("cannot move into place"))?;
+            Ok(region)
+        })();
+        match made {
+            Ok(region) => Ok(MirrorWriter {
+                region,
+                samples_per_link: capacity.samples_per_link,
+                path: path.to_owned(),
+                file,
+            }),
+            Err(e) => {
+                let _ = std::fs::remove_file(&temporary);
+                Err(e)
+            }
+        }
+    }
+
+    /// Where it lives.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The bytes it maps.
+    pub fn bytes(&self) -> usize {
+        self.region.layout().total_len
+    }
+
+    /// A buffer that writes through to this mirror: every accepted change lands in both, under
+    /// the buffer's writer lock. Its count bound becomes the mirror's samples per link, and a
+    /// frame past the mirror's capacity is refused ([`InsertError::TooManyFrames`](crate::InsertError::TooManyFrames)).
+    pub fn into_buffer(self, config: BufferConfig) -> Buffer {
+        Buffer::with_sink(config, Box::new(self))
+    }
+}
+
+impl Sink for MirrorWriter {
+    fn max_frames(&self) -> usize {
+        self.region.layout().max_frames
+    }
+
+    fn max_samples(&self) -> usize {
+        self.samples_per_link
+    }
+
+    fn add_frame(&self, id: FrameId, name: &str) {
+        self.region.write_name(id.index(), name);
+        self.region.header().frames.store(id.index() as u64 + 1, Ordering::Release);
+    }
+
+    fn link(&self, id: FrameId) -> FixedLink<'_> {
+        self.region.link(id.index(), None)
+    }
+
+    fn changed(&self) {
+        let changes = &self.region.header().changes;
+        changes.store(changes.load(Ordering::Relaxed) + 1, Ordering::Release);
+    }
+}
+
+impl Drop for MirrorWriter {
+    fn drop(&mut self) {
+        self.region.header().state.store(STATE_STOPPED, Ordering::Release);
+        // Unlink only our own file: never a successor's that replaced it.
+        let ours = match (std::fs::metadata(&self.path), self.file.metadata()) {
+            (Ok(there), Ok(mine)) => there.ino() == mine.ino() && there.dev() == mine.dev(),
+            _ => false,
+        };
+        if ours {
+            let _ = std::fs::remove_file(&self.path);
+        }
+    }
+}

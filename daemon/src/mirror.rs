@@ -1,0 +1,40 @@
+//! The daemon's shared-memory mirror: made once the daemon is the one server of its root
+//! (so a file already at the root's mirror path is a dead predecessor's, and is replaced), and
+//! handed to the daemon's [`Buffer`], which writes every accepted change through to it. The
+//! mirror is marked stopped and removed when the buffer (with the server) is dropped.
+
+use frametree::ipc::names::Names;
+use frametree::mirror::{Capacity, MirrorError, MirrorWriter};
+use frametree::{Buffer, BufferConfig};
+use tracing::info;
+
+/// The default `--max-frames`.
+pub const DEFAULT_MAX_FRAMES: usize = 1024;
+
+/// The default `--max-samples` of the daemon (each link's ring in the mirror is this large).
+pub const DEFAULT_MAX_SAMPLES: usize = 2048;
+
+/// The daemon's buffer, mirrored at the root's mirror path, holding at most `max_frames`
+/// frames and `config.max_samples_per_link` samples per link.
+///
+/// # Errors
+/// [`MirrorError`]: capacities that make no mirror, no room in shared memory, or I/O.
+pub fn mirrored_buffer(
+    names: &Names,
+    config: BufferConfig,
+    max_frames: usize,
+) -> Result<Buffer, MirrorError> {
+    let path = names.mirror_path();
+    let replaced = path.exists();
+    let capacity = Capacity { frames: max_frames, samples_per_link: config.max_samples_per_link };
+    let writer = MirrorWriter::create(&path, capacity)?;
+    info!(
+        path = %path.display(),
+        bytes = writer.bytes(),
+        max_frames,
+        max_samples = config.max_samples_per_link,
+        replaced_leftover = replaced,
+        "mirror created"
+    );
+    Ok(writer.into_buffer(config))
+}
