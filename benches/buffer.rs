@@ -137,6 +137,38 @@ fn check_window_transforms(registry: &transforms::Registry, next: usize) {
     assert!(registry.get_transform(&parent, &child, tf_time(oldest - STEP_NS / 2)).is_err(), "and prunes");
 }
 
+/// Adding frames: 100,000 new frames (each a new child under one of the frames already there,
+/// as a static link) onto a tree of 7,500, while nothing else runs. Issue 9's goal: ≤ 2 s.
+fn new_frames(c: &mut Criterion) {
+    const EXISTING: usize = 7_500;
+    const NEW: usize = 100_000;
+    let names: Vec<String> = (0..EXISTING + NEW).map(|i| format!("n{i}")).collect();
+    let mut group = c.benchmark_group("new_frames");
+    group.sample_size(10);
+    group.bench_function("100k onto 7.5k", |b| {
+        b.iter_batched(
+            || {
+                let buffer = frametree::Buffer::new();
+                for i in 1..EXISTING {
+                    let t = StampedTransform::new(&names[i / 2], &names[i], Stamp::ZERO, Se2::identity());
+                    buffer.insert_static(t).unwrap();
+                }
+                buffer
+            },
+            |buffer| {
+                for i in EXISTING..EXISTING + NEW {
+                    let t =
+                        StampedTransform::new(&names[i % EXISTING], &names[i], Stamp::ZERO, Se2::identity());
+                    buffer.insert_static(black_box(t)).unwrap();
+                }
+                buffer
+            },
+            criterion::BatchSize::PerIteration,
+        );
+    });
+    group.finish();
+}
+
 fn config() -> Criterion {
     Criterion::default()
         .measurement_time(Duration::from_secs(2))
@@ -147,6 +179,6 @@ fn config() -> Criterion {
 criterion_group! {
     name = benches;
     config = config();
-    targets = lookup, insert
+    targets = lookup, insert, new_frames
 }
 criterion_main!(benches);

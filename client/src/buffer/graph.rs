@@ -8,11 +8,11 @@
 //! stamp (lookup), the newest stamps (latest common time), or visited frames (the chain).
 
 use std::cell::Cell;
-use std::sync::Arc;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering};
+use std::sync::{Arc, OnceLock};
 
 use crossbeam_epoch::{Atomic, Guard};
-use rustc_hash::FxHashMap;
+use rustc_hash::FxHasher;
 use smallvec::SmallVec;
 
 use super::cache::{HeapLink, Link, Missing, Newest, Store};
@@ -20,43 +20,113 @@ use crate::frame::{FrameId, FrameName};
 use crate::se2::Se2;
 use crate::time::Stamp;
 
-/// The interned frames and their links. Immutable once published: adding a frame publishes a
-/// new table (links are shared between tables, so their history is not copied).
-#[derive(Clone, Default)]
+/// The interned frames and their links: append-only, so adding a frame costs O(1) (amortised).
+///
+/// A table has room for `entries.len()` frames. The writer (one at a time, under the buffer's
+/// lock) fills entry `len`, indexes it, then publishes `len + 1` (`Release`); readers see only
+/// entries below the `len` they loaded (`Acquire`) and find names through the index, whose
+/// slots are set after their entry. When full, a table twice as large is built sharing the
+/// entries (`Arc`), published in its place, and the old one freed once no reader holds it:
+/// the copying is amortised to O(1) per frame.
 pub(crate) struct Table {
-    ids: FxHashMap<Box<str>, FrameId>,
-    names: Vec<FrameName>,
-    links: Vec<Arc<Link>>,
+    entries: Box<[OnceLock<Arc<Entry>>]>,
+    /// Open addressing: `id + 1` of a frame, or 0 for an empty slot; twice as many slots as
+    /// entries, so probes stay short.
+    index: Box<[AtomicU32]>,
+    len: AtomicUsize,
+}
+
+/// One frame: its name and its link.
+struct Entry {
+    name: FrameName,
+    link: Link,
+}
+
+impl Default for Table {
+    fn default() -> Table {
+        Table::with_capacity(16)
+    }
+}
+
+fn hash(name: &str) -> usize {
+    use std::hash::{BuildHasher, BuildHasherDefault};
+    BuildHasherDefault::<FxHasher>::default().hash_one(name) as usize
 }
 
 impl Table {
+    fn with_capacity(cap: usize) -> Table {
+        Table {
+            entries: (0..cap).map(|_| OnceLock::new()).collect(),
+            index: (0..cap * 2).map(|_| AtomicU32::new(0)).collect(),
+            len: AtomicUsize::new(0),
+        }
+    }
+
     pub(crate) fn id(&self, name: &str) -> Option<FrameId> {
-        self.ids.get(name).copied()
+        let mask = self.index.len() - 1;
+        let mut slot = hash(name) & mask;
+        loop {
+            match self.index[slot].load(Ordering::Acquire) {
+                0 => return None,
+                v => {
+                    let entry = self.entries[(v - 1) as usize].get()?;
+                    if entry.name.as_str() == name {
+                        return Some(FrameId(v - 1));
+                    }
+                }
+            }
+            slot = (slot + 1) & mask;
+        }
     }
 
     pub(crate) fn len(&self) -> usize {
-        self.names.len()
+        self.len.load(Ordering::Acquire)
+    }
+
+    fn entry(&self, id: u32) -> Option<&Entry> {
+        self.entries.get(id as usize).and_then(|e| e.get()).map(|e| &**e)
     }
 
     pub(crate) fn iter(&self) -> impl Iterator<Item = (FrameId, &FrameName, &Link)> {
-        self.names.iter().zip(&self.links).enumerate().map(|(i, (n, l))| (FrameId(i as u32), n, &**l))
+        (0..self.len() as u32).filter_map(|i| self.entry(i).map(|e| (FrameId(i), &e.name, &e.link)))
     }
 
-    /// A copy of this table with `name` added (which must not be in it yet).
-    pub(crate) fn with_frame(&self, name: &str) -> (Table, FrameId) {
-        let mut table = self.clone();
-        let id = FrameId(table.names.len() as u32);
-        table.ids.insert(name.into(), id);
-        table.names.push(FrameName::new(name));
-        table.links.push(Arc::new(Link::default()));
-        (table, id)
+    /// Adds `name` (which must not be in it yet; writer only): its id, and the larger table
+    /// to publish in this one's place when this one was full.
+    pub(crate) fn add(&self, name: &str) -> (Option<Table>, FrameId) {
+        let len = self.len.load(Ordering::Relaxed);
+        let entry = Arc::new(Entry { name: FrameName::new(name), link: Link::default() });
+        if len < self.entries.len() {
+            self.place(len, entry);
+            self.len.store(len + 1, Ordering::Release);
+            return (None, FrameId(len as u32));
+        }
+        let grown = Table::with_capacity(self.entries.len() * 2);
+        for i in 0..len {
+            let e = self.entries[i].get().expect("entries below len are filled");
+            grown.place(i, Arc::clone(e));
+        }
+        grown.place(len, entry);
+        grown.len.store(len + 1, Ordering::Relaxed);
+        (Some(grown), FrameId(len as u32))
+    }
+
+    /// Fills entry `id` and indexes it (writer only; `id` is not published yet).
+    fn place(&self, id: usize, entry: Arc<Entry>) {
+        let mask = self.index.len() - 1;
+        let mut slot = hash(&entry.name) & mask;
+        let _ = self.entries[id].set(entry);
+        while self.index[slot].load(Ordering::Relaxed) != 0 {
+            slot = (slot + 1) & mask;
+        }
+        self.index[slot].store(id as u32 + 1, Ordering::Release);
     }
 }
 
 /// The frame table as one reader sees it: the table it loaded, moved on to the current one when
-/// a link names a frame added since. Tables only grow (ids never change), and a writer
-/// publishes the table holding a new frame before any link names it, so the current table
-/// always covers every id a reader can have read from a link.
+/// a link names a frame it does not hold. Tables only grow (ids never change), and a writer
+/// publishes a new frame (in place, or in a larger table) before any link names it, so the
+/// current table always covers every id a reader can have read from a link.
 pub(crate) struct Frames<'g> {
     current: &'g Atomic<Table>,
     guard: &'g Guard,
@@ -78,24 +148,26 @@ impl<'g> Frames<'g> {
         self.table.get().id(name)
     }
 
-    fn covering(&self, id: u32) -> &'g Table {
+    /// The entry of `id`: in the table this view holds, or else in the one published now.
+    #[inline]
+    fn entry(&self, id: u32) -> Option<&'g Entry> {
         let table = self.table.get();
-        if (id as usize) < table.len() {
-            return table;
+        if let Some(entry) = table.entry(id) {
+            return Some(entry);
         }
         let fresh = load(self.current, self.guard);
         self.table.set(fresh);
-        fresh
+        fresh.entry(id)
     }
 
-    /// The link whose child is `id`.
+    /// The link whose child is `id` (an id from this tree).
     #[inline]
     pub(crate) fn link(&self, id: FrameId) -> HeapLink<'g> {
-        self.covering(id.0).links[id.index()].at(self.guard)
+        self.entry(id.0).expect("ids come from this tree").link.at(self.guard)
     }
 
     pub(crate) fn name_ref(&self, id: u32) -> &'g FrameName {
-        &self.covering(id).names[id as usize]
+        &self.entry(id).expect("ids come from this tree").name
     }
 }
 
@@ -143,7 +215,7 @@ impl<'g> Graph for Frames<'g> {
     #[inline]
     fn link(&self, id: FrameId) -> Option<HeapLink<'g>> {
         // Ids from links are always covered; an identity query may carry no id at all.
-        self.covering(id.0).links.get(id.index()).map(|l| l.at(self.guard))
+        self.entry(id.0).map(|e| e.link.at(self.guard))
     }
 }
 

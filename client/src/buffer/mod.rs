@@ -271,18 +271,21 @@ impl Buffer {
         result
     }
 
-    /// The id of `name`, adding it to the table (and publishing a new table) if it is new.
+    /// The id of `name`, adding it to the table (in place, or in a larger table) if it is new.
     fn intern(&self, w: &WriteToken, name: &str, known: Option<FrameId>) -> FrameId {
         if let Some(id) = known {
             return id;
         }
-        let (next, id) = graph::load(&self.table, w.guard()).with_frame(name);
         if let Some(sink) = &self.sink {
             // Named in the mirror before any link there can name it.
+            let id = FrameId(graph::load(&self.table, w.guard()).len() as u32);
             sink.add_frame(id, name);
         }
-        let old = self.table.swap(Owned::new(next), Ordering::AcqRel, w.guard());
-        cache::retire(old);
+        let (grown, id) = graph::load(&self.table, w.guard()).add(name);
+        if let Some(next) = grown {
+            let old = self.table.swap(Owned::new(next), Ordering::AcqRel, w.guard());
+            cache::retire(old);
+        }
         id
     }
 

@@ -3,7 +3,9 @@
 //! ```text
 //! 0                 Header (atomics; 4 KiB reserved)
 //! names_offset      max_frames × NameCell (64 bytes: length, then up to 63 bytes of UTF-8)
-//! links_offset      max_frames × link (LinkCells, then ring_capacity × Slot), 64-byte stride
+//! cells_offset      max_frames × LinkCells, 128-byte stride (the cells of a path's links
+//!                   sit on few pages: a lookup after a pause takes few TLB misses)
+//! rings_offset      max_frames × ring (ring_capacity × Slot), 64-byte aligned stride
 //! ```
 //! Capacities are fixed when the daemon creates it; the frame count grows (a name is written,
 //! then the count is published with `Release`). Everything here is pure arithmetic over a
@@ -29,7 +31,10 @@ pub const STATE_STOPPED: u64 = 2;
 
 const HEADER_BYTES: usize = 4096;
 const NAME_BYTES: usize = MAX_FRAME_LEN + 1;
-const LINK_ALIGN: usize = 64;
+const CELLS_STRIDE: usize = 128;
+const RING_ALIGN: usize = 64;
+
+const _: () = assert!(size_of::<LinkCells>() <= CELLS_STRIDE);
 
 /// The fixed header.
 #[repr(C)]
@@ -57,8 +62,9 @@ pub(crate) struct Layout {
     pub(crate) max_frames: usize,
     pub(crate) ring_capacity: usize,
     pub(crate) names_offset: usize,
-    pub(crate) links_offset: usize,
-    pub(crate) link_stride: usize,
+    pub(crate) cells_offset: usize,
+    pub(crate) rings_offset: usize,
+    pub(crate) ring_stride: usize,
     pub(crate) total_len: usize,
 }
 
@@ -70,16 +76,17 @@ impl Layout {
             return None;
         }
         let names_offset = HEADER_BYTES;
-        let links_offset = round_up(names_offset.checked_add(max_frames.checked_mul(NAME_BYTES)?)?, 4096);
-        let link_bytes = size_of::<LinkCells>().checked_add(ring_capacity.checked_mul(size_of::<Slot>())?)?;
-        let link_stride = round_up(link_bytes, LINK_ALIGN);
-        let total_len = links_offset.checked_add(max_frames.checked_mul(link_stride)?)?;
+        let cells_offset = round_up(names_offset.checked_add(max_frames.checked_mul(NAME_BYTES)?)?, 4096);
+        let rings_offset = round_up(cells_offset.checked_add(max_frames.checked_mul(CELLS_STRIDE)?)?, 4096);
+        let ring_stride = round_up(ring_capacity.checked_mul(size_of::<Slot>())?, RING_ALIGN);
+        let total_len = rings_offset.checked_add(max_frames.checked_mul(ring_stride)?)?;
         (total_len <= isize::MAX as usize / 2).then_some(Layout {
             max_frames,
             ring_capacity,
             names_offset,
-            links_offset,
-            link_stride,
+            cells_offset,
+            rings_offset,
+            ring_stride,
             total_len,
         })
     }
@@ -132,14 +139,13 @@ impl Region {
     #[inline(always)]
     pub(crate) fn link<'a>(&'a self, id: usize, stalled: Option<&'a AtomicBool>) -> FixedLink<'a> {
         debug_assert!(id < self.layout.max_frames);
-        let offset = self.layout.links_offset + id * self.layout.link_stride;
+        let cells = self.layout.cells_offset + id * CELLS_STRIDE;
+        let ring = self.layout.rings_offset + id * self.layout.ring_stride;
         // SAFETY: in bounds (id < max_frames), 64-byte aligned, and made only of atomics.
         unsafe {
-            let cells = &*(self.ptr.add(offset) as *const LinkCells);
-            let slots = std::slice::from_raw_parts(
-                self.ptr.add(offset + size_of::<LinkCells>()) as *const Slot,
-                self.layout.ring_capacity,
-            );
+            let cells = &*(self.ptr.add(cells) as *const LinkCells);
+            let slots =
+                std::slice::from_raw_parts(self.ptr.add(ring) as *const Slot, self.layout.ring_capacity);
             FixedLink::new(cells, slots, stalled)
         }
     }
@@ -198,10 +204,11 @@ mod tests {
     fn layouts_are_aligned_and_bounded() {
         let l = Layout::new(256, 4096).unwrap();
         assert_eq!(l.names_offset, 4096);
-        assert_eq!(l.links_offset % 4096, 0);
-        assert_eq!(l.link_stride % 64, 0);
-        assert!(l.link_stride >= size_of::<LinkCells>() + 4096 * size_of::<Slot>());
-        assert_eq!(l.total_len, l.links_offset + 256 * l.link_stride);
+        assert_eq!((l.cells_offset % 4096, l.rings_offset % 4096), (0, 0));
+        assert!(l.cells_offset >= l.names_offset + 256 * 64);
+        assert!(l.rings_offset >= l.cells_offset + 256 * CELLS_STRIDE);
+        assert_eq!(l.ring_stride, 4096 * size_of::<Slot>());
+        assert_eq!(l.total_len, l.rings_offset + 256 * l.ring_stride);
         assert!(Layout::new(0, 4).is_none());
         assert!(Layout::new(4, 3).is_none());
         assert!(Layout::new(usize::MAX / 8, 1 << 20).is_none());

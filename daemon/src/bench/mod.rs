@@ -12,9 +12,12 @@
 //!   checked by the daemon), the daemon's CPU, and its CPU when idle.
 //! - `fanout`: 1, 4 and 16 concurrent clients looking up: total lookups per second and p99.
 //! - `inprocess`: the `Buffer` against the `transforms` crate, for reference.
+//! - `sporadic` and `readers`: lookups now and then through every path, and ingest under 16
+//!   reader processes (see [`sporadic`]).
 
 pub mod peers;
 mod scenarios;
+pub mod sporadic;
 
 use std::time::Duration;
 
@@ -181,6 +184,7 @@ impl Report {
                 });
             }
         }
+        sporadic::judge(self, &mut goals);
         self.goals = goals;
     }
 

@@ -19,23 +19,23 @@ use super::peers::{self, UdsClient, chain_at};
 use super::{Latency, Options, Report, Throughput};
 use crate::child::ChildProcess;
 
-const SAMPLES: usize = 100;
+pub(super) const SAMPLES: usize = 100;
 
-fn histogram() -> Histogram<u64> {
+pub(super) fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds")
 }
 
 /// A stamp between two stored samples, varying over the history.
-fn query_stamp(i: u64) -> Stamp {
+pub(super) fn query_stamp(i: u64) -> Stamp {
     Stamp::from_nanos(5_000_000 + (i % (SAMPLES as u64 - 2)) as i64 * 10_000_000)
 }
 
-fn frame(i: usize) -> String {
+pub(super) fn frame(i: usize) -> String {
     format!("f{i}")
 }
 
 /// Times `op` back to back for `duration` (after 10 % of it as warm-up).
-fn measure(
+pub(super) fn measure(
     duration: Duration,
     mut op: impl FnMut(u64) -> anyhow::Result<()>,
 ) -> anyhow::Result<(Histogram<u64>, Duration)> {
@@ -57,13 +57,13 @@ fn measure(
 }
 
 /// A daemon child on a private root.
-struct Daemon {
-    root: String,
+pub(super) struct Daemon {
+    pub(super) root: String,
     process: ChildProcess,
 }
 
 impl Daemon {
-    fn start(name: &str, extra: &[&str]) -> anyhow::Result<Daemon> {
+    pub(super) fn start(name: &str, extra: &[&str]) -> anyhow::Result<Daemon> {
         let root = format!("frametree-bench-{}-{name}", std::process::id());
         let mut args = vec!["serve", "-q", "--service", root.as_str()];
         args.extend_from_slice(extra);
@@ -83,14 +83,14 @@ impl Daemon {
         Ok(())
     }
 
-    fn client(&self, spin: Duration) -> anyhow::Result<Client> {
+    pub(super) fn client(&self, spin: Duration) -> anyhow::Result<Client> {
         let client = ClientBuilder::new().service(&self.root).spin(spin).build()?;
         client.hello()?;
         Ok(client)
     }
 
     /// Publishes the benchmark chain and waits until it is stored.
-    fn fill(&self, depth: usize) -> anyhow::Result<()> {
+    pub(super) fn fill(&self, depth: usize) -> anyhow::Result<()> {
         let mut p = PublisherBuilder::new().service(&self.root).build()?;
         for k in 0..SAMPLES as i64 {
             p.send_batch(&chain_at(depth, k))?;
@@ -204,16 +204,22 @@ fn lookups(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
     let spin = Daemon::start("spin", &[])?;
     spin.fill(depth)?;
     let client = spin.client(frametree::ipc::DEFAULT_SPIN)?;
+    let (h, t) = measure(opts.duration, |i| {
+        Ok(client.lookup_through_daemon("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?)
+    })?;
+    report.latencies.push(Latency::of("lookup, frametree, spin", &h, t));
+    step("lookup: frametree mirror");
     let (h, t) =
         measure(opts.duration, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?;
-    report.latencies.push(Latency::of("lookup, frametree, spin", &h, t));
+    report.latencies.push(Latency::of("lookup, frametree mirror", &h, t));
 
     step("lookup: frametree, blocking");
     let block = Daemon::start("block", &["--spin-us", "0"])?;
     block.fill(depth)?;
     let client = block.client(Duration::ZERO)?;
-    let (h, t) =
-        measure(opts.duration, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?;
+    let (h, t) = measure(opts.duration, |i| {
+        Ok(client.lookup_through_daemon("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?)
+    })?;
     report.latencies.push(Latency::of("lookup, frametree, blocking", &h, t));
     drop(block);
 
@@ -339,58 +345,12 @@ fn raw_pubsub(duration: Duration) -> anyhow::Result<(Histogram<u64>, Duration)> 
 
 fn ingest(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
     let daemon = Daemon::start("ingest", &[])?;
-    let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
     for publishers in [1usize, 4] {
         step(&format!("ingest: {publishers} publisher(s)"));
-        let (before, _) = client.stats()?;
-        let cpu_before = daemon.process.cpu_time().unwrap_or_default();
-        let sent = Arc::new(AtomicU64::new(0));
-        let start = Instant::now();
-        let threads: Vec<_> = (0..publishers)
-            .map(|p| {
-                let (root, sent, duration) = (daemon.root.clone(), Arc::clone(&sent), opts.duration);
-                std::thread::spawn(move || -> anyhow::Result<()> {
-                    let mut publisher =
-                        PublisherBuilder::new().service(&root).timeout(Duration::from_secs(5)).build()?;
-                    let children: Vec<String> =
-                        (0..8).map(|c| format!("ingest_{publishers}_{p}_{c}")).collect();
-                    let mut k = 0i64;
-                    let started = Instant::now();
-                    while started.elapsed() < duration {
-                        let batch: Vec<StampedTransform> = (0..256)
-                            .map(|i| {
-                                k += 1;
-                                StampedTransform::new(
-                                    "world",
-                                    &children[i % 8],
-                                    Stamp::from_nanos(k * 1000),
-                                    Se2::new(k as f64, 0.0, 0.0),
-                                )
-                            })
-                            .collect();
-                        publisher.send_batch(&batch)?;
-                        sent.fetch_add(batch.len() as u64, Ordering::Relaxed);
-                    }
-                    publisher.flush()?;
-                    Ok(())
-                })
-            })
-            .collect();
-        for t in threads {
-            t.join().map_err(|_| anyhow::anyhow!("a publisher panicked"))??;
-        }
-        let elapsed = start.elapsed();
-        let (after, _) = client.stats()?;
-        let cpu = daemon.process.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
-        let sent = sent.load(Ordering::Relaxed);
-        let received = after.updates - before.updates;
-        let lost =
-            sent.saturating_sub(received) + (after.gaps - before.gaps) + (after.refused - before.refused);
+        let measured = publish_for(&daemon, publishers, opts.duration, &publishers.to_string())?;
         report.throughputs.push(Throughput {
             name: format!("ingest, {publishers} publisher{}", if publishers == 1 { "" } else { "s" }),
-            per_second: received as f64 / elapsed.as_secs_f64(),
-            lost,
-            daemon_cores: cpu.as_secs_f64() / elapsed.as_secs_f64(),
+            ..measured
         });
     }
     step("idle daemon");
@@ -406,6 +366,66 @@ fn ingest(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::R
         daemon_cores: cpu.as_secs_f64() / idle.as_secs_f64(),
     });
     Ok(())
+}
+
+/// Sends batches of 256 updates from `publishers` threads for `duration`: the daemon's
+/// ingest rate (updates it counted), what was lost, and its CPU meanwhile.
+pub(super) fn publish_for(
+    daemon: &Daemon,
+    publishers: usize,
+    duration: Duration,
+    tag: &str,
+) -> anyhow::Result<Throughput> {
+    let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
+    let (before, _) = client.stats()?;
+    let cpu_before = daemon.process.cpu_time().unwrap_or_default();
+    let sent = Arc::new(AtomicU64::new(0));
+    let start = Instant::now();
+    let threads: Vec<_> = (0..publishers)
+        .map(|p| {
+            let (root, sent, duration, tag) =
+                (daemon.root.clone(), Arc::clone(&sent), duration, tag.to_owned());
+            std::thread::spawn(move || -> anyhow::Result<()> {
+                let mut publisher =
+                    PublisherBuilder::new().service(&root).timeout(Duration::from_secs(5)).build()?;
+                let children: Vec<String> = (0..8).map(|c| format!("ingest_{tag}_{p}_{c}")).collect();
+                let mut k = 0i64;
+                let started = Instant::now();
+                while started.elapsed() < duration {
+                    let batch: Vec<StampedTransform> = (0..256)
+                        .map(|i| {
+                            k += 1;
+                            StampedTransform::new(
+                                "world",
+                                &children[i % 8],
+                                Stamp::from_nanos(k * 1000),
+                                Se2::new(k as f64, 0.0, 0.0),
+                            )
+                        })
+                        .collect();
+                    publisher.send_batch(&batch)?;
+                    sent.fetch_add(batch.len() as u64, Ordering::Relaxed);
+                }
+                publisher.flush()?;
+                Ok(())
+            })
+        })
+        .collect();
+    for t in threads {
+        t.join().map_err(|_| anyhow::anyhow!("a publisher panicked"))??;
+    }
+    let elapsed = start.elapsed();
+    let (after, _) = client.stats()?;
+    let cpu = daemon.process.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
+    let sent = sent.load(Ordering::Relaxed);
+    let received = after.updates - before.updates;
+    let lost = sent.saturating_sub(received) + (after.gaps - before.gaps) + (after.refused - before.refused);
+    Ok(Throughput {
+        name: String::new(),
+        per_second: received as f64 / elapsed.as_secs_f64(),
+        lost,
+        daemon_cores: cpu.as_secs_f64() / elapsed.as_secs_f64(),
+    })
 }
 
 fn fanout(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
@@ -481,7 +501,7 @@ fn in_process(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyho
 /// # Errors
 /// A peer that does not start, or a failed operation (the run stops there).
 pub fn run(opts: &Options) -> anyhow::Result<Report> {
-    let all = ["lookup", "stream", "ingest", "fanout", "inprocess"];
+    let all = ["lookup", "stream", "ingest", "fanout", "inprocess", "sporadic", "readers"];
     let chosen: Vec<&str> = all
         .iter()
         .copied()
@@ -493,7 +513,9 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
     let steps: u64 = chosen
         .iter()
         .map(|s| match *s {
-            "lookup" => 5,
+            "lookup" => 6,
+            "sporadic" => 5,
+            "readers" => 3,
             "stream" => 2,
             "ingest" => 3,
             "fanout" => 3,
@@ -524,6 +546,8 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "stream" => streams(opts, &mut report, &step)?,
             "ingest" => ingest(opts, &mut report, &step)?,
             "fanout" => fanout(opts, &mut report, &step)?,
+            "sporadic" => super::sporadic::sporadic(opts, &mut report, &step)?,
+            "readers" => super::sporadic::readers(opts, &mut report, &step)?,
             _ => in_process(opts, &mut report, &step)?,
         }
     }

@@ -21,7 +21,7 @@ pub struct BenchArgs {
     /// Links on the looked-up path.
     #[arg(long, default_value_t = 5, value_name = "N")]
     depth: usize,
-    /// Which scenarios, comma-separated: lookup, stream, ingest, fanout, inprocess (default all).
+    /// Which scenarios, comma-separated: lookup, stream, ingest, fanout, inprocess, sporadic, readers (default all).
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     scenarios: Vec<String>,
     /// Print the report as JSON.
@@ -95,6 +95,18 @@ enum PeerKind {
         #[arg(long, default_value_t = 5)]
         depth: usize,
     },
+    /// A client looking up on a daemon's mirror as fast as it can.
+    Reader {
+        /// The daemon's service root.
+        #[arg(long = "service")]
+        root: String,
+        /// Links of the chain it looks up.
+        #[arg(long, default_value_t = 5)]
+        depth: usize,
+        /// Run at the lowest priority.
+        #[arg(long)]
+        nice: bool,
+    },
 }
 
 /// Runs a peer until SIGTERM.
@@ -109,6 +121,7 @@ pub fn peer(args: PeerArgs) -> anyhow::Result<()> {
     match args.kind {
         PeerKind::Rpc { root, spin_us } => peers::raw_rpc_server(&root, Duration::from_micros(spin_us), stop),
         PeerKind::Uds { path, depth } => peers::uds_server(&path, depth, stop),
+        PeerKind::Reader { root, depth, nice } => bench::sporadic::reader_peer(&root, depth, nice, stop),
     }
     .map_err(anyhow::Error::msg)
 }

@@ -1,0 +1,93 @@
+//! Changing the tree beyond inserts: removing a link (its child becomes a root), clearing a
+//! link's samples (a static value stays), emptying every link (frames stay known); and adding
+//! many frames while lookups keep answering.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+use frametree::{At, Buffer, LookupError, Se2, Stamp, StampedTransform};
+
+fn s(secs: f64) -> Stamp {
+    Stamp::from_secs_f64(secs)
+}
+
+fn tree() -> Buffer {
+    let b = Buffer::new();
+    b.insert_static(StampedTransform::new("map", "odom", s(0.0), Se2::new(1.0, 0.0, 0.0))).unwrap();
+    b.insert(StampedTransform::new("odom", "base", s(1.0), Se2::new(0.0, 0.0, 0.0))).unwrap();
+    b.insert(StampedTransform::new("odom", "base", s(2.0), Se2::new(1.0, 0.0, 0.0))).unwrap();
+    b
+}
+
+#[test]
+fn remove_link_makes_the_child_a_root_static_or_dynamic() {
+    let b = tree();
+    assert!(b.remove_link("base"));
+    assert!(!b.remove_link("base"), "nothing left to remove");
+    assert!(matches!(b.lookup("map", "base", At::Latest), Err(LookupError::NotConnected { .. })));
+    assert!(b.remove_link("odom"));
+    assert!(matches!(b.lookup("map", "odom", At::Latest), Err(LookupError::NotConnected { .. })));
+    assert!(!b.remove_link("map"), "a root holds nothing");
+    assert!(!b.remove_link("never_seen"));
+    assert!(b.frames().is_empty());
+    // Removed links take new data again, of either kind.
+    b.insert(StampedTransform::new("map", "odom", s(3.0), Se2::new(2.0, 0.0, 0.0))).unwrap();
+    assert_eq!(b.lookup("map", "odom", At::Latest).unwrap().transform.x(), 2.0);
+}
+
+#[test]
+fn clear_link_drops_samples_but_keeps_a_static_value() {
+    let b = tree();
+    assert!(b.clear_link("base"));
+    assert!(!b.clear_link("base"), "already empty");
+    assert!(matches!(b.lookup("odom", "base", At::Latest), Err(LookupError::NotConnected { .. })));
+    assert!(!b.clear_link("odom"), "a static link has no samples to drop");
+    assert_eq!(b.lookup("map", "odom", At::Stamp(s(9.0))).unwrap().transform.x(), 1.0);
+    assert!(!b.clear_link("nowhere"));
+}
+
+#[test]
+fn remove_all_empties_every_link_and_keeps_the_frames_known() {
+    let b = tree();
+    b.remove_all();
+    assert!(b.links().is_empty());
+    assert!(b.frames().is_empty());
+    // Known, so not connected rather than unknown.
+    assert!(matches!(b.lookup("map", "base", At::Latest), Err(LookupError::NotConnected { .. })));
+    assert!(!b.remove_link("odom"));
+}
+
+#[test]
+fn a_hundred_thousand_new_frames_while_lookups_keep_answering() {
+    let b = Arc::new(tree());
+    let done = Arc::new(AtomicBool::new(false));
+    let answered = Arc::new(AtomicU64::new(0));
+    let reader = {
+        let (b, done, answered) = (Arc::clone(&b), Arc::clone(&done), Arc::clone(&answered));
+        std::thread::spawn(move || {
+            while !done.load(Ordering::Relaxed) {
+                let t = b.lookup("map", "base", At::Stamp(s(1.5))).expect("the old path keeps answering");
+                assert!(t.transform.approx_eq(&Se2::new(1.5, 0.0, 0.0), 1e-12));
+                answered.fetch_add(1, Ordering::Relaxed);
+            }
+        })
+    };
+    let n = 100_000;
+    for i in 0..n {
+        let parent = if i == 0 { "base".to_owned() } else { format!("x{}", i / 2) };
+        b.insert_static(StampedTransform::new(
+            &parent,
+            &format!("x{i}"),
+            Stamp::ZERO,
+            Se2::new(0.0, 1.0, 0.0),
+        ))
+        .unwrap();
+    }
+    done.store(true, Ordering::Relaxed);
+    reader.join().unwrap();
+    assert!(answered.load(Ordering::Relaxed) > 0);
+    // x99999 is 17 links below x0: 18 links of y = 1 below base.
+    let deep = b.lookup("base", "x99999", At::Latest).unwrap();
+    assert!(deep.transform.approx_eq(&Se2::new(0.0, 18.0, 0.0), 1e-9), "{}", deep.transform);
+    assert_eq!(b.frames().len(), n + 3);
+}
