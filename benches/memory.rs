@@ -255,6 +255,28 @@ fn main() -> ExitCode {
         tf / ft
     );
 
+    // Memory per frame: 100,000 frames, each the child of a static link (the table, the
+    // index, the frame's name and link; no ring: a static link holds none).
+    let frames = 100_000;
+    let before = allocated();
+    let buffer = build_on_thread(move || {
+        let b = Buffer::new();
+        for i in 1..=frames {
+            let t = StampedTransform::new(&frame(i / 2), &frame(i), Stamp::ZERO, Se2::identity());
+            b.insert_static(t).expect("insert");
+        }
+        b
+    });
+    if buffer.lookup(&frame(0), &frame(frames), At::Latest).is_err() {
+        failures.push("the 100,000-frame tree does not answer".into());
+    }
+    for _ in 0..100_000 {
+        std::hint::black_box(buffer.lookup(&frame(0), &frame(1), At::Latest).ok());
+    }
+    let per_frame = (allocated() - before) as f64 / (frames + 1) as f64;
+    drop(buffer);
+    println!("frametree {per_frame:.0} B/frame ({} frames, one static link each)", frames + 1);
+
     if failures.is_empty() {
         ExitCode::SUCCESS
     } else {

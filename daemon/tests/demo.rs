@@ -21,7 +21,10 @@ fn the_demo_runs_for_a_second_prints_poses_and_draws_the_path() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.lines().any(|l| l.contains("laser in map x=")), "a live pose line: {stdout}");
-    assert!(stdout.contains("summary:") && stdout.contains("lookup round trip p50"), "{stdout}");
+    assert!(
+        stdout.contains("summary:") && stdout.contains("mirror lookup (in this process, no round trip) p50"),
+        "{stdout}"
+    );
     let doc = std::fs::read_to_string(&svg).unwrap();
     assert!(doc.starts_with("<?xml") && doc.contains("<polyline"));
     for frame in [">map<", ">odom<", ">base_link<", ">laser<"] {

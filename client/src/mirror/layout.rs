@@ -52,7 +52,14 @@ pub(crate) struct Header {
     pub(crate) frames: AtomicU64,
     /// Changes applied so far (every accepted insert, clear, removal).
     pub(crate) changes: AtomicU64,
+    /// `CLOCK_MONOTONIC` (ns) of the daemon's last heartbeat, written every
+    /// [`HEARTBEAT_PERIOD_NS`]: a reader that finds it fresh needs no syscall to know the
+    /// daemon lives.
+    pub(crate) heartbeat_ns: AtomicU64,
 }
+
+/// How often the daemon's mirror writes its heartbeat.
+pub(crate) const HEARTBEAT_PERIOD_NS: u64 = 50_000_000;
 
 const _: () = assert!(size_of::<Header>() <= HEADER_BYTES);
 

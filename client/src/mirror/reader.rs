@@ -3,16 +3,19 @@
 //! in the caller's thread, without a lock or a message: the daemon is never woken.
 //!
 //! The file is opened read-only and mapped `PROT_READ`, so a client cannot change the tree.
-//! Liveness: the daemon holds an exclusive lock on the file while it lives; at most every
-//! [`LIVENESS_PERIOD`] (and whenever a read found a write that never ended) the reader tries a
-//! shared lock: getting it means the daemon is gone, and every query fails from then on. The
-//! header's state says whether the daemon stopped cleanly.
+//! Liveness: the daemon holds an exclusive lock on the file while it lives, and a thread of
+//! it writes a heartbeat (`CLOCK_MONOTONIC`) into the header every 50 ms. A query reads the
+//! clock and the heartbeat; only when the heartbeat is late (or a read found a write that
+//! never ended) does the reader try a shared lock, at most every [`LIVENESS_PERIOD`]: getting
+//! it means the daemon is gone, and every query fails from then on. So a live daemon costs a
+//! reader no syscall, and a killed one is noticed within about 0.35 s. The header's state
+//! says whether the daemon stopped cleanly.
 
 use std::fs::{File, OpenOptions};
 use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use rustc_hash::FxHashMap;
 
@@ -23,11 +26,16 @@ use crate::buffer::graph::Graph;
 use crate::buffer::query;
 use crate::error::LookupError;
 use crate::frame::{FrameId, FrameName};
+use crate::ipc::names::monotonic_ns;
 use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 
-/// How often a reader checks that the daemon still holds its mirror.
+/// How often, at most, a reader checks (a syscall) that the daemon still holds its mirror,
+/// when its heartbeat is late.
 pub const LIVENESS_PERIOD: Duration = Duration::from_millis(100);
+
+/// A heartbeat older than this makes a reader check the lock.
+const LATE_NS: i64 = 250_000_000;
 
 /// Why a query on the mirror failed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -48,7 +56,8 @@ pub struct MirrorReader {
     generation: u64,
     ids: FxHashMap<Box<str>, FrameId>,
     names: Vec<FrameName>,
-    next_check: Instant,
+    /// `CLOCK_MONOTONIC` (ns) before which a late heartbeat is not checked again.
+    next_check_ns: i64,
 }
 
 impl std::fmt::Debug for MirrorReader {
@@ -128,7 +137,7 @@ impl MirrorReader {
             generation,
             ids: FxHashMap::default(),
             names: Vec::new(),
-            next_check: Instant::now(),
+            next_check_ns: 0,
         };
         reader.check_now()?;
         Ok(reader)
@@ -154,7 +163,7 @@ impl MirrorReader {
     /// # Errors
     /// [`MirrorError::Stopped`] or [`MirrorError::Dead`].
     pub fn check_now(&mut self) -> Result<(), MirrorError> {
-        self.next_check = Instant::now() + LIVENESS_PERIOD;
+        self.next_check_ns = monotonic_ns() + LIVENESS_PERIOD.as_nanos() as i64;
         let path = || self.path.clone();
         match self.region.header().state.load(Ordering::Acquire) {
             STATE_SERVING => {}
@@ -177,9 +186,11 @@ impl MirrorReader {
     /// The liveness check when due, and this reader's names brought up to date.
     #[inline]
     fn prepare(&mut self) -> Result<(), MirrorError> {
-        if self.region.header().state.load(Ordering::Acquire) != STATE_SERVING
-            || Instant::now() >= self.next_check
-        {
+        let h = self.region.header();
+        let (serving, beat) =
+            (h.state.load(Ordering::Acquire) == STATE_SERVING, h.heartbeat_ns.load(Ordering::Acquire));
+        let now = monotonic_ns();
+        if !serving || (now - beat as i64 > LATE_NS && now >= self.next_check_ns) {
             self.check_now()?;
         }
         let published = self.region.frames();

@@ -8,13 +8,18 @@ use std::fs::{File, OpenOptions};
 use std::os::fd::AsRawFd;
 use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use super::MirrorError;
-use super::layout::{LAYOUT_VERSION, Layout, MAGIC, Region, STATE_SERVING, STATE_STOPPED};
+use super::layout::{
+    HEARTBEAT_PERIOD_NS, LAYOUT_VERSION, Layout, MAGIC, Region, STATE_SERVING, STATE_STOPPED,
+};
 use crate::buffer::cache::FixedLink;
 use crate::buffer::{Buffer, BufferConfig, Sink};
 use crate::frame::FrameId;
+use crate::ipc::names::monotonic_ns;
 
 /// How large a mirror is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -43,10 +48,11 @@ impl Capacity {
 
 /// The writable mirror of one daemon. Hand it to [`MirrorWriter::into_buffer`].
 pub struct MirrorWriter {
-    region: Region,
+    region: Arc<Region>,
     samples_per_link: usize,
     path: PathBuf,
     file: File,
+    heartbeat: Option<(Arc<AtomicBool>, std::thread::JoinHandle<()>)>,
 }
 
 impl std::fmt::Debug for MirrorWriter {
@@ -123,6 +129,7 @@ impl MirrorWriter {
                 (&h.total_len, layout.total_len as u64),
                 (&h.frames, 0),
                 (&h.changes, 0),
+                (&h.heartbeat_ns, monotonic_ns() as u64),
             ] {
                 cell.store(v, Ordering::Relaxed);
             }
@@ -131,12 +138,17 @@ impl MirrorWriter {
             Ok(region)
         })();
         match made {
-            Ok(region) => Ok(MirrorWriter {
-                region,
-                samples_per_link: capacity.samples_per_link,
-                path: path.to_owned(),
-                file,
-            }),
+            Ok(region) => {
+                let region = Arc::new(region);
+                let heartbeat = beat(&region).map_err(io("cannot start the heartbeat of"))?;
+                Ok(MirrorWriter {
+                    region,
+                    samples_per_link: capacity.samples_per_link,
+                    path: path.to_owned(),
+                    file,
+                    heartbeat: Some(heartbeat),
+                })
+            }
             Err(e) => {
                 let _ = std::fs::remove_file(&temporary);
                 Err(e)
@@ -160,6 +172,20 @@ impl MirrorWriter {
     pub fn into_buffer(self, config: BufferConfig) -> Buffer {
         Buffer::with_sink(config, Box::new(self))
     }
+}
+
+/// A thread that writes the heartbeat until told to stop (it dies with the process, which is
+/// what readers need to notice).
+fn beat(region: &Arc<Region>) -> std::io::Result<(Arc<AtomicBool>, std::thread::JoinHandle<()>)> {
+    let (stop, region) = (Arc::new(AtomicBool::new(false)), Arc::clone(region));
+    let flag = Arc::clone(&stop);
+    let thread = std::thread::Builder::new().name("frametree-mirror-heartbeat".into()).spawn(move || {
+        while !flag.load(Ordering::Relaxed) {
+            region.header().heartbeat_ns.store(monotonic_ns() as u64, Ordering::Release);
+            std::thread::park_timeout(Duration::from_nanos(HEARTBEAT_PERIOD_NS));
+        }
+    })?;
+    Ok((stop, thread))
 }
 
 impl Sink for MirrorWriter {
@@ -188,6 +214,11 @@ impl Sink for MirrorWriter {
 
 impl Drop for MirrorWriter {
     fn drop(&mut self) {
+        if let Some((stop, thread)) = self.heartbeat.take() {
+            stop.store(true, Ordering::Relaxed);
+            thread.thread().unpark();
+            let _ = thread.join();
+        }
         self.region.header().state.store(STATE_STOPPED, Ordering::Release);
         // Unlink only our own file: never a successor's that replaced it.
         let ours = match (std::fs::metadata(&self.path), self.file.metadata()) {

@@ -2,7 +2,7 @@
 //! root (as a child process), stores the static links `map → odom` and `base_link → laser`,
 //! drives a simulated robot along a figure eight through the odometry publisher, and follows a
 //! pose stream of `laser` in `map` from a second client, printing a live line (pose, update
-//! rate, lookup round-trip p50/p99), then a summary, and an SVG plot of the path and frames.
+//! rate, p50/p99 of lookups on the shared-memory mirror), then a summary, and an SVG plot of the path and frames.
 
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -76,7 +76,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         })
     };
 
-    // The follower: a pose stream of the laser in the map, and a lookup now and then.
+    // The follower: a pose stream of the laser in the map, and a lookup (on the daemon's
+    // shared-memory mirror, in this process) now and then.
     let mut stream = client.stream("map", "laser")?;
     let mut lookups = Histogram::<u64>::new(3)?;
     let mut laser_path: Vec<(f64, f64)> = Vec::new();
@@ -137,7 +138,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     )?;
     writeln!(
         out,
-        "         final pose {:.3}; lookup round trip p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs ({} lookups)",
+        "         final pose {:.3}; mirror lookup (in this process, no round trip) p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs ({} lookups)",
         final_pose.transform,
         us(0.5),
         us(0.99),
@@ -177,7 +178,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
 fn status_line(t: Duration, pose: &Se2, rate: f64, lookups: &Histogram<u64>) -> String {
     let us = |q: f64| lookups.value_at_quantile(q) as f64 / 1000.0;
     format!(
-        "t={:5.1} s  laser in map x={:7.3} y={:7.3} θ={:7.3}  {:5.1} updates/s  lookup p50 {:5.1} µs p99 {:6.1} µs",
+        "t={:5.1} s  laser in map x={:7.3} y={:7.3} θ={:7.3}  {:5.1} updates/s  mirror lookup p50 {:5.2} µs p99 {:6.2} µs",
         t.as_secs_f64(),
         pose.x(),
         pose.y(),
