@@ -171,7 +171,7 @@ fn a_fast_writer_never_shows_a_reader_of_the_mirror_a_torn_sample() {
                     value_at(k as f64),
                 );
                 buffer.insert(t).unwrap();
-                if k % 1000 == 0 {
+                if k.is_multiple_of(1000) {
                     // New frames now and then, while reading.
                     buffer
                         .insert_static(StampedTransform::new(

@@ -572,7 +572,7 @@ impl Store for FixedLink<'_> {
 
     fn gives_up(&self, spins: u32) -> bool {
         let Some(stalled) = self.stalled else { return false };
-        if spins % 64 == 0 {
+        if spins.is_multiple_of(64) {
             // The writer may have been preempted in the middle of a write: let it run.
             std::thread::yield_now();
         }
