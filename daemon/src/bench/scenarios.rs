@@ -236,8 +236,18 @@ fn lookups(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
     }
 
     step("lookup: unix socket");
-    let path = std::env::temp_dir().join(format!("frametree-bench-{}.sock", std::process::id()));
-    let _peer = ChildProcess::spawn_self(&[
+    let (_peer, mut uds) = uds_peer("lookup", depth)?;
+    let (h, t) = measure(opts.duration, |i| {
+        uds.lookup("f0", &leaf, query_stamp(i)).map(drop).map_err(anyhow::Error::msg)
+    })?;
+    report.latencies.push(Latency::of("lookup, unix socket", &h, t));
+    Ok(())
+}
+
+/// The Unix-socket baseline: its server as a child process, and a connected client.
+pub(super) fn uds_peer(name: &str, depth: usize) -> anyhow::Result<(ChildProcess, UdsClient)> {
+    let path = std::env::temp_dir().join(format!("frametree-bench-{}-{name}.sock", std::process::id()));
+    let peer = ChildProcess::spawn_self(&[
         "bench-peer",
         "uds",
         "--path",
@@ -245,12 +255,8 @@ fn lookups(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
         "--depth",
         &depth.to_string(),
     ])?;
-    let mut uds = UdsClient::connect(&path).map_err(anyhow::Error::msg)?;
-    let (h, t) = measure(opts.duration, |i| {
-        uds.lookup("f0", &leaf, query_stamp(i)).map(drop).map_err(anyhow::Error::msg)
-    })?;
-    report.latencies.push(Latency::of("lookup, unix socket", &h, t));
-    Ok(())
+    let uds = UdsClient::connect(&path).map_err(anyhow::Error::msg)?;
+    Ok((peer, uds))
 }
 
 fn streams(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {

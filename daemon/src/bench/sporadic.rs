@@ -13,8 +13,8 @@ use anyhow::Context as _;
 use frametree::ipc::names::monotonic_ns;
 use frametree::{At, Buffer};
 
-use super::peers::{self, UdsClient};
-use super::scenarios::{Daemon, SAMPLES, frame, histogram, measure, publish_for, query_stamp};
+use super::peers;
+use super::scenarios::{Daemon, SAMPLES, frame, histogram, measure, publish_for, query_stamp, uds_peer};
 use super::{Latency, Options, Report, Throughput};
 use crate::child::ChildProcess;
 
@@ -38,16 +38,7 @@ pub fn sporadic(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> any
     let daemon = Daemon::start("sporadic", &[])?;
     daemon.fill(depth)?;
     let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
-    let path = std::env::temp_dir().join(format!("frametree-bench-{}-sporadic.sock", std::process::id()));
-    let _peer = ChildProcess::spawn_self(&[
-        "bench-peer",
-        "uds",
-        "--path",
-        path.to_str().unwrap_or_default(),
-        "--depth",
-        &depth.to_string(),
-    ])?;
-    let mut uds = UdsClient::connect(&path).map_err(anyhow::Error::msg)?;
+    let (_peer, mut uds) = uds_peer("sporadic", depth)?;
     let buffer = Buffer::new();
     peers::fill_chain(&buffer, depth, SAMPLES);
 
