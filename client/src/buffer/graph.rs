@@ -8,55 +8,125 @@
 //! stamp (lookup), the newest stamps (latest common time), or visited frames (the chain).
 
 use std::cell::Cell;
-use std::sync::Arc;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering};
+use std::sync::{Arc, OnceLock};
 
 use crossbeam_epoch::{Atomic, Guard};
-use rustc_hash::FxHashMap;
+use rustc_hash::FxHasher;
 use smallvec::SmallVec;
 
-use super::cache::{Link, Missing, Newest};
+use super::cache::{HeapLink, Link, Missing, Newest, Store};
 use crate::frame::{FrameId, FrameName};
 use crate::se2::Se2;
 use crate::time::Stamp;
 
-/// The interned frames and their links. Immutable once published: adding a frame publishes a
-/// new table (links are shared between tables, so their history is not copied).
-#[derive(Clone, Default)]
+/// The interned frames and their links: append-only, so adding a frame costs O(1) (amortised).
+///
+/// A table has room for `entries.len()` frames. The writer (one at a time, under the buffer's
+/// lock) fills entry `len`, indexes it, then publishes `len + 1` (`Release`); readers see only
+/// entries below the `len` they loaded (`Acquire`) and find names through the index, whose
+/// slots are set after their entry. When full, a table twice as large is built sharing the
+/// entries (`Arc`), published in its place, and the old one freed once no reader holds it:
+/// the copying is amortised to O(1) per frame.
 pub(crate) struct Table {
-    ids: FxHashMap<Box<str>, FrameId>,
-    names: Vec<FrameName>,
-    links: Vec<Arc<Link>>,
+    entries: Box<[OnceLock<Arc<Entry>>]>,
+    /// Open addressing: `id + 1` of a frame, or 0 for an empty slot; twice as many slots as
+    /// entries, so probes stay short.
+    index: Box<[AtomicU32]>,
+    len: AtomicUsize,
+}
+
+/// One frame: its name and its link.
+struct Entry {
+    name: FrameName,
+    link: Link,
+}
+
+impl Default for Table {
+    fn default() -> Table {
+        Table::with_capacity(16)
+    }
+}
+
+fn hash(name: &str) -> usize {
+    use std::hash::{BuildHasher, BuildHasherDefault};
+    BuildHasherDefault::<FxHasher>::default().hash_one(name) as usize
 }
 
 impl Table {
+    fn with_capacity(cap: usize) -> Table {
+        Table {
+            entries: (0..cap).map(|_| OnceLock::new()).collect(),
+            index: (0..cap * 2).map(|_| AtomicU32::new(0)).collect(),
+            len: AtomicUsize::new(0),
+        }
+    }
+
     pub(crate) fn id(&self, name: &str) -> Option<FrameId> {
-        self.ids.get(name).copied()
+        let mask = self.index.len() - 1;
+        let mut slot = hash(name) & mask;
+        loop {
+            match self.index[slot].load(Ordering::Acquire) {
+                0 => return None,
+                v => {
+                    let entry = self.entries[(v - 1) as usize].get()?;
+                    if entry.name.as_str() == name {
+                        return Some(FrameId(v - 1));
+                    }
+                }
+            }
+            slot = (slot + 1) & mask;
+        }
     }
 
     pub(crate) fn len(&self) -> usize {
-        self.names.len()
+        self.len.load(Ordering::Acquire)
+    }
+
+    fn entry(&self, id: u32) -> Option<&Entry> {
+        self.entries.get(id as usize).and_then(|e| e.get()).map(|e| &**e)
     }
 
     pub(crate) fn iter(&self) -> impl Iterator<Item = (FrameId, &FrameName, &Link)> {
-        self.names.iter().zip(&self.links).enumerate().map(|(i, (n, l))| (FrameId(i as u32), n, &**l))
+        (0..self.len() as u32).filter_map(|i| self.entry(i).map(|e| (FrameId(i), &e.name, &e.link)))
     }
 
-    /// A copy of this table with `name` added (which must not be in it yet).
-    pub(crate) fn with_frame(&self, name: &str) -> (Table, FrameId) {
-        let mut table = self.clone();
-        let id = FrameId(table.names.len() as u32);
-        table.ids.insert(name.into(), id);
-        table.names.push(FrameName::new(name));
-        table.links.push(Arc::new(Link::default()));
-        (table, id)
+    /// Adds `name` (which must not be in it yet; writer only): its id, and the larger table
+    /// to publish in this one's place when this one was full.
+    pub(crate) fn add(&self, name: &str) -> (Option<Table>, FrameId) {
+        let len = self.len.load(Ordering::Relaxed);
+        let entry = Arc::new(Entry { name: FrameName::new(name), link: Link::default() });
+        if len < self.entries.len() {
+            self.place(len, entry);
+            self.len.store(len + 1, Ordering::Release);
+            return (None, FrameId(len as u32));
+        }
+        let grown = Table::with_capacity(self.entries.len() * 2);
+        for i in 0..len {
+            let e = self.entries[i].get().expect("entries below len are filled");
+            grown.place(i, Arc::clone(e));
+        }
+        grown.place(len, entry);
+        grown.len.store(len + 1, Ordering::Relaxed);
+        (Some(grown), FrameId(len as u32))
+    }
+
+    /// Fills entry `id` and indexes it (writer only; `id` is not published yet).
+    fn place(&self, id: usize, entry: Arc<Entry>) {
+        let mask = self.index.len() - 1;
+        let mut slot = hash(&entry.name) & mask;
+        let _ = self.entries[id].set(entry);
+        while self.index[slot].load(Ordering::Relaxed) != 0 {
+            slot = (slot + 1) & mask;
+        }
+        self.index[slot].store(id as u32 + 1, Ordering::Release);
     }
 }
 
 /// The frame table as one reader sees it: the table it loaded, moved on to the current one when
-/// a link names a frame added since. Tables only grow (ids never change), and a writer
-/// publishes the table holding a new frame before any link names it, so the current table
-/// always covers every id a reader can have read from a link.
+/// a link names a frame it does not hold. Tables only grow (ids never change), and a writer
+/// publishes a new frame (in place, or in a larger table) before any link names it, so the
+/// current table always covers every id a reader can have read from a link.
 pub(crate) struct Frames<'g> {
     current: &'g Atomic<Table>,
     guard: &'g Guard,
@@ -78,29 +148,74 @@ impl<'g> Frames<'g> {
         self.table.get().id(name)
     }
 
-    fn covering(&self, id: u32) -> &'g Table {
+    /// The entry of `id`: in the table this view holds, or else in the one published now.
+    #[inline]
+    fn entry(&self, id: u32) -> Option<&'g Entry> {
         let table = self.table.get();
-        if (id as usize) < table.len() {
-            return table;
+        if let Some(entry) = table.entry(id) {
+            return Some(entry);
         }
         let fresh = load(self.current, self.guard);
         self.table.set(fresh);
-        fresh
+        fresh.entry(id)
     }
 
-    /// The link whose child is `id`.
+    /// The link whose child is `id` (an id from this tree).
     #[inline]
-    pub(crate) fn link(&self, id: FrameId) -> &'g Link {
-        &self.covering(id.0).links[id.index()]
+    pub(crate) fn link(&self, id: FrameId) -> HeapLink<'g> {
+        self.entry(id.0).expect("ids come from this tree").link.at(self.guard)
     }
 
-    pub(crate) fn name(&self, id: u32) -> &'g FrameName {
-        &self.covering(id).names[id as usize]
+    pub(crate) fn name_ref(&self, id: u32) -> &'g FrameName {
+        &self.entry(id).expect("ids come from this tree").name
     }
+}
+
+/// What the one walk reads: the interned frames and each frame's link. The in-process buffer's
+/// table and the shared-memory mirror are two of these; every query is written once over it.
+pub(crate) trait Graph {
+    /// A link as this graph stores it.
+    type Link<'a>: Store
+    where
+        Self: 'a;
+
+    /// Frames known to this view (every id below it has a name and a link).
+    fn frame_count(&self) -> usize;
+    /// The id of `name`, if known.
+    fn id(&self, name: &str) -> Option<FrameId>;
+    /// The name of frame `id`.
+    fn name(&self, id: u32) -> FrameName;
+    /// The link whose child is `id`, or `None` for an id this graph does not know.
+    fn link(&self, id: FrameId) -> Option<Self::Link<'_>>;
 
     /// The most steps a walk can take without repeating a frame.
     fn max_steps(&self) -> usize {
-        self.table.get().len() + 1
+        self.frame_count() + 1
+    }
+}
+
+impl<'g> Graph for Frames<'g> {
+    type Link<'a>
+        = HeapLink<'g>
+    where
+        Self: 'a;
+
+    fn frame_count(&self) -> usize {
+        self.table.get().len()
+    }
+
+    fn id(&self, name: &str) -> Option<FrameId> {
+        Frames::id(self, name)
+    }
+
+    fn name(&self, id: u32) -> FrameName {
+        self.name_ref(id).clone()
+    }
+
+    #[inline]
+    fn link(&self, id: FrameId) -> Option<HeapLink<'g>> {
+        // Ids from links are always covered; an identity query may carry no id at all.
+        self.entry(id.0).map(|e| e.link.at(self.guard))
     }
 }
 
@@ -143,13 +258,29 @@ pub(crate) trait Accumulator {
 
     /// Steps up from `frame` through its link: its parent and the value accumulated up to the
     /// parent, or `None` when `frame` is a root.
-    fn step(
+    fn step<L: Store>(
         &mut self,
         side: Side,
         frame: FrameId,
-        link: &Link,
+        link: &L,
         acc: Self::Acc,
     ) -> Result<Option<(FrameId, Self::Acc)>, Self::Error>;
+}
+
+/// One step of a side: through the frame's link, or none at a frame the graph does not know
+/// (a root).
+#[inline(always)]
+fn step<G: Graph, A: Accumulator>(
+    frames: &G,
+    acc: &mut A,
+    side: Side,
+    frame: FrameId,
+    value: A::Acc,
+) -> Result<Option<(FrameId, A::Acc)>, A::Error> {
+    match frames.link(frame) {
+        Some(link) => acc.step(side, frame, &link, value),
+        None => Ok(None),
+    }
 }
 
 /// A finished walk: its shape, the common ancestor, and what each side accumulated from its
@@ -175,8 +306,8 @@ pub(crate) enum WalkError<E> {
 
 /// The one walk from `source` and `target` to their common ancestor.
 #[inline]
-pub(crate) fn walk<A: Accumulator>(
-    frames: &Frames<'_>,
+pub(crate) fn walk<G: Graph, A: Accumulator>(
+    frames: &G,
     acc: &mut A,
     target: FrameId,
     source: FrameId,
@@ -212,7 +343,7 @@ pub(crate) fn walk<A: Accumulator>(
         if chain.len() > frames.max_steps() {
             return Err(WalkError::Loop { frame });
         }
-        match acc.step(Side::Source, frame, frames.link(frame), value) {
+        match step(frames, acc, Side::Source, frame, value) {
             Ok(Some((parent, up))) => (frame, value) = (parent, up),
             Ok(None) => break,
             Err(e) => {
@@ -238,7 +369,7 @@ pub(crate) fn walk<A: Accumulator>(
                 source_steps: i,
             });
         }
-        match acc.step(Side::Target, frame, frames.link(frame), value) {
+        match step(frames, acc, Side::Target, frame, value) {
             Ok(Some((parent, up))) => (frame, value) = (parent, up),
             Ok(None) => {
                 return Err(match stuck {
@@ -253,9 +384,8 @@ pub(crate) fn walk<A: Accumulator>(
 }
 
 /// Composes transforms at one stamp: the lookup.
-pub(crate) struct AtStamp<'g> {
+pub(crate) struct AtStamp {
     pub(crate) stamp: Stamp,
-    pub(crate) guard: &'g Guard,
 }
 
 /// A link without data at the stamp: its child, and what it holds.
@@ -264,7 +394,7 @@ pub(crate) struct MissingAt {
     pub(crate) missing: Missing,
 }
 
-impl Accumulator for AtStamp<'_> {
+impl Accumulator for AtStamp {
     /// `frame_from_start` where `frame` is the current frame of the side.
     type Acc = Se2;
     type Error = MissingAt;
@@ -274,14 +404,14 @@ impl Accumulator for AtStamp<'_> {
     }
 
     #[inline]
-    fn step(
+    fn step<L: Store>(
         &mut self,
         _: Side,
         frame: FrameId,
-        link: &Link,
+        link: &L,
         acc: Se2,
     ) -> Result<Option<(FrameId, Se2)>, MissingAt> {
-        match link.sample_at(self.stamp, self.guard) {
+        match link.sample_at(self.stamp) {
             Ok(Some((parent, parent_from_frame))) => Ok(Some((FrameId(parent), parent_from_frame * acc))),
             Ok(None) => Ok(None),
             Err(missing) => Err(MissingAt { child: frame, missing }),
@@ -291,11 +421,9 @@ impl Accumulator for AtStamp<'_> {
 
 /// Follows the newest parents and keeps the minimum newest stamp of the dynamic links: the
 /// latest common time, and the shape of the tree now.
-pub(crate) struct NewestStamps<'g> {
-    pub(crate) guard: &'g Guard,
-}
+pub(crate) struct NewestStamps;
 
-impl Accumulator for NewestStamps<'_> {
+impl Accumulator for NewestStamps {
     /// The minimum newest stamp so far (`Stamp::MAX` while only static links were crossed).
     type Acc = Stamp;
     type Error = std::convert::Infallible;
@@ -304,14 +432,14 @@ impl Accumulator for NewestStamps<'_> {
         Stamp::MAX
     }
 
-    fn step(
+    fn step<L: Store>(
         &mut self,
         _: Side,
         _: FrameId,
-        link: &Link,
+        link: &L,
         acc: Stamp,
     ) -> Result<Option<(FrameId, Stamp)>, Self::Error> {
-        Ok(match link.newest(self.guard) {
+        Ok(match link.newest() {
             Newest::Root => None,
             Newest::Static { parent } => Some((FrameId(parent), acc)),
             Newest::Dynamic { parent, stamp } => Some((FrameId(parent), acc.min(stamp))),
@@ -334,11 +462,11 @@ impl<A: Accumulator> Accumulator for Visits<A> {
         self.inner.start()
     }
 
-    fn step(
+    fn step<L: Store>(
         &mut self,
         side: Side,
         frame: FrameId,
-        link: &Link,
+        link: &L,
         acc: A::Acc,
     ) -> Result<Option<(FrameId, A::Acc)>, A::Error> {
         let up = self.inner.step(side, frame, link, acc)?;
@@ -353,13 +481,13 @@ impl<A: Accumulator> Accumulator for Visits<A> {
 }
 
 /// Whether `from` reaches `to` by following the newest parents (the loop check of inserts).
-pub(crate) fn reaches(frames: &Frames<'_>, from: FrameId, to: FrameId, guard: &Guard) -> bool {
+pub(crate) fn reaches<G: Graph>(frames: &G, from: FrameId, to: FrameId) -> bool {
     let mut frame = from;
     for _ in 0..=frames.max_steps() {
         if frame == to {
             return true;
         }
-        match frames.link(frame).newest(guard).parent() {
+        match frames.link(frame).and_then(|l| l.newest().parent()) {
             Some(parent) => frame = FrameId(parent),
             None => return false,
         }

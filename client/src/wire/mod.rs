@@ -81,6 +81,7 @@ mod tests {
                 oldest_allowed: Stamp::from_nanos(2),
             },
             InsertError::Loop { parent: "c".into(), child: "a".into() },
+            InsertError::TooManyFrames { frame: "f9".into(), limit: 8 },
         ];
         for e in errors {
             assert_eq!(insert_error(&encode_insert_error(&e)), Ok(Decoded::Failed(e)));

@@ -16,11 +16,14 @@
 //!   and how long a SIGTERM takes to end the flooded daemon.
 //! - `soak`: 8 publishers × 100 links × 100 Hz and 4 lookup clients for the duration: sent =
 //!   received, refused, lost, lookup p99, the daemon's RSS at start and end.
+//! - `sporadic` and `readers`: lookups now and then through every path, and ingest under 16
+//!   reader processes (see [`sporadic`]).
 
 mod flood;
 pub mod peers;
 mod scenarios;
 mod soak;
+pub mod sporadic;
 
 use std::time::Duration;
 
@@ -187,6 +190,7 @@ impl Report {
                 });
             }
         }
+        sporadic::judge(self, &mut goals);
         // Scenarios may have judged their own goals already: keep them, after these.
         goals.append(&mut self.goals);
         self.goals = goals;

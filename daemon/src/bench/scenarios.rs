@@ -204,16 +204,22 @@ fn lookups(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
     let spin = Daemon::start("spin", &[])?;
     spin.fill(depth)?;
     let client = spin.client(frametree::ipc::DEFAULT_SPIN)?;
+    let (h, t) = measure(opts.duration, |i| {
+        Ok(client.lookup_through_daemon("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?)
+    })?;
+    report.latencies.push(Latency::of("lookup, frametree, spin", &h, t));
+    step("lookup: frametree mirror");
     let (h, t) =
         measure(opts.duration, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?;
-    report.latencies.push(Latency::of("lookup, frametree, spin", &h, t));
+    report.latencies.push(Latency::of("lookup, frametree mirror", &h, t));
 
     step("lookup: frametree, blocking");
     let block = Daemon::start("block", &["--spin-us", "0"])?;
     block.fill(depth)?;
     let client = block.client(Duration::ZERO)?;
-    let (h, t) =
-        measure(opts.duration, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?;
+    let (h, t) = measure(opts.duration, |i| {
+        Ok(client.lookup_through_daemon("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?)
+    })?;
     report.latencies.push(Latency::of("lookup, frametree, blocking", &h, t));
     drop(block);
 
@@ -230,8 +236,18 @@ fn lookups(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
     }
 
     step("lookup: unix socket");
-    let path = std::env::temp_dir().join(format!("frametree-bench-{}.sock", std::process::id()));
-    let _peer = ChildProcess::spawn_self(&[
+    let (_peer, mut uds) = uds_peer("lookup", depth)?;
+    let (h, t) = measure(opts.duration, |i| {
+        uds.lookup("f0", &leaf, query_stamp(i)).map(drop).map_err(anyhow::Error::msg)
+    })?;
+    report.latencies.push(Latency::of("lookup, unix socket", &h, t));
+    Ok(())
+}
+
+/// The Unix-socket baseline: its server as a child process, and a connected client.
+pub(super) fn uds_peer(name: &str, depth: usize) -> anyhow::Result<(ChildProcess, UdsClient)> {
+    let path = std::env::temp_dir().join(format!("frametree-bench-{}-{name}.sock", std::process::id()));
+    let peer = ChildProcess::spawn_self(&[
         "bench-peer",
         "uds",
         "--path",
@@ -239,12 +255,8 @@ fn lookups(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
         "--depth",
         &depth.to_string(),
     ])?;
-    let mut uds = UdsClient::connect(&path).map_err(anyhow::Error::msg)?;
-    let (h, t) = measure(opts.duration, |i| {
-        uds.lookup("f0", &leaf, query_stamp(i)).map(drop).map_err(anyhow::Error::msg)
-    })?;
-    report.latencies.push(Latency::of("lookup, unix socket", &h, t));
-    Ok(())
+    let uds = UdsClient::connect(&path).map_err(anyhow::Error::msg)?;
+    Ok((peer, uds))
 }
 
 fn streams(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
@@ -339,58 +351,12 @@ fn raw_pubsub(duration: Duration) -> anyhow::Result<(Histogram<u64>, Duration)> 
 
 fn ingest(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
     let daemon = Daemon::start("ingest", &[])?;
-    let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
     for publishers in [1usize, 4] {
         step(&format!("ingest: {publishers} publisher(s)"));
-        let (before, _) = client.stats()?;
-        let cpu_before = daemon.process.cpu_time().unwrap_or_default();
-        let sent = Arc::new(AtomicU64::new(0));
-        let start = Instant::now();
-        let threads: Vec<_> = (0..publishers)
-            .map(|p| {
-                let (root, sent, duration) = (daemon.root.clone(), Arc::clone(&sent), opts.duration);
-                std::thread::spawn(move || -> anyhow::Result<()> {
-                    let mut publisher =
-                        PublisherBuilder::new().service(&root).timeout(Duration::from_secs(5)).build()?;
-                    let children: Vec<String> =
-                        (0..8).map(|c| format!("ingest_{publishers}_{p}_{c}")).collect();
-                    let mut k = 0i64;
-                    let started = Instant::now();
-                    while started.elapsed() < duration {
-                        let batch: Vec<StampedTransform> = (0..256)
-                            .map(|i| {
-                                k += 1;
-                                StampedTransform::new(
-                                    "world",
-                                    &children[i % 8],
-                                    Stamp::from_nanos(k * 1000),
-                                    Se2::new(k as f64, 0.0, 0.0),
-                                )
-                            })
-                            .collect();
-                        publisher.send_batch(&batch)?;
-                        sent.fetch_add(batch.len() as u64, Ordering::Relaxed);
-                    }
-                    publisher.flush()?;
-                    Ok(())
-                })
-            })
-            .collect();
-        for t in threads {
-            t.join().map_err(|_| anyhow::anyhow!("a publisher panicked"))??;
-        }
-        let elapsed = start.elapsed();
-        let (after, _) = client.stats()?;
-        let cpu = daemon.process.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
-        let sent = sent.load(Ordering::Relaxed);
-        let received = after.updates - before.updates;
-        let lost =
-            sent.saturating_sub(received) + (after.gaps - before.gaps) + (after.refused - before.refused);
+        let measured = publish_for(&daemon, publishers, opts.duration, &publishers.to_string())?;
         report.throughputs.push(Throughput {
             name: format!("ingest, {publishers} publisher{}", if publishers == 1 { "" } else { "s" }),
-            per_second: received as f64 / elapsed.as_secs_f64(),
-            lost,
-            daemon_cores: cpu.as_secs_f64() / elapsed.as_secs_f64(),
+            ..measured
         });
     }
     step("idle daemon");
@@ -406,6 +372,66 @@ fn ingest(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::R
         daemon_cores: cpu.as_secs_f64() / idle.as_secs_f64(),
     });
     Ok(())
+}
+
+/// Sends batches of 256 updates from `publishers` threads for `duration`: the daemon's
+/// ingest rate (updates it counted), what was lost, and its CPU meanwhile.
+pub(super) fn publish_for(
+    daemon: &Daemon,
+    publishers: usize,
+    duration: Duration,
+    tag: &str,
+) -> anyhow::Result<Throughput> {
+    let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
+    let (before, _) = client.stats()?;
+    let cpu_before = daemon.process.cpu_time().unwrap_or_default();
+    let sent = Arc::new(AtomicU64::new(0));
+    let start = Instant::now();
+    let threads: Vec<_> = (0..publishers)
+        .map(|p| {
+            let (root, sent, duration, tag) =
+                (daemon.root.clone(), Arc::clone(&sent), duration, tag.to_owned());
+            std::thread::spawn(move || -> anyhow::Result<()> {
+                let mut publisher =
+                    PublisherBuilder::new().service(&root).timeout(Duration::from_secs(5)).build()?;
+                let children: Vec<String> = (0..8).map(|c| format!("ingest_{tag}_{p}_{c}")).collect();
+                let mut k = 0i64;
+                let started = Instant::now();
+                while started.elapsed() < duration {
+                    let batch: Vec<StampedTransform> = (0..256)
+                        .map(|i| {
+                            k += 1;
+                            StampedTransform::new(
+                                "world",
+                                &children[i % 8],
+                                Stamp::from_nanos(k * 1000),
+                                Se2::new(k as f64, 0.0, 0.0),
+                            )
+                        })
+                        .collect();
+                    publisher.send_batch(&batch)?;
+                    sent.fetch_add(batch.len() as u64, Ordering::Relaxed);
+                }
+                publisher.flush()?;
+                Ok(())
+            })
+        })
+        .collect();
+    for t in threads {
+        t.join().map_err(|_| anyhow::anyhow!("a publisher panicked"))??;
+    }
+    let elapsed = start.elapsed();
+    let (after, _) = client.stats()?;
+    let cpu = daemon.process.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
+    let sent = sent.load(Ordering::Relaxed);
+    let received = after.updates - before.updates;
+    let lost = sent.saturating_sub(received) + (after.gaps - before.gaps) + (after.refused - before.refused);
+    Ok(Throughput {
+        name: String::new(),
+        per_second: received as f64 / elapsed.as_secs_f64(),
+        lost,
+        daemon_cores: cpu.as_secs_f64() / elapsed.as_secs_f64(),
+    })
 }
 
 fn fanout(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
@@ -481,7 +507,7 @@ fn in_process(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyho
 /// # Errors
 /// A peer that does not start, or a failed operation (the run stops there).
 pub fn run(opts: &Options) -> anyhow::Result<Report> {
-    let all = ["lookup", "stream", "ingest", "fanout", "inprocess", "flood", "soak"];
+    let all = ["lookup", "stream", "ingest", "fanout", "inprocess", "sporadic", "readers", "flood", "soak"];
     let chosen: Vec<&str> = all
         .iter()
         .copied()
@@ -493,7 +519,9 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
     let steps: u64 = chosen
         .iter()
         .map(|s| match *s {
-            "lookup" => 5,
+            "lookup" => 6,
+            "sporadic" => 5,
+            "readers" => 3,
             "stream" => 2,
             "ingest" => 3,
             "fanout" => 3,
@@ -526,6 +554,8 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "stream" => streams(opts, &mut report, &step)?,
             "ingest" => ingest(opts, &mut report, &step)?,
             "fanout" => fanout(opts, &mut report, &step)?,
+            "sporadic" => super::sporadic::sporadic(opts, &mut report, &step)?,
+            "readers" => super::sporadic::readers(opts, &mut report, &step)?,
             "flood" => super::flood::run(opts, &mut report, &step)?,
             "soak" => super::soak::run(opts, &mut report, &step)?,
             _ => in_process(opts, &mut report, &step)?,

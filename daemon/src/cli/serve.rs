@@ -31,9 +31,13 @@ pub struct ServeArgs {
     /// Microseconds the loop spins for more work before it blocks (0: block at once).
     #[arg(long, default_value_t = 200, value_name = "MICROS")]
     spin_us: u64,
-    /// Most samples kept per link.
-    #[arg(long, default_value_t = 16_384, value_name = "N")]
+    /// Most samples kept per link (each link of the shared-memory mirror holds this many).
+    #[arg(long, default_value_t = crate::mirror::DEFAULT_MAX_SAMPLES, value_name = "N")]
     max_samples: usize,
+    /// Most frames the tree holds (the shared-memory mirror is sized for them; a transform
+    /// naming one more is refused).
+    #[arg(long, default_value_t = crate::mirror::DEFAULT_MAX_FRAMES, value_name = "N")]
+    max_frames: usize,
     /// Clients the services are made for.
     #[arg(long, default_value_t = 128, value_name = "N")]
     max_clients: usize,
@@ -47,9 +51,6 @@ pub struct ServeArgs {
     /// (`off`: no check, for publishers on simulated time).
     #[arg(long, default_value = "60", value_name = "SECONDS|off")]
     max_ahead: String,
-    /// Links (children) the daemon takes at most.
-    #[arg(long, default_value_t = 1 << 20, value_name = "N")]
-    max_links: usize,
 }
 
 /// Runs the daemon until SIGINT or SIGTERM.
@@ -68,8 +69,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     opts.limits.clients = args.max_clients.max(1);
     opts.limits.publishers = args.max_publishers.max(1);
     opts.limits.streams = args.max_streams.max(1);
+    opts.max_frames = args.max_frames.max(1);
     opts.rules.max_publishers = opts.limits.publishers * 4;
-    opts.rules.max_links = args.max_links.max(1);
+    // A tree of N frames has fewer than N links: the frame bound bounds the link tables too.
+    opts.rules.max_links = opts.max_frames;
     opts.rules.max_ahead = match args.max_ahead.as_str() {
         "off" => None,
         secs => {

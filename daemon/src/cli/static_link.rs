@@ -91,7 +91,8 @@ pub fn run(args: StaticArgs, quiet: bool) -> anyhow::Result<()> {
         let planar = Planar { tolerance: args.tilt_tolerance, project: args.project };
         return store_set(&client, path, planar, args.check, &say);
     }
-    let missing = || anyhow::anyhow!("give PARENT CHILD X Y THETA, --remove CHILD, --urdf FILE or --file FILE");
+    let missing =
+        || anyhow::anyhow!("give PARENT CHILD X Y THETA, --remove CHILD, --urdf FILE or --file FILE");
     let (parent, child) = (args.parent.ok_or_else(missing)?, args.child.ok_or_else(missing)?);
     let pose =
         Se2::new(args.x.ok_or_else(missing)?, args.y.ok_or_else(missing)?, args.theta.ok_or_else(missing)?);
@@ -135,7 +136,8 @@ fn store_set(
     let current: Vec<_> = client.links()?.into_iter().map(|l| l.info).collect();
     set.check_against(&current).map_err(|p| anyhow::anyhow!("{}: {p}", path.display()))?;
     let now = Stamp::now();
-    let links: Vec<StampedTransform> = set.links.iter().map(|t| StampedTransform { stamp: now, ..t.clone() }).collect();
+    let links: Vec<StampedTransform> =
+        set.links.iter().map(|t| StampedTransform { stamp: now, ..t.clone() }).collect();
     if check_only {
         for (t, source) in links.iter().zip(&set.sources) {
             say(format!("would store {} -> {} ({source})", t.parent, t.child));
@@ -165,7 +167,11 @@ fn store_set(
 
 /// Puts the links of `children` back as `before` had them (removed if they were new); says
 /// what it did.
-fn undo<'a>(client: &Client, before: &[frametree::LinkInfo], children: impl Iterator<Item = &'a FrameName>) -> String {
+fn undo<'a>(
+    client: &Client,
+    before: &[frametree::LinkInfo],
+    children: impl Iterator<Item = &'a FrameName>,
+) -> String {
     let (mut restored, mut failed) = (0, Vec::new());
     for child in children {
         let put_back = match before.iter().find(|l| l.child == *child) {

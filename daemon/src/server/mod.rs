@@ -55,6 +55,8 @@ pub struct ServeOptions {
     pub housekeeping: Duration,
     /// The rules of what goes into the tree (ownership, clock check, bounds).
     pub rules: Rules,
+    /// The most frames the tree (and its shared-memory mirror) holds.
+    pub max_frames: usize,
 }
 
 impl ServeOptions {
@@ -63,12 +65,16 @@ impl ServeOptions {
     pub fn new(root: &str) -> ServeOptions {
         ServeOptions {
             root: root.to_owned(),
-            buffer: BufferConfig::default(),
+            buffer: BufferConfig {
+                max_samples_per_link: crate::mirror::DEFAULT_MAX_SAMPLES,
+                ..BufferConfig::default()
+            },
             state: None,
             spin: Duration::from_micros(200),
             limits: Limits::default(),
             housekeeping: Duration::from_secs(1),
             rules: Rules::default(),
+            max_frames: crate::mirror::DEFAULT_MAX_FRAMES,
         }
     }
 }
@@ -96,6 +102,9 @@ pub enum ServeError {
     /// The state file cannot be used.
     #[error(transparent)]
     State(#[from] StateError),
+    /// The shared-memory mirror cannot be made.
+    #[error(transparent)]
+    Mirror(#[from] frametree::mirror::MirrorError),
 }
 
 fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ServeError {
@@ -137,7 +146,9 @@ impl Server {
     pub fn new(opts: ServeOptions) -> Result<Server, ServeError> {
         let names = Names::new(&opts.root)?;
         let limits = opts.limits;
-        let buffer = Buffer::with_config(opts.buffer);
+        // Claim the root first: the mirror path is then ours to replace.
+        let io = Io::create(&names, &limits)?;
+        let buffer = crate::mirror::mirrored_buffer(&names, opts.buffer, opts.max_frames)?;
         let daemon_id = names::random_id();
         let mut ingest = Ingest::new(opts.rules, opts.buffer.cache_duration, daemon_id);
         if let Some(path) = &opts.state {
@@ -155,7 +166,6 @@ impl Server {
             persist::save(path, &statics)?;
             info!(count = statics.len(), path = %path.display(), "static links loaded");
         }
-        let io = Io::create(&names, &limits)?;
         let core = Core {
             streams: Streams::new(limits.streams, daemon_id << 16),
             names,

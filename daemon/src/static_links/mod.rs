@@ -82,7 +82,9 @@ pub enum Problem {
         given: String,
     },
     /// The tree holds the child as a dynamic (published) link: a static set does not take it over.
-    #[error("{child} is a dynamic link in the daemon's tree (published by someone); a static cannot replace it")]
+    #[error(
+        "{child} is a dynamic link in the daemon's tree (published by someone); a static cannot replace it"
+    )]
     Dynamic {
         /// The child.
         child: String,
