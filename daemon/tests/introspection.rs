@@ -8,7 +8,7 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{Daemon, TempDir, binary, client, run, unique_root};
+use common::{Daemon, TempDir, binary, client, eventually, run, unique_root};
 use frametree::ipc::PublisherBuilder;
 use frametree::{Se2, Stamp, StampedTransform};
 
@@ -40,7 +40,12 @@ fn frames_prints_the_tree_as_text_json_dot_and_svg() {
     let publisher = small_tree(&daemon.root);
     let root = daemon.root.as_str();
 
-    let text = stdout(&["frames", "--service", root]);
+    // The daemon notices the publisher's end at its next housekeeping (once a second).
+    let dead = format!("publisher odometer {publisher:016x} (dead since ");
+    let text = eventually(Duration::from_secs(5), || {
+        Some(stdout(&["frames", "--service", root])).filter(|t| t.contains(&dead))
+    })
+    .unwrap_or_else(|| stdout(&["frames", "--service", root]));
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 4, "{text}");
     assert_eq!(lines[0], "map");

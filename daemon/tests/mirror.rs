@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use common::{Daemon, client, eventually, unique_root};
 use frametree::ipc::names::Names;
 use frametree::ipc::{ClientError, PublisherBuilder};
-use frametree::{At, Buffer, BufferConfig, InsertError, LookupError, Se2, Stamp, StampedTransform};
+use frametree::{At, Buffer, BufferConfig, InsertError, LinkKind, LookupError, Se2, Stamp, StampedTransform};
 
 fn mirror_path(root: &str) -> std::path::PathBuf {
     Names::new(root).unwrap().mirror_path()
@@ -48,6 +48,13 @@ fn every_read_of_the_mirror_equals_an_in_process_buffer_fed_the_same_transforms(
     let frames = 16;
     let mut now_ns = 1_000_000i64;
     let (mut checked, mut answered) = (0, 0);
+    // The daemon's own rules (issue 9) refuse what a bare Buffer takes: a kind or a static's
+    // parent changing without an explicit request, a child fed by a live publisher changed by
+    // a request, a publisher's stamps jumping back. The steps keep clear of them, so that the
+    // data on both sides stays the same; a refusal by a rule fails the test.
+    let mut published = std::collections::HashSet::new();
+    let kind_of =
+        |child: &str| local.links().into_iter().find(|l| l.child == child).map(|l| (l.kind, l.parent));
     for step in 0..400 {
         now_ns += (rng.below(20) as i64 + 1) * 1_000_000;
         let child = rng.below(frames) + 1;
@@ -55,28 +62,51 @@ fn every_read_of_the_mirror_equals_an_in_process_buffer_fed_the_same_transforms(
         let value = Se2::new(rng.unit() * 4.0 - 2.0, rng.unit() * 4.0 - 2.0, rng.unit() * 6.0 - 3.0);
         let back = if rng.below(4) == 0 { rng.below(400) as i64 * 1_000_000 } else { 0 };
         let t = StampedTransform::new(&name(parent), &name(child), Stamp::from_nanos(now_ns - back), value);
-        match rng.below(10) {
-            0 => assert_eq!(c.insert_static(&t).map_err(insert_error), local.insert_static(t)),
-            // A batch through a publisher, applied by the time flush returns.
-            1 => {
-                let batch: Vec<_> = (0..4)
-                    .map(|i| {
-                        let mut u = t.clone();
-                        u.stamp = Stamp::from_nanos(now_ns + i * 100_000);
-                        u
-                    })
-                    .filter(|u| u.parent != u.child)
-                    .collect();
-                if batch.is_empty() || local.insert(batch[0].clone()).is_err() {
-                    continue;
+        let held = kind_of(&t.child);
+        let is_static = matches!(held, Some((LinkKind::Static, _)));
+        'op: {
+            match rng.below(10) {
+                0 => {
+                    let allowed = match &held {
+                        None => true,
+                        Some((LinkKind::Static, parent)) => *parent == t.parent,
+                        Some((LinkKind::Dynamic, _)) => false,
+                    };
+                    if !allowed || published.contains(t.child.as_str()) {
+                        break 'op;
+                    }
+                    assert_eq!(c.insert_static(&t).map_err(insert_error), local.insert_static(t))
                 }
-                for u in &batch[1..] {
-                    local.insert(u.clone()).unwrap();
+                // A batch through a publisher, applied by the time flush returns.
+                1 => {
+                    let batch: Vec<_> = (0..4)
+                        .map(|i| {
+                            let mut u = t.clone();
+                            u.stamp = Stamp::from_nanos(now_ns + i * 100_000);
+                            u
+                        })
+                        .filter(|u| u.parent != u.child)
+                        .collect();
+                    // A publisher's stamps only move forward here (a jump back clears its history).
+                    if back != 0 || is_static || batch.is_empty() || local.insert(batch[0].clone()).is_err() {
+                        break 'op;
+                    }
+                    published.insert(t.child.to_string());
+                    for u in &batch[1..] {
+                        local.insert(u.clone()).unwrap();
+                    }
+                    publisher.send_batch(&batch).unwrap();
+                    publisher.flush().unwrap();
+                    let delivery = publisher.delivery();
+                    assert_eq!(delivery.refused, 0, "step {step}: {:?}", delivery.last_refusal);
                 }
-                publisher.send_batch(&batch).unwrap();
-                publisher.flush().unwrap();
+                _ => {
+                    if is_static || published.contains(t.child.as_str()) {
+                        break 'op;
+                    }
+                    assert_eq!(c.insert(&t).map_err(insert_error), local.insert(t), "step {step}")
+                }
             }
-            _ => assert_eq!(c.insert(&t).map_err(insert_error), local.insert(t), "step {step}"),
         }
         for _ in 0..10 {
             let (a, b) = (name(rng.below(frames + 1)), name(rng.below(frames + 1)));
