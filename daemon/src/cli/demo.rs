@@ -25,12 +25,19 @@ use crate::svg;
 /// Arguments of `frametree demo`.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// How long the robot drives.
-    #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
-    seconds: f64,
+    /// How long the robot drives (default 10 s; with --web, an hour).
+    #[arg(long, value_name = "SECONDS")]
+    seconds: Option<f64>,
     /// Where the plot of the driven path goes.
     #[arg(long, default_value = "frametree-demo.svg", value_name = "FILE")]
     svg: PathBuf,
+    /// Also serve the live web view of the demo's daemon (see `frametree web`).
+    #[cfg(feature = "web")]
+    #[arg(long)]
+    web: bool,
+    #[cfg(feature = "web")]
+    #[command(flatten)]
+    web_flags: super::web::WebFlags,
 }
 
 const MAP_FROM_ODOM: (f64, f64, f64) = (1.0, 0.5, 0.3);
@@ -41,7 +48,11 @@ const BASE_FROM_LASER: (f64, f64, f64) = (0.25, 0.0, 0.0);
 /// # Errors
 /// When the daemon cannot start or the system misbehaves.
 pub fn run(args: DemoArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(args.seconds.is_finite() && args.seconds > 0.0, "--seconds must be positive");
+    #[cfg(feature = "web")]
+    let seconds = args.seconds.unwrap_or(if args.web { 3600.0 } else { 10.0 });
+    #[cfg(not(feature = "web"))]
+    let seconds = args.seconds.unwrap_or(10.0);
+    anyhow::ensure!(seconds.is_finite() && seconds > 0.0, "--seconds must be positive");
     let root = format!("frametree-demo-{}", std::process::id());
     let _daemon =
         ChildProcess::spawn_self(&["serve", "-q", "--service", &root]).context("cannot start the daemon")?;
@@ -52,6 +63,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         std::thread::sleep(Duration::from_millis(10));
     }
     println!("daemon up on service root {root:?}");
+    #[cfg(feature = "web")]
+    let _web = if args.web { Some(args.web_flags.start(&root)?) } else { None };
     let (x, y, t) = MAP_FROM_ODOM;
     client.insert_static(&StampedTransform::new("map", "odom", Stamp::now(), Se2::new(x, y, t)))?;
     let (x, y, t) = BASE_FROM_LASER;
@@ -60,7 +73,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
 
     // The robot: a figure eight of 0.9 m circles at 1.2 m/s, odometry at 50 Hz.
     let stop = Arc::new(AtomicBool::new(false));
-    let drive_for = Duration::from_secs_f64(args.seconds);
+    let drive_for = Duration::from_secs_f64(seconds);
     let robot = {
         let (root, stop) = (root.clone(), Arc::clone(&stop));
         std::thread::spawn(move || -> anyhow::Result<Vec<(f64, f64)>> {
@@ -131,7 +144,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         out,
         "summary: {} poses of laser in map over {:.1} s ({} skipped), robot published {} odometry updates",
         stream.received(),
-        args.seconds,
+        seconds,
         stream.skipped(),
         odom_path.len()
     )?;

@@ -3,11 +3,13 @@
 mod bench;
 mod demo;
 mod echo;
-mod frames;
+pub(crate) mod frames;
 mod monitor;
 mod odometry;
 mod serve;
 mod static_link;
+#[cfg(feature = "web")]
+mod web;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -63,6 +65,9 @@ pub enum Command {
     BenchPeer(bench::PeerArgs),
     /// The whole system in one command: daemon, statics, a simulated robot, a pose stream.
     Demo(demo::DemoArgs),
+    /// A live view of the frame tree in the browser (and in Foxglove with --foxglove).
+    #[cfg(feature = "web")]
+    Web(web::WebArgs),
 }
 
 /// Runs a subcommand.
@@ -80,5 +85,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(args),
         Command::Bench(args) => bench::run(args),
         Command::BenchPeer(args) => bench::peer(args),
+        #[cfg(feature = "web")]
+        Command::Web(args) => web::run(args),
     }
 }

@@ -1,0 +1,382 @@
+//! What the web view shows, as data: a [`Snapshot`] of the daemon (its tree, the links table of
+//! `monitor`, poses in the watched fixed frames, the watched lookups), and the [`View`] one page
+//! receives, cut from a snapshot for its fixed frame and lookup pair. Pure: no transport here,
+//! so the shapes are unit-tested without a daemon.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use frametree::ipc::LinkStats;
+use frametree::wire::PublisherRecord;
+use frametree::{LinkKind, Se2, Stamp};
+use serde::Serialize;
+
+use crate::cli::frames::{FrameRow, publisher_name};
+use crate::svg;
+
+/// Whether the daemon answered the last poll.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DaemonState {
+    /// It answered.
+    pub up: bool,
+    /// Why not, when it did not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+/// One row of the links table, as `monitor` prints it, plus the link's newest value.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LinkRow {
+    /// The parent frame.
+    pub parent: String,
+    /// The child frame.
+    pub child: String,
+    /// `static` or `dynamic`.
+    pub kind: &'static str,
+    /// Updates per second (dynamic links).
+    pub rate_hz: Option<f64>,
+    /// Mean delay (arrival − stamp) over the daemon's window, ms (dynamic links).
+    pub delay_avg_ms: Option<f64>,
+    /// Largest delay over that window, ms (dynamic links).
+    pub delay_max_ms: Option<f64>,
+    /// The publisher of the newest update, 16 hex digits.
+    pub publisher: Option<String>,
+    /// Batches of that publisher the daemon saw go missing.
+    pub lost: Option<u64>,
+    /// Updates of that publisher the daemon refused.
+    pub refused: Option<u64>,
+    /// The newest stamp, ns.
+    pub newest_ns: i64,
+    /// The newest `parent_from_child`.
+    pub pose: Pose,
+}
+
+/// A planar pose: x, y (metres), θ (radians, in (-π, π]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Pose {
+    /// x, metres.
+    pub x: f64,
+    /// y, metres.
+    pub y: f64,
+    /// θ, radians.
+    pub theta: f64,
+}
+
+impl From<&Se2> for Pose {
+    fn from(t: &Se2) -> Pose {
+        Pose { x: t.x(), y: t.y(), theta: t.theta() }
+    }
+}
+
+/// A frame's pose in a fixed frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FramePose {
+    /// The frame.
+    pub frame: String,
+    /// `fixed_from_frame`.
+    pub pose: Pose,
+    /// The stamp of the answer, ns (0: static all the way).
+    pub stamp_ns: i64,
+}
+
+/// The answer of a watched lookup.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Lookup {
+    /// The target frame.
+    pub target: String,
+    /// The source frame.
+    pub source: String,
+    /// `target_from_source`, when it could be looked up.
+    pub pose: Option<Pose>,
+    /// Its homogeneous 3×3 matrix, row major.
+    pub matrix: Option<[[f64; 3]; 3]>,
+    /// The stamp of the answer, ns.
+    pub stamp_ns: Option<i64>,
+    /// Why it could not be looked up.
+    pub error: Option<String>,
+}
+
+impl Lookup {
+    /// The answer of `lookup(target, source)`: a transform, or why not.
+    pub fn new(target: &str, source: &str, answer: Result<(Se2, Stamp), String>) -> Lookup {
+        let (pose, matrix, stamp_ns, error) = match answer {
+            Ok((t, stamp)) => (Some(Pose::from(&t)), Some(matrix(&t)), Some(stamp.as_nanos()), None),
+            Err(e) => (None, None, None, Some(e)),
+        };
+        Lookup { target: target.to_owned(), source: source.to_owned(), pose, matrix, stamp_ns, error }
+    }
+}
+
+/// The homogeneous matrix of a planar transform, row major: `[[c, -s, x], [s, c, y], [0, 0, 1]]`.
+///
+/// ```
+/// use frametree::Se2;
+/// use frametree_daemon::web::view::matrix;
+/// let m = matrix(&Se2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2));
+/// assert!((m[0][1] + 1.0).abs() < 1e-12 && (m[1][0] - 1.0).abs() < 1e-12);
+/// assert_eq!((m[0][2], m[1][2], m[2]), (1.0, 2.0, [0.0, 0.0, 1.0]));
+/// ```
+pub fn matrix(t: &Se2) -> [[f64; 3]; 3] {
+    let (c, s) = (t.theta().cos(), t.theta().sin());
+    [[c, -s, t.x()], [s, c, t.y()], [0.0, 0.0, 1.0]]
+}
+
+/// A lookup pair: (target, source).
+pub type Pair = (String, String);
+
+/// Everything the web view knows about the daemon after one poll.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Snapshot {
+    /// The daemon's service root.
+    pub service: Arc<str>,
+    /// Whether the daemon answered.
+    pub daemon: DaemonState,
+    /// Every frame, as `frames --json` lists them (its `delay_ns` left out: see [`View`]).
+    pub frames: Vec<FrameRow>,
+    /// The links table.
+    pub links: Vec<LinkRow>,
+    /// The tree drawn as `frames --svg` draws it, with each link's kind, rate and delay.
+    pub tree_svg: Arc<str>,
+    /// The default fixed frame: the root of the largest tree.
+    pub default_fixed: Option<String>,
+    /// Every frame's pose in each watched fixed frame (and the default one), or why not.
+    pub poses: BTreeMap<String, Result<Vec<FramePose>, String>>,
+    /// The watched lookups.
+    pub lookups: BTreeMap<Pair, Lookup>,
+}
+
+impl Snapshot {
+    /// The state before the first poll, or when the daemon does not answer.
+    pub fn unavailable(service: &str, reason: String) -> Snapshot {
+        Snapshot {
+            service: Arc::from(service),
+            daemon: DaemonState { up: false, reason: Some(reason) },
+            frames: Vec::new(),
+            links: Vec::new(),
+            tree_svg: Arc::from(""),
+            default_fixed: None,
+            poses: BTreeMap::new(),
+            lookups: BTreeMap::new(),
+        }
+    }
+
+    /// Whether it holds the poses in `fixed` (if any) and the lookup `pair` (if any).
+    pub fn answers(&self, fixed: Option<&str>, pair: Option<&Pair>) -> bool {
+        !self.daemon.up
+            || (fixed.is_none_or(|f| self.poses.contains_key(f))
+                && pair.is_none_or(|p| self.lookups.contains_key(p)))
+    }
+}
+
+/// The rows of the links table: each link with its publisher's counters, as `monitor` shows.
+pub fn link_rows(links: &[LinkStats], publishers: &[PublisherRecord]) -> Vec<LinkRow> {
+    let ms = |ns: i64| ns as f64 / 1e6;
+    let mut rows: Vec<LinkRow> = links
+        .iter()
+        .map(|l| {
+            let publisher = publishers.iter().find(|p| p.publisher_id == l.publisher_id);
+            let dynamic = l.info.kind == LinkKind::Dynamic;
+            LinkRow {
+                parent: l.info.parent.to_string(),
+                child: l.info.child.to_string(),
+                kind: if dynamic { "dynamic" } else { "static" },
+                rate_hz: dynamic.then_some(l.rate_hz),
+                delay_avg_ms: dynamic.then(|| ms(l.delay_avg_ns)),
+                delay_max_ms: dynamic.then(|| ms(l.delay_max_ns)),
+                publisher: publisher_name(l.publisher_id),
+                lost: publisher.map(|p| p.gaps),
+                refused: publisher.map(|p| p.refused),
+                newest_ns: l.info.newest.as_nanos(),
+                pose: Pose::from(&l.info.value),
+            }
+        })
+        .collect();
+    rows.sort_by(|a, b| (&a.parent, &a.child).cmp(&(&b.parent, &b.child)));
+    rows
+}
+
+/// The root of the largest tree (ties: the first by name).
+pub fn default_fixed(frames: &[FrameRow]) -> Option<String> {
+    let root_of = |start: &str| {
+        let mut frame = start;
+        // Bounded by the number of frames, should the rows hold a loop.
+        for _ in 0..=frames.len() {
+            match frames.iter().find(|r| r.frame == frame).and_then(|r| r.parent.as_deref()) {
+                Some(parent) => frame = parent,
+                None => break,
+            }
+        }
+        frame.to_owned()
+    };
+    let mut sizes: BTreeMap<String, usize> = BTreeMap::new();
+    for r in frames {
+        *sizes.entry(root_of(&r.frame)).or_default() += 1;
+    }
+    let largest = sizes.values().copied().max()?;
+    sizes.into_iter().find(|(_, n)| *n == largest).map(|(root, _)| root)
+}
+
+/// The tree picture: each frame with its link's kind, rate and delay, as `frames --svg` draws.
+pub fn tree_svg(title: &str, frames: &[FrameRow]) -> String {
+    let nodes: Vec<svg::Node<'_>> = frames
+        .iter()
+        .map(|r| svg::Node {
+            name: &r.frame,
+            parent: r.parent.as_deref(),
+            note: match (r.kind, r.delay_ns) {
+                ("dynamic", Some(d)) => format!("{:.0} Hz · {:.0} ms", r.rate_hz, d as f64 / 1e6),
+                ("dynamic", None) => format!("{:.0} Hz", r.rate_hz),
+                (other, _) => other.to_owned(),
+            },
+        })
+        .collect();
+    svg::tree(title, &nodes)
+}
+
+/// What one page asks for: its fixed frame (default: the snapshot's) and a lookup pair.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Interest {
+    /// The fixed frame of the plan view.
+    pub fixed: Option<String>,
+    /// The lookup box's (target, source).
+    pub pair: Option<Pair>,
+}
+
+/// What one page receives.
+#[derive(Debug, Serialize)]
+pub struct View<'a> {
+    /// Messages sent on this connection before this one.
+    pub seq: u64,
+    /// The daemon's service root.
+    pub service: &'a str,
+    /// The system clock when the message was cut, ns.
+    pub now_ns: i64,
+    /// Whether the daemon answers.
+    pub daemon: &'a DaemonState,
+    /// Every frame.
+    pub frames: &'a [FrameRow],
+    /// The links table.
+    pub links: &'a [LinkRow],
+    /// The tree picture, when it changed since the last message on this connection.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tree_svg: Option<&'a str>,
+    /// The fixed frame of `poses`.
+    pub fixed: Option<&'a str>,
+    /// Every frame's pose in `fixed`.
+    pub poses: &'a [FramePose],
+    /// Why `poses` is empty, when it is for a reason.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub poses_error: Option<&'a str>,
+    /// The lookup box's answer.
+    pub lookup: Option<&'a Lookup>,
+}
+
+/// Cuts the view of one page from a snapshot.
+pub fn view<'a>(
+    snapshot: &'a Snapshot,
+    interest: &'a Interest,
+    seq: u64,
+    with_tree: bool,
+    now: Stamp,
+) -> View<'a> {
+    let fixed = interest.fixed.as_deref().or(snapshot.default_fixed.as_deref());
+    let (poses, poses_error) = match fixed.and_then(|f| snapshot.poses.get(f)) {
+        Some(Ok(poses)) => (poses.as_slice(), None),
+        Some(Err(e)) => (&[][..], Some(e.as_str())),
+        None => (&[][..], None),
+    };
+    View {
+        seq,
+        service: &snapshot.service,
+        now_ns: now.as_nanos(),
+        daemon: &snapshot.daemon,
+        frames: &snapshot.frames,
+        links: &snapshot.links,
+        tree_svg: with_tree.then_some(&*snapshot.tree_svg),
+        fixed,
+        poses,
+        poses_error,
+        lookup: interest.pair.as_ref().and_then(|p| snapshot.lookups.get(p)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use frametree::LinkInfo;
+
+    fn link(parent: &str, child: &str, kind: LinkKind, publisher_id: u64) -> LinkStats {
+        LinkStats {
+            info: LinkInfo {
+                child: child.into(),
+                parent: parent.into(),
+                kind,
+                samples: 1,
+                oldest: None,
+                newest: Stamp::from_nanos(5),
+                value: Se2::new(1.0, 2.0, 0.5),
+                inserts: 1,
+                pruned: 0,
+            },
+            publisher_id,
+            rate_hz: 50.0,
+            received: None,
+            delay_avg_ns: 2_000_000,
+            delay_max_ns: 7_500_000,
+        }
+    }
+
+    #[test]
+    fn the_links_table_has_monitors_columns_and_the_publishers_counters() {
+        let links = [link("odom", "base", LinkKind::Dynamic, 7), link("map", "odom", LinkKind::Static, 0)];
+        let publishers = [PublisherRecord { publisher_id: 7, batches: 9, updates: 9, refused: 3, gaps: 2 }];
+        let rows = link_rows(&links, &publishers);
+        assert_eq!((rows[0].parent.as_str(), rows[0].kind, rows[0].rate_hz), ("map", "static", None));
+        let base = &rows[1];
+        assert_eq!((base.rate_hz, base.delay_avg_ms, base.delay_max_ms), (Some(50.0), Some(2.0), Some(7.5)));
+        assert_eq!((base.lost, base.refused), (Some(2), Some(3)));
+        assert_eq!(base.publisher.as_deref(), Some("0000000000000007"));
+        assert!((base.pose.theta - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_default_fixed_frame_is_the_root_of_the_largest_tree() {
+        let rows = crate::cli::frames::rows(
+            &[
+                link("a", "b", LinkKind::Static, 0),
+                link("map", "odom", LinkKind::Static, 0),
+                link("odom", "base", LinkKind::Dynamic, 1),
+            ],
+            Stamp::from_nanos(10),
+        );
+        assert_eq!(default_fixed(&rows).as_deref(), Some("map"));
+        assert_eq!(default_fixed(&[]), None);
+        let svg = tree_svg("t", &rows);
+        assert!(svg.contains(">50 Hz · 0 ms<") && svg.contains(">static<"), "{svg}");
+    }
+
+    #[test]
+    fn a_view_takes_the_pages_fixed_frame_and_pair_or_the_defaults() {
+        let mut s = Snapshot::unavailable("r", "x".into());
+        s.daemon = DaemonState { up: true, reason: None };
+        s.default_fixed = Some("map".into());
+        let pose = FramePose { frame: "odom".into(), pose: Pose { x: 1.0, y: 0.0, theta: 0.0 }, stamp_ns: 0 };
+        s.poses.insert("map".into(), Ok(vec![pose]));
+        s.poses.insert("odom".into(), Err("no such frame".into()));
+        let pair = ("map".to_owned(), "odom".to_owned());
+        s.lookups
+            .insert(pair.clone(), Lookup::new("map", "odom", Ok((Se2::new(1.0, 0.0, 0.0), Stamp::ZERO))));
+
+        let default = Interest::default();
+        let v = view(&s, &default, 3, false, Stamp::ZERO);
+        assert_eq!((v.fixed, v.poses.len(), v.lookup.is_none(), v.tree_svg), (Some("map"), 1, true, None));
+        let json = serde_json::to_value(&v).unwrap();
+        assert!(json.get("tree_svg").is_none() && json["seq"] == 3, "{json}");
+
+        let asked = Interest { fixed: Some("odom".into()), pair: Some(pair.clone()) };
+        let v = view(&s, &asked, 0, true, Stamp::ZERO);
+        assert_eq!((v.poses.len(), v.poses_error, v.tree_svg), (0, Some("no such frame"), Some("")));
+        assert_eq!(v.lookup.unwrap().matrix.unwrap()[0][2], 1.0);
+        assert!(s.answers(Some("odom"), Some(&pair)) && !s.answers(Some("base"), None));
+    }
+}
