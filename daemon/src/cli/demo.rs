@@ -73,6 +73,11 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
 
     // The robot: a figure eight of 0.9 m circles at 1.2 m/s, odometry at 50 Hz.
     let stop = Arc::new(AtomicBool::new(false));
+    // SIGINT/SIGTERM end the drive early, with the summary, and the daemon child stopped.
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&stop))
+            .context("cannot install the signal handlers")?;
+    }
     let drive_for = Duration::from_secs_f64(seconds);
     let robot = {
         let (root, stop) = (root.clone(), Arc::clone(&stop));
@@ -98,7 +103,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let begin = Instant::now();
     let (mut next_line, mut window_start, mut window_poses) = (begin, begin, 0u64);
     let mut rate = 0.0;
-    while begin.elapsed() < drive_for + Duration::from_millis(200) {
+    while begin.elapsed() < drive_for + Duration::from_millis(200) && !stop.load(Ordering::Relaxed) {
         match stream.wait_next(Duration::from_millis(50)) {
             Ok(pose) => {
                 laser_path.push((pose.transform.x(), pose.transform.y()));

@@ -128,7 +128,8 @@ impl WebServer {
             .map_err(|source| WebError::Bind { addr: options.listen, source })?;
         let http = listener.local_addr().map_err(|source| WebError::Bind { addr: options.listen, source })?;
 
-        let initial = Snapshot::unavailable(&options.root, "the daemon was not read yet".into());
+        let mut initial = Snapshot::unavailable(&options.root, "the daemon was not read yet".into());
+        initial.polled = false;
         let (tx, rx) = watch::channel(Arc::new(initial));
         let foxglove = match options.foxglove {
             Some(addr) => {

@@ -1,9 +1,10 @@
 //! The one thread that reads the daemon for the web view. A [`Client`] is `!Send` (its iceoryx2
 //! ports are bound to a thread), so it lives here: every period (1/30 s) this thread reads the
-//! links and the publishers' counters, looks up every frame in each fixed frame a page watches
-//! and each watched lookup pair, and hands the [`Snapshot`] to the async side through a tokio
-//! `watch` channel, which keeps only the newest: however fast the links update, at most one
-//! snapshot per period leaves this thread, and only when something changed.
+//! links and the publishers' counters and looks up each pair a page's lookup box watches, and
+//! hands the [`Snapshot`] to the async side through a tokio `watch` channel, which keeps only
+//! the newest: however fast the links update, at most one snapshot per period leaves this
+//! thread, and only when something changed. Its cost on the daemon is 2 + (watched pairs)
+//! requests per period, whatever the number of frames and pages.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -15,17 +16,16 @@ use frametree::ipc::{Client, ClientBuilder, ClientError};
 use frametree::{At, Stamp};
 use tokio::sync::watch;
 
-use super::view::{self, FramePose, Lookup, Pair, Pose, Snapshot};
+use super::view::{self, Lookup, Pair, Snapshot};
 use crate::cli::frames;
 
-/// The longest list of fixed frames or pairs the pages may make this thread watch: each costs
-/// lookups every period, and a page is not trusted to bound them.
+/// The most pairs the pages may make this thread watch: each costs a lookup every period, and
+/// a page is not trusted to bound them.
 pub const MAX_WATCHED: usize = 32;
 
-/// What the pages watch, counted: an entry lives while a [`Watch`] of it does.
+/// The pairs the pages watch, counted: an entry lives while a [`Watch`] of it does.
 #[derive(Debug, Default)]
 pub struct Watched {
-    fixed: Mutex<BTreeMap<String, usize>>,
     pairs: Mutex<BTreeMap<Pair, usize>>,
 }
 
@@ -33,11 +33,10 @@ pub struct Watched {
 #[derive(Debug)]
 pub struct Watch {
     watched: Arc<Watched>,
-    fixed: Option<String>,
     pair: Option<Pair>,
 }
 
-fn add<K: Ord + Clone>(map: &Mutex<BTreeMap<K, usize>>, key: &K) -> bool {
+fn add(map: &Mutex<BTreeMap<Pair, usize>>, key: &Pair) -> bool {
     let mut map = map.lock().unwrap_or_else(PoisonError::into_inner);
     if let Some(n) = map.get_mut(key) {
         *n += 1;
@@ -50,7 +49,7 @@ fn add<K: Ord + Clone>(map: &Mutex<BTreeMap<K, usize>>, key: &K) -> bool {
     }
 }
 
-fn remove<K: Ord>(map: &Mutex<BTreeMap<K, usize>>, key: &K) {
+fn remove(map: &Mutex<BTreeMap<Pair, usize>>, key: &Pair) {
     let mut map = map.lock().unwrap_or_else(PoisonError::into_inner);
     if let Some(n) = map.get_mut(key) {
         *n -= 1;
@@ -60,26 +59,20 @@ fn remove<K: Ord>(map: &Mutex<BTreeMap<K, usize>>, key: &K) {
     }
 }
 
-fn keys<K: Clone>(map: &Mutex<BTreeMap<K, usize>>) -> Vec<K> {
+fn keys(map: &Mutex<BTreeMap<Pair, usize>>) -> Vec<Pair> {
     map.lock().unwrap_or_else(PoisonError::into_inner).keys().cloned().collect()
 }
 
 impl Watched {
-    /// Watches `fixed` and `pair` (each optional) until the returned [`Watch`] is dropped.
-    /// Either is left out (`None` in the watch) when [`MAX_WATCHED`] others are watched already.
-    pub fn watch(self: &Arc<Self>, fixed: Option<String>, pair: Option<Pair>) -> Watch {
-        let fixed = fixed.filter(|f| add(&self.fixed, f));
+    /// Watches `pair` (if any) until the returned [`Watch`] is dropped; it is left out (`None`
+    /// in the watch) when [`MAX_WATCHED`] others are watched already.
+    pub fn watch(self: &Arc<Self>, pair: Option<Pair>) -> Watch {
         let pair = pair.filter(|p| add(&self.pairs, p));
-        Watch { watched: Arc::clone(self), fixed, pair }
+        Watch { watched: Arc::clone(self), pair }
     }
 }
 
 impl Watch {
-    /// The fixed frame watched (`None`: none asked, or no room).
-    pub fn fixed(&self) -> Option<&str> {
-        self.fixed.as_deref()
-    }
-
     /// The pair watched (`None`: none asked, or no room).
     pub fn pair(&self) -> Option<&Pair> {
         self.pair.as_ref()
@@ -88,9 +81,6 @@ impl Watch {
 
 impl Drop for Watch {
     fn drop(&mut self) {
-        if let Some(f) = &self.fixed {
-            remove(&self.watched.fixed, f);
-        }
         if let Some(p) = &self.pair {
             remove(&self.watched.pairs, p);
         }
@@ -132,8 +122,7 @@ impl Poller {
             std::thread::Builder::new()
                 .name("frametree-web-poll".into())
                 .spawn(move || {
-                    let client =
-                        ClientBuilder::new().service(&root).timeout(Duration::from_millis(500)).build();
+                    let client = ClientBuilder::new().service(&root).timeout(Duration::from_secs(1)).build();
                     match client {
                         Ok(client) => {
                             let _ = ready_tx.send(Ok(()));
@@ -177,7 +166,7 @@ fn run(
     let mut was_up: Option<bool> = None;
     while !stop.load(Ordering::Relaxed) {
         let started = Instant::now();
-        let snapshot = read(client, &keys(&watched.fixed), &keys(&watched.pairs), snapshots);
+        let snapshot = read(client, &keys(&watched.pairs), snapshots);
         if was_up != Some(snapshot.daemon.up) {
             match &snapshot.daemon.reason {
                 None => tracing::info!(root = client.root(), "web view: the daemon answers"),
@@ -199,13 +188,8 @@ fn run(
     }
 }
 
-/// One poll: the tree, the links table, the watched poses and lookups.
-fn read(
-    client: &Client,
-    fixed: &[String],
-    pairs: &[Pair],
-    previous: &watch::Sender<Arc<Snapshot>>,
-) -> Snapshot {
+/// One poll: the tree, the links table, the watched lookups.
+fn read(client: &Client, pairs: &[Pair], previous: &watch::Sender<Arc<Snapshot>>) -> Snapshot {
     let (links, publishers) = match client.links().and_then(|l| Ok((l, client.stats()?.1))) {
         Ok(answer) => answer,
         Err(e) => return Snapshot::unavailable(client.root(), e.to_string()),
@@ -219,28 +203,6 @@ fn read(
         if *previous.tree_svg == *tree_svg { Arc::clone(&previous.tree_svg) } else { Arc::from(tree_svg) }
     };
     let default_fixed = view::default_fixed(&rows);
-    let mut poses = BTreeMap::new();
-    for f in default_fixed.iter().chain(fixed) {
-        if poses.contains_key(f) {
-            continue;
-        }
-        let in_fixed = if rows.iter().any(|r| &r.frame == f) {
-            Ok(rows
-                .iter()
-                .filter_map(|r| {
-                    let t = client.lookup(f, &r.frame, At::Latest).ok()?;
-                    Some(FramePose {
-                        frame: r.frame.clone(),
-                        pose: Pose::from(&t.transform),
-                        stamp_ns: t.stamp.as_nanos(),
-                    })
-                })
-                .collect())
-        } else {
-            Err(format!("no frame {f:?} in the tree"))
-        };
-        poses.insert(f.clone(), in_fixed);
-    }
     let lookups = pairs
         .iter()
         .map(|(target, source)| {
@@ -252,13 +214,13 @@ fn read(
         })
         .collect();
     Snapshot {
+        polled: true,
         service: Arc::clone(&previous.borrow().service),
         daemon: view::DaemonState { up: true, reason: None },
         frames: rows,
         links: view::link_rows(&links, &publishers),
         tree_svg,
         default_fixed,
-        poses,
         lookups,
     }
 }
@@ -271,16 +233,16 @@ mod tests {
     fn watches_are_counted_and_bounded() {
         let watched = Arc::new(Watched::default());
         let pair = ("map".to_owned(), "base".to_owned());
-        let a = watched.watch(Some("map".into()), Some(pair.clone()));
-        let b = watched.watch(Some("map".into()), None);
-        assert_eq!((keys(&watched.fixed), keys(&watched.pairs)), (vec!["map".to_owned()], vec![pair]));
+        let a = watched.watch(Some(pair.clone()));
+        let b = watched.watch(Some(pair.clone()));
+        assert_eq!(keys(&watched.pairs), vec![pair]);
         drop(a);
-        assert_eq!((keys(&watched.fixed).len(), keys(&watched.pairs).len()), (1, 0));
+        assert_eq!(keys(&watched.pairs).len(), 1);
         drop(b);
-        assert!(keys(&watched.fixed).is_empty());
+        assert!(keys(&watched.pairs).is_empty());
         let many: Vec<Watch> =
-            (0..MAX_WATCHED + 3).map(|i| watched.watch(Some(format!("f{i}")), None)).collect();
-        assert_eq!(keys(&watched.fixed).len(), MAX_WATCHED);
-        assert!(many.last().unwrap().fixed.is_none());
+            (0..MAX_WATCHED + 3).map(|i| watched.watch(Some(("map".into(), format!("f{i}"))))).collect();
+        assert_eq!(keys(&watched.pairs).len(), MAX_WATCHED);
+        assert!(many.last().unwrap().pair().is_none() && many[0].pair().is_some());
     }
 }

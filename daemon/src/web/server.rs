@@ -5,8 +5,8 @@
 //! - `GET /api/events?fixed=F&target=T&source=S`: the push stream (server-sent events), one
 //!   JSON [`View`](super::view::View) per message, at most [`MAX_RATE_HZ`] a second and only when
 //!   something changed; all three parameters are optional.
-//! - `GET /api/view?...`: the same JSON once (it waits up to a second for the asked fixed frame
-//!   and pair to be polled).
+//! - `GET /api/view?...`: the same JSON once (it waits up to a second for the asked pair to be
+//!   looked up).
 //! - `GET /tree.svg`: the tree picture.
 
 use std::convert::Infallible;
@@ -24,7 +24,7 @@ use serde::Deserialize;
 use tokio::sync::watch;
 use tokio::time::Instant;
 
-use super::poller::{Watch, Watched};
+use super::poller::{MAX_WATCHED, Watch, Watched};
 use super::view::{self, Interest, Snapshot};
 
 /// The most messages a second one page receives.
@@ -93,14 +93,15 @@ async fn tree(State(app): State<App>) -> Response {
     ([(header::CONTENT_TYPE, "image/svg+xml")], svg.to_string()).into_response()
 }
 
-/// The JSON of a view, with the note when the page's fixed frame was not watched.
+/// The JSON of a view; its lookup says so when the pair could not be watched.
 fn view_json(snapshot: &Snapshot, interest: &Interest, watch: &Watch, seq: u64, with_tree: bool) -> String {
+    let unwatched = interest.pair.as_ref().filter(|_| watch.pair().is_none()).map(|(target, source)| {
+        let why = format!("more than {MAX_WATCHED} pairs are watched by the open pages; close some");
+        view::Lookup::new(target, source, Err(why))
+    });
     let mut v = view::view(snapshot, interest, seq, with_tree, Stamp::now());
-    if interest.fixed.is_some() && watch.fixed().is_none() {
-        v.poses_error = Some("too many fixed frames are watched by other pages");
-    }
-    if interest.pair.is_some() && watch.pair().is_none() {
-        v.lookup = None;
+    if unwatched.is_some() {
+        v.lookup = unwatched.as_ref();
     }
     serde_json::to_string(&v).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
 }
@@ -110,9 +111,9 @@ async fn once(State(app): State<App>, Query(params): Query<Params>) -> Response 
         Ok(i) => i,
         Err(response) => return response,
     };
-    let watch = app.watched.watch(interest.fixed.clone(), interest.pair.clone());
+    let watch = app.watched.watch(interest.pair.clone());
     let mut rx = app.snapshots.clone();
-    let answered = |s: &Arc<Snapshot>| s.answers(watch.fixed(), watch.pair());
+    let answered = |s: &Arc<Snapshot>| s.answers(watch.pair());
     let _ = tokio::time::timeout(Duration::from_secs(1), rx.wait_for(answered)).await;
     let snapshot = Arc::clone(&rx.borrow());
     ([(header::CONTENT_TYPE, "application/json")], view_json(&snapshot, &interest, &watch, 0, true))
@@ -135,7 +136,7 @@ async fn events(State(app): State<App>, Query(params): Query<Params>) -> Respons
         Ok(i) => i,
         Err(response) => return response,
     };
-    let watch = app.watched.watch(interest.fixed.clone(), interest.pair.clone());
+    let watch = app.watched.watch(interest.pair.clone());
     let mut snapshots = app.snapshots.clone();
     snapshots.mark_changed();
     let stream = Stream { snapshots, interest, watch, seq: 0, last_tree: None, not_before: Instant::now() };

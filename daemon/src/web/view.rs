@@ -1,7 +1,12 @@
 //! What the web view shows, as data: a [`Snapshot`] of the daemon (its tree, the links table of
-//! `monitor`, poses in the watched fixed frames, the watched lookups), and the [`View`] one page
+//! `monitor` with each link's newest value, the watched lookups), and the [`View`] one page
 //! receives, cut from a snapshot for its fixed frame and lookup pair. Pure: no transport here,
 //! so the shapes are unit-tested without a daemon.
+//!
+//! The plan view composes each link's newest value ([`poses_in`]): where every frame is by the
+//! latest word of each link, from the one `links` answer of a poll, however many frames and
+//! pages. The lookup box asks the daemon itself (`lookup(target, source, Latest)`: the latest
+//! common time of the chain, as tf2 answers).
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -127,6 +132,8 @@ pub type Pair = (String, String);
 /// Everything the web view knows about the daemon after one poll.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Snapshot {
+    /// Whether a poll made it (`false` only for the placeholder before the first poll).
+    pub polled: bool,
     /// The daemon's service root.
     pub service: Arc<str>,
     /// Whether the daemon answered.
@@ -139,32 +146,28 @@ pub struct Snapshot {
     pub tree_svg: Arc<str>,
     /// The default fixed frame: the root of the largest tree.
     pub default_fixed: Option<String>,
-    /// Every frame's pose in each watched fixed frame (and the default one), or why not.
-    pub poses: BTreeMap<String, Result<Vec<FramePose>, String>>,
     /// The watched lookups.
     pub lookups: BTreeMap<Pair, Lookup>,
 }
 
 impl Snapshot {
-    /// The state before the first poll, or when the daemon does not answer.
+    /// The state when the daemon does not answer (`polled` false: before the first poll).
     pub fn unavailable(service: &str, reason: String) -> Snapshot {
         Snapshot {
+            polled: true,
             service: Arc::from(service),
             daemon: DaemonState { up: false, reason: Some(reason) },
             frames: Vec::new(),
             links: Vec::new(),
             tree_svg: Arc::from(""),
             default_fixed: None,
-            poses: BTreeMap::new(),
             lookups: BTreeMap::new(),
         }
     }
 
-    /// Whether it holds the poses in `fixed` (if any) and the lookup `pair` (if any).
-    pub fn answers(&self, fixed: Option<&str>, pair: Option<&Pair>) -> bool {
-        !self.daemon.up
-            || (fixed.is_none_or(|f| self.poses.contains_key(f))
-                && pair.is_none_or(|p| self.lookups.contains_key(p)))
+    /// Whether it holds the lookup `pair` (if any), or the daemon was polled and did not answer.
+    pub fn answers(&self, pair: Option<&Pair>) -> bool {
+        self.polled && (!self.daemon.up || pair.is_none_or(|p| self.lookups.contains_key(p)))
     }
 }
 
@@ -233,6 +236,51 @@ pub fn tree_svg(title: &str, frames: &[FrameRow]) -> String {
     svg::tree(title, &nodes)
 }
 
+/// Every frame's pose in `fixed`, composed from the links' newest values: `fixed_from_frame`
+/// for each frame of `fixed`'s tree, stamped with the oldest newest stamp of the dynamic links
+/// on their ways to the root (0: static all the way).
+///
+/// # Errors
+/// When `fixed` is no frame of the tree.
+pub fn poses_in(fixed: &str, links: &[LinkRow]) -> Result<Vec<FramePose>, String> {
+    let parent = |frame: &str| links.iter().find(|l| l.child == frame);
+    // root_from_frame, the root, and the oldest dynamic stamp on the way (bounded: no loops).
+    let up = |frame: &str| {
+        let (mut t, mut at, mut stamp) = (Se2::identity(), frame.to_owned(), i64::MAX);
+        for _ in 0..=links.len() {
+            let Some(l) = parent(&at) else { break };
+            t = Se2::new(l.pose.x, l.pose.y, l.pose.theta) * t;
+            if l.kind == "dynamic" {
+                stamp = stamp.min(l.newest_ns);
+            }
+            at.clone_from(&l.parent);
+        }
+        (t, at, stamp)
+    };
+    let mut frames: Vec<&str> = links.iter().flat_map(|l| [l.parent.as_str(), l.child.as_str()]).collect();
+    frames.sort_unstable();
+    frames.dedup();
+    if frames.binary_search(&fixed).is_err() {
+        return Err(format!("no frame {fixed:?} in the tree"));
+    }
+    let (root_from_fixed, root, fixed_stamp) = up(fixed);
+    let fixed_from_root = root_from_fixed.inverse();
+    Ok(frames
+        .into_iter()
+        .filter_map(|f| {
+            let (root_from_f, r, stamp) = up(f);
+            (r == root).then(|| {
+                let stamp = stamp.min(fixed_stamp);
+                FramePose {
+                    frame: f.to_owned(),
+                    pose: Pose::from(&(fixed_from_root * root_from_f)),
+                    stamp_ns: if stamp == i64::MAX { 0 } else { stamp },
+                }
+            })
+        })
+        .collect())
+}
+
 /// What one page asks for: its fixed frame (default: the snapshot's) and a lookup pair.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Interest {
@@ -263,10 +311,10 @@ pub struct View<'a> {
     /// The fixed frame of `poses`.
     pub fixed: Option<&'a str>,
     /// Every frame's pose in `fixed`.
-    pub poses: &'a [FramePose],
+    pub poses: Vec<FramePose>,
     /// Why `poses` is empty, when it is for a reason.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub poses_error: Option<&'a str>,
+    pub poses_error: Option<String>,
     /// The lookup box's answer.
     pub lookup: Option<&'a Lookup>,
 }
@@ -280,10 +328,10 @@ pub fn view<'a>(
     now: Stamp,
 ) -> View<'a> {
     let fixed = interest.fixed.as_deref().or(snapshot.default_fixed.as_deref());
-    let (poses, poses_error) = match fixed.and_then(|f| snapshot.poses.get(f)) {
-        Some(Ok(poses)) => (poses.as_slice(), None),
-        Some(Err(e)) => (&[][..], Some(e.as_str())),
-        None => (&[][..], None),
+    let (poses, poses_error) = match fixed.map(|f| poses_in(f, &snapshot.links)) {
+        Some(Ok(poses)) => (poses, None),
+        Some(Err(e)) => (Vec::new(), Some(e)),
+        None => (Vec::new(), None),
     };
     View {
         seq,
@@ -356,27 +404,74 @@ mod tests {
     }
 
     #[test]
+    fn poses_in_a_fixed_frame_compose_the_links_newest_values() {
+        let row = |parent: &str, child: &str, kind, pose: Se2, newest_ns| LinkRow {
+            parent: parent.into(),
+            child: child.into(),
+            kind,
+            rate_hz: None,
+            delay_avg_ms: None,
+            delay_max_ms: None,
+            publisher: None,
+            lost: None,
+            refused: None,
+            newest_ns,
+            pose: Pose::from(&pose),
+        };
+        let (map_from_odom, odom_from_base, base_from_laser) =
+            (Se2::new(1.0, 0.5, 0.3), Se2::new(2.0, -1.0, 2.5), Se2::new(0.25, 0.0, 0.0));
+        let links = [
+            row("map", "odom", "static", map_from_odom, 1),
+            row("odom", "base", "dynamic", odom_from_base, 70),
+            row("base", "laser", "static", base_from_laser, 2),
+            row("dock", "charger", "static", Se2::identity(), 3),
+        ];
+        let close = |p: &Pose, t: &Se2| {
+            (p.x - t.x()).abs() < 1e-12 && (p.y - t.y()).abs() < 1e-12 && (p.theta - t.theta()).abs() < 1e-12
+        };
+        let in_map = poses_in("map", &links).unwrap();
+        let names: Vec<&str> = in_map.iter().map(|p| p.frame.as_str()).collect();
+        assert_eq!(names, ["base", "laser", "map", "odom"], "only the frames of map's tree");
+        let laser = in_map.iter().find(|p| p.frame == "laser").unwrap();
+        assert!(close(&laser.pose, &(map_from_odom * odom_from_base * base_from_laser)), "{laser:?}");
+        assert_eq!(laser.stamp_ns, 70);
+        assert_eq!(in_map.iter().find(|p| p.frame == "odom").unwrap().stamp_ns, 0, "static all the way");
+
+        let in_laser = poses_in("laser", &links).unwrap();
+        let map = in_laser.iter().find(|p| p.frame == "map").unwrap();
+        assert!(close(&map.pose, &(map_from_odom * odom_from_base * base_from_laser).inverse()), "{map:?}");
+        let me = in_laser.iter().find(|p| p.frame == "laser").unwrap();
+        assert!(close(&me.pose, &Se2::identity()));
+        assert_eq!(poses_in("nowhere", &links).unwrap_err(), "no frame \"nowhere\" in the tree");
+    }
+
+    #[test]
     fn a_view_takes_the_pages_fixed_frame_and_pair_or_the_defaults() {
         let mut s = Snapshot::unavailable("r", "x".into());
         s.daemon = DaemonState { up: true, reason: None };
         s.default_fixed = Some("map".into());
-        let pose = FramePose { frame: "odom".into(), pose: Pose { x: 1.0, y: 0.0, theta: 0.0 }, stamp_ns: 0 };
-        s.poses.insert("map".into(), Ok(vec![pose]));
-        s.poses.insert("odom".into(), Err("no such frame".into()));
+        s.links = link_rows(&[link("map", "odom", LinkKind::Static, 0)], &[]);
         let pair = ("map".to_owned(), "odom".to_owned());
         s.lookups
             .insert(pair.clone(), Lookup::new("map", "odom", Ok((Se2::new(1.0, 0.0, 0.0), Stamp::ZERO))));
 
         let default = Interest::default();
         let v = view(&s, &default, 3, false, Stamp::ZERO);
-        assert_eq!((v.fixed, v.poses.len(), v.lookup.is_none(), v.tree_svg), (Some("map"), 1, true, None));
+        assert_eq!((v.fixed, v.poses.len(), v.lookup.is_none(), v.tree_svg), (Some("map"), 2, true, None));
         let json = serde_json::to_value(&v).unwrap();
         assert!(json.get("tree_svg").is_none() && json["seq"] == 3, "{json}");
 
-        let asked = Interest { fixed: Some("odom".into()), pair: Some(pair.clone()) };
+        let asked = Interest { fixed: Some("base".into()), pair: Some(pair.clone()) };
         let v = view(&s, &asked, 0, true, Stamp::ZERO);
-        assert_eq!((v.poses.len(), v.poses_error, v.tree_svg), (0, Some("no such frame"), Some("")));
+        assert_eq!(
+            (v.poses.len(), v.poses_error.as_deref(), v.tree_svg),
+            (0, Some("no frame \"base\" in the tree"), Some(""))
+        );
         assert_eq!(v.lookup.unwrap().matrix.unwrap()[0][2], 1.0);
-        assert!(s.answers(Some("odom"), Some(&pair)) && !s.answers(Some("base"), None));
+        assert!(s.answers(Some(&pair)) && !s.answers(Some(&("a".into(), "b".into()))));
+        let mut placeholder = Snapshot::unavailable("r", "not yet".into());
+        assert!(placeholder.answers(Some(&pair)));
+        placeholder.polled = false;
+        assert!(!placeholder.answers(None));
     }
 }
