@@ -93,6 +93,11 @@ fn the_page_of_demo_web_shows_the_moving_tree_in_chromium() {
     assert!(page["x"].as_str().unwrap().parse::<f64>().is_ok(), "{page}");
     assert!(page["grid"].as_u64().unwrap() >= 4, "metre ticks: {page}");
 
+    // FRAMETREE_WEB_SCREENSHOT_AFTER=SECONDS lets the robot drive longer first (for the README's
+    // picture: docs/web-view.png).
+    if let Some(s) = std::env::var("FRAMETREE_WEB_SCREENSHOT_AFTER").ok().and_then(|s| s.parse().ok()) {
+        std::thread::sleep(Duration::from_secs_f64(s));
+    }
     let png = browser.screenshot();
     assert!(png.starts_with(b"\x89PNG") && png.len() > 10_000, "a screenshot of {} bytes", png.len());
     let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("web-view.png");

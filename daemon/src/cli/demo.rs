@@ -112,6 +112,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             }
             // Not driving yet (no odometry), or a pause: the stream says so; keep following.
             Err(ClientError::Timeout { .. } | ClientError::Lookup(_)) => {}
+            // A signal interrupts the wait: the end of the drive, not a failure.
+            Err(_) if stop.load(Ordering::Relaxed) => break,
             Err(e) => return Err(e).context("the pose stream failed"),
         }
         let t0 = Instant::now();

@@ -205,7 +205,7 @@ pub struct Browser {
 }
 
 impl Browser {
-    /// Starts Chromium (a fresh profile in `profile`) and opens `url` in a 1400×1000 window.
+    /// Starts Chromium (a fresh profile in `profile`) and opens `url` in a 1400×1100 window.
     pub fn open(url: &str, profile: &Path) -> Browser {
         let binary = chromium();
         let mut child = Command::new(&binary)
@@ -220,7 +220,7 @@ impl Browser {
                 "--disable-sync",
                 "--disable-dev-shm-usage",
                 "--hide-scrollbars",
-                "--window-size=1400,1000",
+                "--window-size=1400,1100",
                 "--remote-debugging-port=0",
                 "--remote-debugging-address=127.0.0.1",
             ])

@@ -16,6 +16,7 @@ const state = {
   trails: new Map(),                   // frame -> [[x, y], ...] in the fixed frame
   trailFixed: null,
   cam: null,                           // {cx, cy, scale}: world centre and pixels per metre
+  follow: true,                        // keep every frame in view, until the user pans or zooms
   received: [],                        // arrival times, for the rate shown
 };
 
@@ -168,16 +169,32 @@ function niceStep(span) {
   return 10 * decade;
 }
 
-function fit(poses) {
-  const svg = $("plan");
-  const w = svg.clientWidth || 800, h = svg.clientHeight || 560;
+function bounds(poses) {
   let x0 = Infinity, y0 = Infinity, x1 = -Infinity, y1 = -Infinity;
   const pts = poses.map((p) => [p.pose.x, p.pose.y]);
   for (const t of state.trails.values()) pts.push(...t);
   for (const [x, y] of pts) { x0 = Math.min(x0, x); y0 = Math.min(y0, y); x1 = Math.max(x1, x); y1 = Math.max(y1, y); }
   if (!isFinite(x0)) { x0 = y0 = -1; x1 = y1 = 1; }
-  const span = Math.max(x1 - x0, y1 - y0, 2);
-  state.cam = { cx: (x0 + x1) / 2, cy: (y0 + y1) / 2, scale: (Math.min(w, h) * 0.8) / span };
+  return { x0, y0, x1, y1 };
+}
+
+function fit(poses) {
+  const svg = $("plan");
+  const w = svg.clientWidth || 800, h = svg.clientHeight || 560;
+  const { x0, y0, x1, y1 } = bounds(poses);
+  const scale = Math.min((w * 0.8) / Math.max(x1 - x0, 1), (h * 0.8) / Math.max(y1 - y0, 1));
+  state.cam = { cx: (x0 + x1) / 2, cy: (y0 + y1) / 2, scale };
+}
+
+// While following, refit only when something leaves the inner part of the view, so the
+// picture stays still while the robot drives inside it.
+function follow(poses) {
+  const svg = $("plan");
+  const w = svg.clientWidth || 800, h = svg.clientHeight || 560;
+  const { x0, y0, x1, y1 } = bounds(poses);
+  const { cx, cy, scale } = state.cam;
+  const hw = (w * 0.45) / scale, hh = (h * 0.45) / scale;
+  if (x0 < cx - hw || x1 > cx + hw || y0 < cy - hh || y1 > cy + hh) fit(poses);
 }
 
 function el(tag, attrs, text) {
@@ -213,6 +230,7 @@ function drawPlan() {
   const svg = $("plan");
   if (!v) return;
   if (!state.cam) fit(v.poses);
+  else if (state.follow) follow(v.poses);
   const w = svg.clientWidth || 800, h = svg.clientHeight || 560;
   const { cx, cy, scale } = state.cam;
   const px = (x) => w / 2 + (x - cx) * scale;
@@ -225,15 +243,17 @@ function drawPlan() {
   const decimals = Math.max(0, -Math.floor(Math.log10(step) + 1e-9));
   const xs = Math.floor((cx - w / 2 / scale) / step) * step, ys = Math.floor((cy - h / 2 / scale) / step) * step;
   const g = el("g", {});
-  for (let x = xs; x <= cx + w / 2 / scale; x += step) {
-    const isMajor = Math.abs(x / major - Math.round(x / major)) < 1e-6;
+  // Whole steps from the origin, so that 0 m is always a line; labels clear of the corner.
+  const label = (v) => (Math.abs(v) < step / 2 ? 0 : v).toFixed(decimals) + " m";
+  for (let i = Math.ceil(xs / step); i * step <= cx + w / 2 / scale; i++) {
+    const x = i * step, isMajor = Math.abs(x / major - Math.round(x / major)) < 1e-6;
     g.append(el("line", { class: "grid" + (isMajor ? " major" : ""), x1: px(x), y1: 0, x2: px(x), y2: h }));
-    g.append(el("text", { class: "tick", x: px(x) + 3, y: h - 6 }, x.toFixed(decimals) + " m"));
+    if (px(x) > 56) g.append(el("text", { class: "tick", x: px(x) + 3, y: h - 6 }, label(x)));
   }
-  for (let y = ys; y <= cy + h / 2 / scale; y += step) {
-    const isMajor = Math.abs(y / major - Math.round(y / major)) < 1e-6;
+  for (let i = Math.ceil(ys / step); i * step <= cy + h / 2 / scale; i++) {
+    const y = i * step, isMajor = Math.abs(y / major - Math.round(y / major)) < 1e-6;
     g.append(el("line", { class: "grid" + (isMajor ? " major" : ""), x1: 0, y1: py(y), x2: w, y2: py(y) }));
-    g.append(el("text", { class: "tick", x: 4, y: py(y) - 3 }, y.toFixed(decimals) + " m"));
+    if (py(y) < h - 22 && py(y) > 14) g.append(el("text", { class: "tick", x: 4, y: py(y) - 3 }, label(y)));
   }
   out.push(g);
 
@@ -267,10 +287,15 @@ function drawPlan() {
     f.append(el("line", { class: "ax x", x1: gx, y1: gy, x2: gx + L * c, y2: gy - L * s }));
     f.append(el("line", { class: "ax y", x1: gx, y1: gy, x2: gx - L * s, y2: gy - L * c }));
     f.append(el("circle", { class: "origin", cx: gx, cy: gy, r: 3.5 }));
-    // Labels of frames at the same spot stack instead of overlapping.
+    // The label goes opposite the axes (screen x = (c, -s), y = (-s, -c)); labels of frames
+    // at the same spot stack instead of overlapping.
+    const ox = (s - c) / Math.SQRT2, oy = (s + c) / Math.SQRT2;
     const near = labelled.filter(([lx, ly]) => Math.hypot(lx - gx, ly - gy) < 14).length;
     labelled.push([gx, gy]);
-    const label = el("text", { class: "label", x: gx + 8, y: gy + 16 + near * 15 }, p.frame);
+    const label = el("text", {
+      class: "label", x: gx + 10 * ox, y: gy + 10 * oy + (oy > 0 ? 10 : 0) + near * 15,
+      "text-anchor": ox > 0.3 ? "start" : ox < -0.3 ? "end" : "middle",
+    }, p.frame);
     if (color.has(p.frame)) label.setAttribute("style", `fill:${color.get(p.frame)}`);
     f.append(label);
     out.push(f);
@@ -291,7 +316,7 @@ function drawPlan() {
 function setupPlan() {
   const svg = $("plan");
   let drag = null;
-  svg.addEventListener("pointerdown", (e) => { if (state.cam) { drag = { x: e.clientX, y: e.clientY }; svg.setPointerCapture(e.pointerId); svg.classList.add("dragging"); } });
+  svg.addEventListener("pointerdown", (e) => { if (state.cam) { state.follow = false; drag = { x: e.clientX, y: e.clientY }; svg.setPointerCapture(e.pointerId); svg.classList.add("dragging"); } });
   svg.addEventListener("pointermove", (e) => {
     if (!drag) return;
     state.cam.cx -= (e.clientX - drag.x) / state.cam.scale;
@@ -305,6 +330,7 @@ function setupPlan() {
   svg.addEventListener("wheel", (e) => {
     if (!state.cam) return;
     e.preventDefault();
+    state.follow = false;
     const r = svg.getBoundingClientRect();
     const mx = e.clientX - r.left - r.width / 2, my = e.clientY - r.top - r.height / 2;
     const k = Math.exp(-e.deltaY * 0.0015);
@@ -315,8 +341,9 @@ function setupPlan() {
     state.cam.cy = wy + my / state.cam.scale;
     drawPlan();
   }, { passive: false });
-  svg.addEventListener("dblclick", () => { if (state.last) { fit(state.last.poses); drawPlan(); } });
-  $("fit").addEventListener("click", () => { if (state.last) { fit(state.last.poses); drawPlan(); } });
+  const refit = () => { state.follow = true; if (state.last) { fit(state.last.poses); drawPlan(); } };
+  svg.addEventListener("dblclick", refit);
+  $("fit").addEventListener("click", refit);
   $("trails").addEventListener("change", drawPlan);
   window.addEventListener("resize", drawPlan);
 }
