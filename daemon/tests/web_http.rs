@@ -1,7 +1,7 @@
 //! `frametree web` over HTTP against a live daemon: the page and its assets, the JSON view with
 //! its poses and lookup, the tree picture, bad requests refused, nothing but GET; the push
 //! stream coalesced to at most 30 messages a second while a link updates at 1 kHz; the daemon
-//! stopping and coming back; loopback unless told otherwise.
+//! stopping and coming back; loopback unless told otherwise, and no answer to other Host names.
 
 mod common;
 mod web_common;
@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use common::{Daemon, client, eventually, run, unique_root};
 use frametree::ipc::PublisherBuilder;
 use frametree::{Se2, Stamp, StampedTransform};
-use web_common::{Events, Served, get_json, http};
+use web_common::{Events, Served, get_json, http, http_as};
 
 /// map -> odom (static), odom -> base_link (dynamic, one update), base_link -> laser (static).
 fn tree(root: &str) {
@@ -149,6 +149,11 @@ fn the_page_its_assets_and_the_json_view() {
         assert_eq!(http(addr, method, "/api/view").status, 405, "{method}");
     }
     assert_eq!(http(addr, "GET", "/nothing").status, 404);
+    // DNS rebinding: a page elsewhere whose name now points to 127.0.0.1 is not answered.
+    let rebound = http_as(addr, "GET", "/api/view", &format!("evil.example:{}", addr.port()));
+    assert_eq!(rebound.status, 403, "{}", rebound.body);
+    assert!(rebound.body.contains("--allow-remote"), "{}", rebound.body);
+    assert_eq!(http_as(addr, "GET", "/", &format!("localhost:{}", addr.port())).status, 200);
     assert_eq!(client(&daemon.root).frames().unwrap().len(), 4, "the tree is unchanged");
 }
 
@@ -168,13 +173,18 @@ fn the_push_stream_is_coalesced_to_30_messages_a_second_under_a_1_khz_link() {
     assert!(first["tree_svg"].is_string(), "the first message carries the tree picture");
     let (sent_before, started) = (robot.sent.load(Ordering::Relaxed), Instant::now());
     // At least 3 s and 10 messages (a loaded machine may poll slower; never faster).
-    let (mut messages, mut poses, mut with_tree) = (0u64, Vec::new(), 0);
+    let (mut messages, mut poses) = (0u64, Vec::new());
+    let mut tree = first["tree_svg"].as_str().unwrap().to_owned();
     while started.elapsed() < Duration::from_secs(3)
         || (messages < 10 && started.elapsed() < Duration::from_secs(60))
     {
         let v = events.next().expect("the stream goes on");
         messages += 1;
-        with_tree += v.get("tree_svg").is_some() as u32;
+        // The tree picture (rates and delays in it) comes only when it differs from the last one.
+        if let Some(t) = v["tree_svg"].as_str() {
+            assert_ne!(t, tree, "message {} repeats the tree picture", v["seq"]);
+            t.clone_into(&mut tree);
+        }
         if let Some(x) = v["lookup"]["pose"]["x"].as_f64() {
             poses.push(x);
         }
@@ -189,7 +199,6 @@ fn the_push_stream_is_coalesced_to_30_messages_a_second_under_a_1_khz_link() {
     assert!(messages >= 10, "the stream is live: {messages} messages in {elapsed:.2} s");
     poses.dedup();
     assert!(poses.len() >= 5, "the lookup moves: {poses:?}");
-    assert!(with_tree < messages as u32, "the tree picture is sent only when it changes");
 }
 
 #[test]

@@ -86,23 +86,12 @@ pub async fn start(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::web::view::Pose;
+    use frametree::Se2;
+    use std::f64::consts::FRAC_PI_2;
 
     #[test]
     fn a_link_becomes_a_rotation_about_z_and_its_stamp() {
-        let link = LinkRow {
-            parent: "odom".into(),
-            child: "base".into(),
-            kind: "dynamic",
-            rate_hz: None,
-            delay_avg_ms: None,
-            delay_max_ms: None,
-            publisher: None,
-            lost: None,
-            refused: None,
-            newest_ns: 3_250_000_000,
-            pose: Pose { x: 1.0, y: -2.0, theta: std::f64::consts::FRAC_PI_2 },
-        };
+        let link = LinkRow::bare("odom", "base", "dynamic", Se2::new(1.0, -2.0, FRAC_PI_2), 3_250_000_000);
         let t = &frame_transforms(&[link]).transforms[0];
         assert_eq!((t.parent_frame_id.as_str(), t.child_frame_id.as_str()), ("odom", "base"));
         assert_eq!(t.timestamp, Some(Timestamp::new(3, 250_000_000)));

@@ -142,7 +142,8 @@ impl WebServer {
         let watched = Arc::new(Watched::default());
         let poller = Poller::start(&options.root, options.period, Arc::clone(&watched), tx)?;
         let (shutdown, stopped) = tokio::sync::oneshot::channel::<()>();
-        let app = server::router(server::App { snapshots: rx, watched });
+        let hosts = (!options.allow_remote).then(|| server::loopback_hosts(http));
+        let app = server::router(server::App { snapshots: rx, watched }, hosts);
         runtime.spawn(async move {
             let serve = axum::serve(listener, app).with_graceful_shutdown(async {
                 let _ = stopped.await;

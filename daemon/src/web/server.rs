@@ -8,14 +8,19 @@
 //! - `GET /api/view?...`: the same JSON once (it waits up to a second for the asked pair to be
 //!   looked up).
 //! - `GET /tree.svg`: the tree picture.
+//!
+//! Served on loopback, it answers only requests whose `Host` is that loopback address (or
+//! `localhost`): a web page elsewhere that rebinds its own name to 127.0.0.1 (DNS rebinding)
+//! cannot read the tree through the visitor's browser.
 
 use std::convert::Infallible;
 use std::sync::Arc;
 use std::time::Duration;
 
 use axum::Router;
-use axum::extract::{Query, State};
+use axum::extract::{Query, Request, State};
 use axum::http::{StatusCode, header};
+use axum::middleware::Next;
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -72,16 +77,38 @@ impl Params {
     }
 }
 
-/// The router of every route.
-pub fn router(app: App) -> Router {
-    Router::new()
+/// The `Host` values a loopback server answers: its address and `localhost`, with its port.
+pub fn loopback_hosts(addr: std::net::SocketAddr) -> Vec<String> {
+    let port = addr.port();
+    vec![addr.to_string(), format!("localhost:{port}"), format!("127.0.0.1:{port}"), format!("[::1]:{port}")]
+}
+
+async fn only_hosts(State(hosts): State<Arc<Vec<String>>>, request: Request, next: Next) -> Response {
+    let host = request.headers().get(header::HOST).and_then(|h| h.to_str().ok()).unwrap_or("");
+    if hosts.iter().any(|h| h.eq_ignore_ascii_case(host)) {
+        next.run(request).await
+    } else {
+        let why =
+            format!("this view answers only to Host {} (pass --allow-remote to serve others)", hosts[0]);
+        (StatusCode::FORBIDDEN, why).into_response()
+    }
+}
+
+/// The router of every route; with `hosts`, only requests with one of those `Host` values
+/// are answered.
+pub fn router(app: App, hosts: Option<Vec<String>>) -> Router {
+    let router = Router::new()
         .route("/", get(|| async { asset("text/html; charset=utf-8", super::INDEX_HTML) }))
         .route("/app.js", get(|| async { asset("text/javascript; charset=utf-8", super::APP_JS) }))
         .route("/style.css", get(|| async { asset("text/css; charset=utf-8", super::STYLE_CSS) }))
         .route("/tree.svg", get(tree))
         .route("/api/view", get(once))
         .route("/api/events", get(events))
-        .with_state(app)
+        .with_state(app);
+    match hosts {
+        Some(hosts) => router.layer(axum::middleware::from_fn_with_state(Arc::new(hosts), only_hosts)),
+        None => router,
+    }
 }
 
 fn asset(content_type: &'static str, body: &'static str) -> Response {
@@ -106,12 +133,18 @@ fn view_json(snapshot: &Snapshot, interest: &Interest, watch: &Watch, seq: u64, 
     serde_json::to_string(&v).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
 }
 
+/// A page's interest, watched while the returned [`Watch`] lives; or the refusal.
+fn open(app: &App, params: Params) -> Result<(Interest, Watch), Response> {
+    let interest = params.interest()?;
+    let watch = app.watched.watch(interest.pair.clone());
+    Ok((interest, watch))
+}
+
 async fn once(State(app): State<App>, Query(params): Query<Params>) -> Response {
-    let interest = match params.interest() {
-        Ok(i) => i,
+    let (interest, watch) = match open(&app, params) {
+        Ok(opened) => opened,
         Err(response) => return response,
     };
-    let watch = app.watched.watch(interest.pair.clone());
     let mut rx = app.snapshots.clone();
     let answered = |s: &Arc<Snapshot>| s.answers(watch.pair());
     let _ = tokio::time::timeout(Duration::from_secs(1), rx.wait_for(answered)).await;
@@ -132,11 +165,10 @@ struct Stream {
 }
 
 async fn events(State(app): State<App>, Query(params): Query<Params>) -> Response {
-    let interest = match params.interest() {
-        Ok(i) => i,
+    let (interest, watch) = match open(&app, params) {
+        Ok(opened) => opened,
         Err(response) => return response,
     };
-    let watch = app.watched.watch(interest.pair.clone());
     let mut snapshots = app.snapshots.clone();
     snapshots.mark_changed();
     let stream = Stream { snapshots, interest, watch, seq: 0, last_tree: None, not_before: Instant::now() };

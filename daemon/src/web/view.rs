@@ -56,6 +56,26 @@ pub struct LinkRow {
     pub pose: Pose,
 }
 
+#[cfg(test)]
+impl LinkRow {
+    /// A row with only what tests set: no rates, delays or publisher.
+    pub(crate) fn bare(parent: &str, child: &str, kind: &'static str, pose: Se2, newest_ns: i64) -> LinkRow {
+        LinkRow {
+            parent: parent.into(),
+            child: child.into(),
+            kind,
+            rate_hz: None,
+            delay_avg_ms: None,
+            delay_max_ms: None,
+            publisher: None,
+            lost: None,
+            refused: None,
+            newest_ns,
+            pose: Pose::from(&pose),
+        }
+    }
+}
+
 /// A planar pose: x, y (metres), θ (radians, in (-π, π]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Pose {
@@ -405,19 +425,7 @@ mod tests {
 
     #[test]
     fn poses_in_a_fixed_frame_compose_the_links_newest_values() {
-        let row = |parent: &str, child: &str, kind, pose: Se2, newest_ns| LinkRow {
-            parent: parent.into(),
-            child: child.into(),
-            kind,
-            rate_hz: None,
-            delay_avg_ms: None,
-            delay_max_ms: None,
-            publisher: None,
-            lost: None,
-            refused: None,
-            newest_ns,
-            pose: Pose::from(&pose),
-        };
+        let row = LinkRow::bare;
         let (map_from_odom, odom_from_base, base_from_laser) =
             (Se2::new(1.0, 0.5, 0.3), Se2::new(2.0, -1.0, 2.5), Se2::new(0.25, 0.0, 0.0));
         let links = [

@@ -97,10 +97,10 @@ impl Answer {
     }
 }
 
-fn request(addr: SocketAddr, method: &str, path: &str) -> TcpStream {
+fn request(addr: SocketAddr, method: &str, path: &str, host: &str) -> TcpStream {
     let mut s = TcpStream::connect(addr).expect("connect");
     s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-    write!(s, "{method} {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n").unwrap();
+    write!(s, "{method} {path} HTTP/1.0\r\nHost: {host}\r\n\r\n").unwrap();
     s
 }
 
@@ -124,7 +124,12 @@ fn head(reader: &mut impl BufRead) -> (u16, Vec<(String, String)>) {
 
 /// `METHOD path` over HTTP/1.0 (the body ends where the connection does).
 pub fn http(addr: SocketAddr, method: &str, path: &str) -> Answer {
-    let mut reader = BufReader::new(request(addr, method, path));
+    http_as(addr, method, path, &addr.to_string())
+}
+
+/// `METHOD path` over HTTP/1.0 with the `Host` header `host`.
+pub fn http_as(addr: SocketAddr, method: &str, path: &str, host: &str) -> Answer {
+    let mut reader = BufReader::new(request(addr, method, path, host));
     let (status, headers) = head(&mut reader);
     let mut body = String::new();
     reader.read_to_string(&mut body).unwrap();
@@ -149,7 +154,7 @@ pub struct Events {
 impl Events {
     /// Opens `GET path` as an event stream.
     pub fn open(addr: SocketAddr, path: &str) -> Events {
-        let mut reader = BufReader::new(request(addr, "GET", path));
+        let mut reader = BufReader::new(request(addr, "GET", path, &addr.to_string()));
         let (status, headers) = head(&mut reader);
         Events { reader, status, headers }
     }
