@@ -4,7 +4,8 @@
 //! (plots drawn without other programs), [`bench`](mod@bench) (the latency harness), [`child`] (child
 //! processes that never outlive us), [`planar`] (3-D transforms made planar), [`static_links`]
 //! (sets of statics from a URDF or a TOML list), `ros2` (the ROS 2 bridge, cargo feature
-//! `ros2`, on by default), and [`cli`] (the subcommands of the `frametree` binary).
+//! `ros2`), `web` (the live view in the browser and in Foxglove, cargo feature `web`; both on
+//! by default), and [`cli`] (the subcommands of the `frametree` binary).
 
 pub mod bench;
 pub mod child;
@@ -23,5 +24,7 @@ pub mod static_links;
 pub mod stats;
 pub mod streams;
 pub mod svg;
+#[cfg(feature = "web")]
+pub mod web;
 
 pub use server::{ServeError, ServeOptions, Server};

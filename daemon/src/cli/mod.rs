@@ -4,13 +4,15 @@ mod bench;
 mod clear;
 mod demo;
 mod echo;
-mod frames;
+pub(crate) mod frames;
 mod monitor;
 mod odometry;
 #[cfg(feature = "ros2")]
 mod ros2;
 mod serve;
 mod static_link;
+#[cfg(feature = "web")]
+mod web;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -81,6 +83,9 @@ pub enum Command {
     BenchPeer(bench::PeerArgs),
     /// The whole system in one command: daemon, statics, a simulated robot, a pose stream.
     Demo(demo::DemoArgs),
+    /// A live view of the frame tree in the browser (and in Foxglove with --foxglove).
+    #[cfg(feature = "web")]
+    Web(web::WebArgs),
 }
 
 impl Command {
@@ -91,6 +96,8 @@ impl Command {
             Command::Serve(_) | Command::BenchPeer(_) => true,
             #[cfg(feature = "ros2")]
             Command::Ros2(_) => true,
+            #[cfg(feature = "web")]
+            Command::Web(_) => true,
             _ => false,
         }
     }
@@ -115,5 +122,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Ros2(args) => ros2::run(args),
         Command::Bench(args) => bench::run(args),
         Command::BenchPeer(args) => bench::peer(args),
+        #[cfg(feature = "web")]
+        Command::Web(args) => web::run(args),
     }
 }
