@@ -87,20 +87,31 @@ pub struct Names {
 
 /// A root or a name built from it is not a valid iceoryx2 service name.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("{name:?} is not a valid service name (printable ASCII, at most 200 characters)")]
+#[error(
+    "{name:?} is not a valid service root: {why}; use 1 to 200 printable ASCII characters \
+     (letters, digits and symbols such as `-`, `_`, `.`, `/`; no spaces), e.g. `robot1/frametree`"
+)]
 pub struct BadServiceName {
     /// The name.
     pub name: String,
+    /// What is wrong with it.
+    pub why: String,
 }
 
 impl Names {
     /// The names under `root`.
     pub fn new(root: &str) -> Result<Names, BadServiceName> {
-        let bad = || BadServiceName { name: root.to_owned() };
-        if root.is_empty() || root.len() > 200 || !root.bytes().all(|b| b.is_ascii_graphic()) {
-            return Err(bad());
+        let bad = |why: String| BadServiceName { name: root.to_owned(), why };
+        if root.is_empty() {
+            return Err(bad("it is empty".into()));
         }
-        ServiceName::new(root).map_err(|_| bad())?;
+        if root.len() > 200 {
+            return Err(bad(format!("it is {} bytes long", root.len())));
+        }
+        if let Some((at, c)) = root.char_indices().find(|(_, c)| !c.is_ascii_graphic()) {
+            return Err(bad(format!("{c:?} at byte {at} is not allowed")));
+        }
+        ServiceName::new(root).map_err(|e| bad(format!("iceoryx2 refuses it ({e:?})")))?;
         Ok(Names { root: root.to_owned() })
     }
 
@@ -205,7 +216,8 @@ mod tests {
         assert!(Names::new("frametree").is_ok());
         assert!(Names::new("test/run_1").is_ok());
         assert!(Names::new("").is_err());
-        assert!(Names::new("has space").is_err());
+        let e = Names::new("has space").unwrap_err().to_string();
+        assert!(e.contains("' ' at byte 3 is not allowed") && e.contains("letters, digits"), "{e}");
         assert!(Names::new(&"x".repeat(201)).is_err());
         let names = Names::new("r").unwrap();
         assert_eq!(names.client_wake(255).as_str(), "r/client/00000000000000ff");

@@ -70,6 +70,11 @@ fn positive(what: &str, value: f64) -> anyhow::Result<f64> {
     Ok(value)
 }
 
+fn finite(what: &str, value: f64) -> anyhow::Result<f64> {
+    anyhow::ensure!(value.is_finite(), "{what} must be a finite number, not {value}");
+    Ok(value)
+}
+
 /// Publishes until the input ends, the time is up, or a signal comes.
 ///
 /// # Errors
@@ -114,7 +119,7 @@ pub fn run(args: OdometryArgs) -> anyhow::Result<()> {
                 radius: positive("--radius", args.radius)?,
             }
         } else {
-            Profile::Constant { v: args.v, omega: args.omega }
+            Profile::Constant { v: finite("--v", args.v)?, omega: finite("--omega", args.omega)? }
         };
         let until = args.seconds.map(|s| positive("--seconds", s)).transpose()?.map(Duration::from_secs_f64);
         simulate(&mut publisher, Simulation::new(drive, profile), rate, frames, &stop, until, |_, _| {})?;

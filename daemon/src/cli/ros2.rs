@@ -9,14 +9,17 @@ use anyhow::Context as _;
 use clap::Args;
 
 use super::Service;
-use crate::ros2::{BridgeOptions, Direction, Planar, RosOptions};
+use crate::ros2::{BridgeOptions, Direction, Planar, RosOptions, Transport};
 
 /// Arguments of `frametree ros2`.
 #[derive(Debug, Args)]
 pub struct Ros2Args {
     #[command(flatten)]
     service: Service,
-    /// The DDS domain of the ROS 2 graph.
+    /// The middleware: dds, or zenoh (as rmw_zenoh; built with the cargo feature `ros2-zenoh`).
+    #[arg(long, value_enum, default_value_t = Transport::Dds)]
+    transport: Transport,
+    /// The domain of the ROS 2 graph.
     #[arg(long, env = "ROS_DOMAIN_ID", default_value_t = 0, value_name = "ID")]
     domain: u16,
     /// Which way transforms cross: in (ROS -> frametree), out (frametree -> ROS), or both.
@@ -64,6 +67,7 @@ pub fn run(args: Ros2Args) -> anyhow::Result<()> {
         direction: args.direction,
         out_period: Duration::from_secs_f64(1.0 / args.out_rate),
         ros: RosOptions {
+            transport: args.transport,
             domain: args.domain,
             networks: args.interfaces,
             node_name: args.node_name,

@@ -57,10 +57,24 @@ impl Direction {
     }
 }
 
+/// Which middleware the bridge speaks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Transport {
+    /// DDS (RustDDS), as the default ROS 2 middlewares.
+    #[default]
+    Dds,
+    /// Zenoh, as `rmw_zenoh` (cargo feature `ros2-zenoh`): the session's configuration comes
+    /// from `ZENOH_SESSION_CONFIG_URI` and `ZENOH_CONFIG_OVERRIDE`, as rmw_zenoh reads it.
+    #[cfg(feature = "ros2-zenoh")]
+    Zenoh,
+}
+
 /// The ROS 2 side's settings.
 #[derive(Clone, Debug)]
 pub struct RosOptions {
-    /// The DDS domain (`ROS_DOMAIN_ID`).
+    /// The middleware.
+    pub transport: Transport,
+    /// The domain (`ROS_DOMAIN_ID`).
     pub domain: u16,
     /// Only the interfaces with these addresses (all when empty; see [`dds::networks`]).
     pub networks: Vec<IpAddr>,

@@ -14,16 +14,15 @@ use std::sync::mpsc::{Sender, SyncSender, TrySendError};
 use std::time::Duration;
 
 use frametree::StampedTransform;
-use futures::StreamExt;
-use ros2_client::dds::{Publisher, Subscription};
-use ros2_client::{Gid, MessageInfo};
+use futures::{Stream, StreamExt};
+use ros2_client::{Gid, MessageInfo, ReadResult};
 use tracing::{debug, warn};
 
 use super::convert::{self, Refusal};
 use super::counters::Counters;
 use super::dds::{self, JoinError, TF_QOS, TF_STATIC_QOS};
 use super::msgs::TfMessage;
-use super::{Direction, RosOptions};
+use super::{Direction, RosOptions, Transport};
 use crate::planar::{Planar, PlanarError};
 
 /// Transforms from ROS, checked, for the frametree side to forward.
@@ -117,7 +116,16 @@ impl RosThread {
         runtime.block_on(self.serve(ready));
     }
 
-    async fn serve(mut self, ready: Sender<Result<(), JoinError>>) {
+    async fn serve(self, ready: Sender<Result<(), JoinError>>) {
+        match self.options.transport {
+            Transport::Dds => self.serve_dds(ready).await,
+            #[cfg(feature = "ros2-zenoh")]
+            Transport::Zenoh => self.serve_zenoh(ready).await,
+        }
+    }
+
+    /// The DDS backend: the node, its topics and ports, then the loop.
+    async fn serve_dds(mut self, ready: Sender<Result<(), JoinError>>) {
         let joined = (|| {
             let context = dds::context(self.options.domain, &dds::networks(&self.options.networks))?;
             let mut node = dds::node(&context, &self.options.node_name)?;
@@ -150,18 +158,104 @@ impl RosThread {
                 return;
             }
         };
-        let own: [Gid; 2] = [tf_pub.gid(), static_pub.gid()];
+        let own = [tf_pub.gid(), static_pub.gid()];
+        let (tf_sub, static_sub) = match &subs {
+            Some((a, b)) => (Some(a), Some(b)),
+            None => (None, None),
+        };
+        let tf_in = futures::stream::iter(tf_sub).flat_map(|s| s.async_stream());
+        let static_in = futures::stream::iter(static_sub).flat_map(|s| s.async_stream());
+        let publish = |out: ToRos| {
+            let (tf_pub, static_pub) = (&tf_pub, &static_pub);
+            async move {
+                let sent = match out {
+                    ToRos::Tf(msg) => tf_pub.async_publish(msg).await,
+                    ToRos::Static(msg) => static_pub.async_publish(msg).await,
+                };
+                sent.map_err(|e| format!("{e:?}"))
+            }
+        };
+        self.pump(tf_in, static_in, own, publish, spinner.spin()).await;
+    }
+
+    /// The zenoh backend (rmw_zenoh's key expressions; the session's configuration comes from
+    /// `ZENOH_SESSION_CONFIG_URI` / `ZENOH_CONFIG_OVERRIDE`, as rmw_zenoh reads it).
+    #[cfg(feature = "ros2-zenoh")]
+    async fn serve_zenoh(mut self, ready: Sender<Result<(), JoinError>>) {
+        use ros2_client::zenoh::{Context, ContextOptions};
+        let joined = (|| {
+            let context = Context::with_options(ContextOptions::new().domain_id(self.options.domain))
+                .map_err(|e| JoinError::Participant { domain: self.options.domain, detail: format!("{e:?}") })?;
+            let name = ros2_client::NodeName::new("/", &self.options.node_name).map_err(dds::failed("node name"))?;
+            let node = context.new_node(name, ros2_client::NodeOptions::new()).map_err(dds::failed("node"))?;
+            let topic = |name: &str, qos: &ros2_client::QosProfile| {
+                let name = ros2_client::Name::new("/", name).map_err(dds::failed("topic name"))?;
+                Ok::<_, JoinError>(node.create_topic(&name, TfMessage::type_name(), qos))
+            };
+            let (tf, tf_static) = (topic("tf", &TF_QOS)?, topic("tf_static", &TF_STATIC_QOS)?);
+            let subs = match self.direction.takes_in() {
+                true => Some((
+                    node.create_subscription::<TfMessage>(&tf, Some(TF_QOS))
+                        .map_err(dds::failed("/tf subscription"))?,
+                    node.create_subscription::<TfMessage>(&tf_static, Some(TF_STATIC_QOS))
+                        .map_err(dds::failed("/tf_static subscription"))?,
+                )),
+                false => None,
+            };
+            let pubs = (
+                node.create_publisher::<TfMessage>(&tf, Some(TF_QOS)).map_err(dds::failed("/tf publisher"))?,
+                node.create_publisher::<TfMessage>(&tf_static, Some(TF_STATIC_QOS))
+                    .map_err(dds::failed("/tf_static publisher"))?,
+            );
+            Ok((context, node, subs, pubs))
+        })();
+        let (_context, _node, subs, (tf_pub, static_pub)) = match joined {
+            Ok(parts) => {
+                let _ = ready.send(Ok(()));
+                parts
+            }
+            Err(e) => {
+                let _ = ready.send(Err(e));
+                return;
+            }
+        };
+        let own = [tf_pub.gid(), static_pub.gid()];
+        let (tf_sub, static_sub) = match &subs {
+            Some((a, b)) => (Some(a), Some(b)),
+            None => (None, None),
+        };
+        let tf_in = futures::stream::iter(tf_sub).flat_map(|s| s.async_stream());
+        let static_in = futures::stream::iter(static_sub).flat_map(|s| s.async_stream());
+        let publish = |out: ToRos| {
+            let (tf_pub, static_pub) = (&tf_pub, &static_pub);
+            async move {
+                let sent = match out {
+                    ToRos::Tf(msg) => tf_pub.async_publish(msg).await,
+                    ToRos::Static(msg) => static_pub.async_publish(msg).await,
+                };
+                sent.map_err(|e| format!("{e:?}"))
+            }
+        };
+        // A zenoh node needs no spinner: its session runs on zenoh's own threads.
+        self.pump(tf_in, static_in, own, publish, std::future::pending::<()>()).await;
+    }
+
+    /// The loop, whatever the backend: takes what came in on `/tf` and `/tf_static` (the
+    /// bridge's own publications, `own`, excluded), publishes what the frametree side hands
+    /// over, until `stop` is set, the frametree side hangs up, or `spin` (what keeps the node
+    /// going) ends.
+    async fn pump<A, B, P, F, S>(&mut self, tf_in: A, static_in: B, own: [Gid; 2], publish: P, spin: S)
+    where
+        A: Stream<Item = ReadResult<(TfMessage, MessageInfo)>>,
+        B: Stream<Item = ReadResult<(TfMessage, MessageInfo)>>,
+        P: Fn(ToRos) -> F,
+        F: Future<Output = Result<(), String>>,
+        S: Future,
+        S::Output: std::fmt::Debug,
+    {
         let mut reported = Reported { seen: HashSet::new(), full_said: false };
         let planar = self.options.planar;
-
-        let mut spin = pin!(spinner.spin());
-        let (tf_sub, static_sub): (Option<&Subscription<TfMessage>>, Option<&Subscription<TfMessage>>) =
-            match &subs {
-                Some((a, b)) => (Some(a), Some(b)),
-                None => (None, None),
-            };
-        let mut tf_in = pin!(futures::stream::iter(tf_sub).flat_map(|s| s.async_stream()));
-        let mut static_in = pin!(futures::stream::iter(static_sub).flat_map(|s| s.async_stream()));
+        let (mut tf_in, mut static_in, mut spin) = (pin!(tf_in), pin!(static_in), pin!(spin));
         let mut tick = tokio::time::interval(Duration::from_millis(50));
         loop {
             let received: Option<(TfMessage, MessageInfo, bool)> = tokio::select! {
@@ -179,11 +273,8 @@ impl RosThread {
                 },
                 out = self.from_tree.recv() => {
                     let Some(out) = out else { break };
-                    let (publisher, msg, topic) = match out {
-                        ToRos::Tf(msg) => (&tf_pub, msg, "/tf"),
-                        ToRos::Static(msg) => (&static_pub, msg, "/tf_static"),
-                    };
-                    if let Err(e) = publish(publisher, msg).await {
+                    let topic = match out { ToRos::Tf(_) => "/tf", ToRos::Static(_) => "/tf_static" };
+                    if let Err(e) = publish(out).await {
                         warn!(topic, error = %e, "cannot publish to ROS");
                     }
                     None
@@ -210,8 +301,4 @@ impl RosThread {
             }
         }
     }
-}
-
-async fn publish(publisher: &Publisher<TfMessage>, msg: TfMessage) -> Result<(), String> {
-    publisher.async_publish(msg).await.map_err(|e| format!("{e:?}"))
 }

@@ -127,6 +127,8 @@ struct Core {
     /// The generation of the statics last handed to the saver.
     asked: u64,
     waiting: Vec<Waiting>,
+    /// Dead processes whose resources could not be removed, as last logged.
+    cleanup_failures: u64,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -179,6 +181,7 @@ impl Server {
             saver: opts.state.map(Saver::spawn),
             asked: 0,
             waiting: Vec::new(),
+            cleanup_failures: 0,
         };
         Ok(Server { io, core, spin: opts.spin, housekeeping: opts.housekeeping })
     }

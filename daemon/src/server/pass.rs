@@ -291,13 +291,23 @@ impl Core {
 
     pub(super) fn housekeeping(&mut self, io: &Io, now: Instant) {
         let cleaned = io.node.try_cleanup_dead_nodes();
-        if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
-            info!(
-                cleaned = cleaned.cleanups,
-                failed = cleaned.failed_cleanups,
-                "resources of dead processes removed"
-            );
+        if cleaned.cleanups > 0 {
+            info!(cleaned = cleaned.cleanups, "resources of dead processes removed");
             self.stats.totals.dead_nodes_cleaned += cleaned.cleanups;
+        }
+        // Leftovers that cannot be removed stay so: said once, with the cause, and again only
+        // when their number changes.
+        if cleaned.failed_cleanups != self.cleanup_failures {
+            if cleaned.failed_cleanups > 0 {
+                warn!(
+                    failed = cleaned.failed_cleanups,
+                    cause = %cleanup_failure_cause(&io.node),
+                    "resources of dead processes cannot be removed"
+                );
+            } else {
+                info!("the resources of dead processes that could not be removed are gone");
+            }
+            self.cleanup_failures = cleaned.failed_cleanups;
         }
         self.stats.tick(now);
         // A publisher whose acknowledgement service lost its subscriber is gone: its links
@@ -346,6 +356,32 @@ impl Core {
 }
 
 /// Says once what changed in the tree's ownership and kinds.
+/// Why the dead nodes' resources cannot be removed, as iceoryx2 says for the first one.
+fn cleanup_failure_cause(node: &iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>) -> String {
+    use iceoryx2::node::{Node, NodeState};
+    use iceoryx2::prelude::CallbackProgression;
+    let mut cause = String::from("unknown (iceoryx2 gave no reason)");
+    let _ = Node::<iceoryx2::prelude::ipc::Service>::list(node.config(), |state| match state {
+        NodeState::Dead(dead) => match dead.try_remove_stale_resources() {
+            Err(e) => {
+                cause = format!("{e:?}");
+                CallbackProgression::Stop
+            }
+            Ok(_) => CallbackProgression::Continue,
+        },
+        NodeState::Inaccessible(id) => {
+            cause = format!("node {id} is inaccessible (another user's, or its files are unreadable)");
+            CallbackProgression::Stop
+        }
+        NodeState::Undefined(id) => {
+            cause = format!("node {id} is in an undefined state (its files are incomplete)");
+            CallbackProgression::Stop
+        }
+        NodeState::Alive(_) => CallbackProgression::Continue,
+    });
+    cause
+}
+
 fn log_event(event: &Event) {
     match event {
         Event::Owned { child, owner, from: None } => debug!(child, owner, "link owned"),
