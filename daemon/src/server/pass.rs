@@ -20,7 +20,7 @@ use crate::handler::{self, Answer, Context, Effect};
 use crate::ingest::{Event, Sender};
 
 /// Updates one pass of the loop takes at most (whole batches: a pass takes at least one).
-pub const UPDATES_PER_PASS: usize = 256;
+pub const UPDATES_PER_PASS: usize = 48;
 /// Requests one pass of the loop answers at most.
 pub const REQUESTS_PER_PASS: usize = 32;
 
