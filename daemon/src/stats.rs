@@ -155,6 +155,16 @@ impl Stats {
         }
     }
 
+    /// Forgets the publishers `keep` says no to (the rules forgot them: their table is bounded).
+    pub fn retain_publishers(&mut self, keep: impl Fn(u64) -> bool) {
+        self.publishers.retain(|id, _| keep(*id));
+    }
+
+    /// Forgets how the links `keep` says no to were fed (they were removed).
+    pub fn retain_feeds(&mut self, keep: impl Fn(&str) -> bool) {
+        self.feeds.retain(|child, _| keep(child));
+    }
+
     /// How `child` is fed, if it ever was.
     pub fn feed(&self, child: &str) -> Option<&Feed> {
         self.feeds.get(child)

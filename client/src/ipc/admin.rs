@@ -46,14 +46,7 @@ impl Client {
     /// lost at a restart); [`ClientError::Refused`] / [`ClientError::Insert`] when refused.
     pub fn insert_static_persisted(&self, transform: &StampedTransform) -> Result<Persistence, ClientError> {
         let value = self.insert_checked(transform, wire::kind::STATIC, false)?;
-        match value {
-            persisted::SAVED => Ok(Persistence::Saved),
-            persisted::NO_STATE_FILE => Ok(Persistence::NoStateFile),
-            _ => Err(ClientError::NotPersisted {
-                root: self.root().to_owned(),
-                child: transform.child.to_string(),
-            }),
-        }
+        self.persistence(value, &transform.child)
     }
 
     /// Stores a static link even over a dynamic one or another parent (a deliberate change of
@@ -63,13 +56,15 @@ impl Client {
     /// As [`Client::insert_static_persisted`].
     pub fn replace_static(&self, transform: &StampedTransform) -> Result<Persistence, ClientError> {
         let value = self.insert_checked(transform, wire::kind::STATIC, true)?;
-        match value {
+        self.persistence(value, &transform.child)
+    }
+
+    /// What a persistence code of an answer means for `child`.
+    fn persistence(&self, code: u64, child: &str) -> Result<Persistence, ClientError> {
+        match code {
             persisted::SAVED => Ok(Persistence::Saved),
             persisted::NO_STATE_FILE => Ok(Persistence::NoStateFile),
-            _ => Err(ClientError::NotPersisted {
-                root: self.root().to_owned(),
-                child: transform.child.to_string(),
-            }),
+            _ => Err(ClientError::NotPersisted { root: self.root().to_owned(), child: child.to_owned() }),
         }
     }
 
@@ -106,12 +101,8 @@ impl Client {
         req.target = WireName::new(child);
         self.call(req, |reply, _| {
             self.ok(reply, "remove")?;
-            match reply.stamps[0] as u64 {
-                persisted::FAILED => {
-                    Err(ClientError::NotPersisted { root: self.root().to_owned(), child: child.to_owned() })
-                }
-                _ => Ok(reply.value != 0),
-            }
+            self.persistence(reply.stamps[0] as u64, child)?;
+            Ok(reply.value != 0)
         })
     }
 
@@ -126,12 +117,8 @@ impl Client {
         req.flags = if dynamic_only { request_flags::DYNAMIC_ONLY } else { 0 };
         self.call(req, |reply, _| {
             self.ok(reply, "clear")?;
-            match reply.stamps[0] as u64 {
-                persisted::FAILED => {
-                    Err(ClientError::NotPersisted { root: self.root().to_owned(), child: "*".to_owned() })
-                }
-                _ => Ok(reply.value),
-            }
+            self.persistence(reply.stamps[0] as u64, "*")?;
+            Ok(reply.value)
         })
     }
 

@@ -227,6 +227,9 @@ impl Core {
                     }
                 }
                 Effect::Removed { statics_changed } => {
+                    let held: std::collections::HashSet<String> =
+                        self.buffer.links().into_iter().map(|l| l.child.to_string()).collect();
+                    self.stats.retain_feeds(|child| held.contains(child));
                     self.streams.all_changed();
                     let _ = io.changed.notify();
                     if *statics_changed {
@@ -316,6 +319,9 @@ impl Core {
             self.ingest.publisher_gone(id, wall);
             self.acks.remove(&id);
         }
+        // The rules' publisher table is bounded (dead ones forgotten first): so is this one.
+        let ingest = &self.ingest;
+        self.stats.retain_publishers(|id| ingest.knows(id));
         for event in self.ingest.take_events() {
             log_event(&event);
         }
