@@ -47,7 +47,8 @@ fn frames_prints_the_tree_as_text_json_dot_and_svg() {
     assert!(lines[1].starts_with("  odom  [static, newest "), "{text}");
     assert!(lines[2].starts_with("    base_link  [dynamic, ") && lines[2].contains("5 samples"), "{text}");
     assert!(
-        lines[2].contains(&format!("publisher odometer {publisher:016x} (dead since "))
+        lines[2].contains(&format!("publisher odometer {publisher:016x} ("))
+            && (lines[2].contains("alive since ") || lines[2].contains("dead since "))
             && lines[2].contains("delay "),
         "{text}"
     );

@@ -5,7 +5,7 @@
 
 use std::time::{Duration, Instant};
 
-use frametree::ipc::{ClientBuilder, Delivery, PublisherBuilder};
+use frametree::ipc::{ClientBuilder, Delivery, PublisherBuilder, PublisherError};
 use frametree::{At, Se2, Stamp, StampedTransform};
 use hdrhistogram::Histogram;
 
@@ -33,7 +33,10 @@ pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
     step("soak: 8 publishers × 100 links × 100 Hz, 4 clients");
     let daemon = Daemon::start("soak", &[])?;
     daemon.fill(opts.depth)?;
-    let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
+    // Generous timeouts: a slow answer is measured in the p99, not a reason to stop the soak.
+    let patient = Duration::from_secs(10);
+    let client = ClientBuilder::new().service(&daemon.root).timeout(patient).build()?;
+    client.hello()?;
     let (before, _) = client.stats()?;
     let rss_start = rss(daemon.process.pid()).unwrap_or(0);
     let publishers: Vec<_> = (0..PUBLISHERS)
@@ -60,7 +63,16 @@ pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
                         std::thread::sleep(wait);
                     }
                 }
-                publisher.flush()?;
+                // The books are read once everything is settled: a daemon behind (a debug
+                // build, a loaded machine) gets time to catch up, as long as it lives.
+                let settle_by = Instant::now() + Duration::from_secs(30);
+                loop {
+                    match publisher.flush() {
+                        Ok(()) => break,
+                        Err(PublisherError::Unconfirmed { .. }) if Instant::now() < settle_by => {}
+                        Err(e) => return Err(e.into()),
+                    }
+                }
                 Ok(publisher.delivery())
             })
         })
@@ -69,7 +81,7 @@ pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
         .map(|_| {
             let (root, duration, leaf) = (daemon.root.clone(), opts.duration, frame(opts.depth));
             std::thread::spawn(move || -> anyhow::Result<(Histogram<u64>, Duration)> {
-                let client = ClientBuilder::new().service(&root).build()?;
+                let client = ClientBuilder::new().service(&root).timeout(patient).build()?;
                 client.hello()?;
                 measure(duration, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))
             })
