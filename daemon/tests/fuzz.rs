@@ -1,6 +1,7 @@
 //! Bad bytes at the daemon: arbitrary requests of every kind through the request handler, and
 //! arbitrary update batches through the ingest rules. No panic, no hang, and an error status
-//! for every malformed request. `PROPTEST_CASES` sets the number of cases (CI: the default;
+//! for every malformed request (`VersionMismatch`, or `BadRequest` when a field its kind reads
+//! does not decode). `PROPTEST_CASES` sets the number of cases (CI: the default;
 //! the long run reported in BENCHMARKS.md: 1,000,000).
 
 use std::mem::size_of;
@@ -58,6 +59,21 @@ impl World {
     }
 }
 
+/// Whether a field the request's kind reads does not decode.
+fn malformed(req: &Request) -> bool {
+    let names = |n: &[&WireName]| n.iter().any(|n| n.decode().is_err());
+    let lookup = names(&[&req.target, &req.source]) || req.target_at.decode().is_err();
+    match RequestKind::decode(req.kind) {
+        Err(_) => true,
+        Ok(RequestKind::Lookup | RequestKind::CanLookup | RequestKind::Chain) => lookup,
+        Ok(RequestKind::LookupBetween) => lookup || names(&[&req.fixed]) || req.source_at.decode().is_err(),
+        Ok(RequestKind::Insert) => req.transform.decode().is_err() || req.transform.is_static().is_err(),
+        Ok(RequestKind::OpenStream) => names(&[&req.target, &req.source]),
+        Ok(RequestKind::RemoveLink) => names(&[&req.target]),
+        Ok(RequestKind::Hello | RequestKind::Links | RequestKind::Stats | RequestKind::Clear) => false,
+    }
+}
+
 fn request() -> impl Strategy<Value = (Vec<u8>, bool, u8, [usize; 3], bool)> {
     (
         prop::collection::vec(any::<u8>(), size_of::<Request>()),
@@ -101,6 +117,9 @@ proptest! {
             prop_assert_eq!(status, Status::VersionMismatch);
         } else if RequestKind::decode(req.kind).is_err() {
             prop_assert_eq!(status, Status::BadRequest);
+        }
+        if req.version == PROTOCOL_VERSION && malformed(&req) {
+            prop_assert_eq!(status, Status::BadRequest, "{:?}", req);
         }
         if status != Status::Ok {
             prop_assert!(answer.records.is_empty(), "an error carries no records");
