@@ -56,6 +56,19 @@ fn a_flooded_daemon_answers_lookups_and_ends_at_sigterm() {
     for _ in 0..200 {
         c.lookup("base_link", "laser", At::Latest).expect("answered while flooded");
     }
+    // A polite publisher that joined after the flooders gets its turn: none of its sends is
+    // refused for a full queue, and every update is stored.
+    let mut polite =
+        PublisherBuilder::new().service(&daemon.root).timeout(Duration::from_secs(2)).build().unwrap();
+    for i in 0..50 {
+        let t = StampedTransform::new("odom", "base_link", Stamp::now(), Se2::new(i as f64, 0.0, 0.0));
+        polite.send(&t).expect("served in turn, not starved");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let settled = common::eventually(Duration::from_secs(10), || polite.flush().ok());
+    assert!(settled.is_some(), "acknowledged while flooded");
+    let d = polite.delivery();
+    assert_eq!((d.stored, d.lost, d.refused), (50, 0, 0), "{d:?}");
     let (stats, _) = c.stats().unwrap();
     assert!(stats.updates > 0);
     let asked = Instant::now();

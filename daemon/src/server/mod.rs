@@ -20,7 +20,7 @@ mod pass;
 mod ports;
 mod statics;
 
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -35,7 +35,7 @@ use crate::stats::Stats;
 use crate::streams::Streams;
 
 pub use pass::{REQUESTS_PER_PASS, UPDATES_PER_PASS};
-use ports::{AckPort, ClientWake, Io, StreamPorts};
+use ports::{AckPort, ClientWake, Io, StreamPorts, UpdateSample};
 use statics::{Saver, Waiting};
 
 /// How the daemon runs.
@@ -118,6 +118,8 @@ struct Core {
     /// The generation of the statics last handed to the saver.
     asked: u64,
     waiting: Vec<Waiting>,
+    /// Update batches handed out by iceoryx2, not applied yet (see `take_turns`).
+    taken: VecDeque<UpdateSample>,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -169,6 +171,7 @@ impl Server {
             saver: opts.state.map(Saver::spawn),
             asked: 0,
             waiting: Vec::new(),
+            taken: VecDeque::new(),
         };
         Ok(Server { io, core, spin: opts.spin, housekeeping: opts.housekeeping })
     }

@@ -8,6 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use frametree::wire::{self, PROTOCOL_VERSION, Reply, Status, UpdateHeader, WireTransform, update_flags};
+use iceoryx2::port::ReceiveError;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
@@ -74,21 +75,17 @@ impl Core {
     /// number of batches.
     pub(super) fn drain_updates(&mut self, io: &Io, budget: &mut usize) -> usize {
         let (mut batches, mut stored) = (0, false);
+        self.take_turns(io);
         while *budget > 0 {
-            let sample = match io.updates.receive() {
-                Ok(Some(sample)) => sample,
-                Ok(None) => break,
-                Err(e) => {
-                    warn!(error = ?e, "cannot receive updates");
-                    break;
-                }
-            };
+            let Some(sample) = self.taken.pop_front() else { break };
             *budget = budget.saturating_sub(sample.payload().len().max(1));
             batches += 1;
             // Copied out of the publisher's memory first, then checked, then used.
             let header: UpdateHeader = *sample.user_header();
             let records: Vec<WireTransform> = sample.payload().to_vec();
             drop(sample);
+            // The publisher's slot is free again: it queues behind the others.
+            self.take_turns(io);
             if header.version != PROTOCOL_VERSION {
                 self.stats.totals.bad_batches += 1;
                 if self.stats.totals.bad_batches == 1 || self.stats.totals.bad_batches.is_power_of_two() {
@@ -136,6 +133,26 @@ impl Core {
             let _ = io.changed.notify();
         }
         batches
+    }
+
+    /// Takes every batch iceoryx2 hands out now into the queue of batches to apply.
+    ///
+    /// Publishers in turn: iceoryx2 hands out the first publisher's batches first, but skips a
+    /// publisher while the daemon holds as many of its batches as the subscriber may borrow;
+    /// so holding what it handed out and applying it in arrival order serves every publisher
+    /// in turn, however fast one of them sends. The queue holds at most that borrow limit per
+    /// publisher.
+    pub(super) fn take_turns(&mut self, io: &Io) {
+        loop {
+            match io.updates.receive() {
+                Ok(Some(sample)) => self.taken.push_back(sample),
+                Ok(None) | Err(ReceiveError::ExceedsMaxBorrows) => return,
+                Err(e) => {
+                    warn!(error = ?e, "cannot receive updates");
+                    return;
+                }
+            }
+        }
     }
 
     /// Stores one update record under the rules; its child, or why it was refused.

@@ -54,6 +54,9 @@ pub(super) struct AckPort {
     pub(super) checked: Option<Instant>,
 }
 
+/// A batch of updates handed out by the update subscriber.
+pub(super) type UpdateSample = iceoryx2::sample::Sample<ipc::Service, [WireTransform], UpdateHeader>;
+
 /// A request being answered.
 pub(super) type Active = ActiveRequest<ipc::Service, Request, (), [Record], Reply>;
 
