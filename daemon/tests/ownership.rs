@@ -6,19 +6,13 @@ mod common;
 
 use std::time::Duration;
 
-use common::{Daemon, client, eventually, run, unique_root};
+use common::{Daemon, client, eventually, stdout, unique_root};
 use frametree::ipc::PublisherBuilder;
 use frametree::wire::Refusal;
 use frametree::{At, Se2, Stamp, StampedTransform};
 
 fn base(parent: &str, x: f64) -> StampedTransform {
     StampedTransform::new(parent, "base_link", Stamp::now(), Se2::new(x, 0.0, 0.0))
-}
-
-fn stdout(args: &[&str]) -> String {
-    let out = run(args);
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
 }
 
 #[test]

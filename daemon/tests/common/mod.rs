@@ -33,6 +33,13 @@ pub fn run(args: &[&str]) -> Output {
     Command::new(binary()).args(args).env_remove("FRAMETREE_SERVICE").output().expect("run frametree")
 }
 
+/// Runs `frametree ARGS...`, which must succeed; its stdout.
+pub fn stdout(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).expect("UTF-8 output")
+}
+
 /// Polls `f` until it returns `Some`, for at most `within`.
 pub fn eventually<T>(within: Duration, mut f: impl FnMut() -> Option<T>) -> Option<T> {
     let deadline = Instant::now() + within;
