@@ -59,7 +59,8 @@ fn frames_cross_between_two_daemons_over_zenoh_and_nothing_comes_back() {
     let domain = 40 + (std::process::id() % 50) as u16;
     let port = free_port();
     let peer = |more: &str| format!("mode=\"peer\";scouting/multicast/enabled=false;{more}");
-    let bridge_a = Bridge::start(&a.root, domain, peer(&format!("listen/endpoints=[\"tcp/127.0.0.1:{port}\"]")));
+    let bridge_a =
+        Bridge::start(&a.root, domain, peer(&format!("listen/endpoints=[\"tcp/127.0.0.1:{port}\"]")));
     let bridge_b = Bridge::start(
         &b.root,
         domain,
@@ -73,12 +74,18 @@ fn frames_cross_between_two_daemons_over_zenoh_and_nothing_comes_back() {
     let crossed = eventually(Duration::from_secs(30), || {
         k += 1;
         odometry
-            .send(&StampedTransform::new("odom", "base_link", Stamp::now(), Se2::new(0.01 * k as f64, 0.0, 0.0)))
+            .send(&StampedTransform::new(
+                "odom",
+                "base_link",
+                Stamp::now(),
+                Se2::new(0.01 * k as f64, 0.0, 0.0),
+            ))
             .unwrap();
         std::thread::sleep(Duration::from_millis(20));
         cb.lookup("map", "base_link", At::Latest).ok()
     });
-    let seen = crossed.unwrap_or_else(|| panic!("nothing crossed:\nA: {}\nB: {}", bridge_a.log(), bridge_b.log()));
+    let seen =
+        crossed.unwrap_or_else(|| panic!("nothing crossed:\nA: {}\nB: {}", bridge_a.log(), bridge_b.log()));
     let expected_odom = Se2::new(1.0, 2.0, 0.5);
     let odom = cb.lookup("map", "odom", At::Latest).expect("the static crossed");
     assert!(odom.transform.approx_eq(&expected_odom, 1e-12), "{odom:?}");

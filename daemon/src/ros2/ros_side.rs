@@ -184,10 +184,14 @@ impl RosThread {
     async fn serve_zenoh(mut self, ready: Sender<Result<(), JoinError>>) {
         use ros2_client::zenoh::{Context, ContextOptions};
         let joined = (|| {
-            let context = Context::with_options(ContextOptions::new().domain_id(self.options.domain))
-                .map_err(|e| JoinError::Participant { domain: self.options.domain, detail: format!("{e:?}") })?;
-            let name = ros2_client::NodeName::new("/", &self.options.node_name).map_err(dds::failed("node name"))?;
-            let node = context.new_node(name, ros2_client::NodeOptions::new()).map_err(dds::failed("node"))?;
+            let context =
+                Context::with_options(ContextOptions::new().domain_id(self.options.domain)).map_err(|e| {
+                    JoinError::Participant { domain: self.options.domain, detail: format!("{e:?}") }
+                })?;
+            let name =
+                ros2_client::NodeName::new("/", &self.options.node_name).map_err(dds::failed("node name"))?;
+            let node =
+                context.new_node(name, ros2_client::NodeOptions::new()).map_err(dds::failed("node"))?;
             let topic = |name: &str, qos: &ros2_client::QosProfile| {
                 let name = ros2_client::Name::new("/", name).map_err(dds::failed("topic name"))?;
                 Ok::<_, JoinError>(node.create_topic(&name, TfMessage::type_name(), qos))
@@ -203,7 +207,8 @@ impl RosThread {
                 false => None,
             };
             let pubs = (
-                node.create_publisher::<TfMessage>(&tf, Some(TF_QOS)).map_err(dds::failed("/tf publisher"))?,
+                node.create_publisher::<TfMessage>(&tf, Some(TF_QOS))
+                    .map_err(dds::failed("/tf publisher"))?,
                 node.create_publisher::<TfMessage>(&tf_static, Some(TF_STATIC_QOS))
                     .map_err(dds::failed("/tf_static publisher"))?,
             );

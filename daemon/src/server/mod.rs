@@ -20,7 +20,7 @@ mod pass;
 mod ports;
 mod statics;
 
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -35,7 +35,7 @@ use crate::stats::Stats;
 use crate::streams::Streams;
 
 pub use pass::{REQUESTS_PER_PASS, UPDATES_PER_PASS};
-use ports::{AckPort, ClientWake, Io, StreamPorts};
+use ports::{AckPort, ClientWake, Io, StreamPorts, UpdateSample};
 use statics::{Saver, Waiting};
 
 /// How the daemon runs.
@@ -129,6 +129,8 @@ struct Core {
     waiting: Vec<Waiting>,
     /// Dead processes whose resources could not be removed, as last logged.
     cleanup_failures: u64,
+    /// Update batches handed out by iceoryx2, not applied yet (see `take_turns`).
+    taken: VecDeque<UpdateSample>,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -182,6 +184,7 @@ impl Server {
             asked: 0,
             waiting: Vec::new(),
             cleanup_failures: 0,
+            taken: VecDeque::new(),
         };
         Ok(Server { io, core, spin: opts.spin, housekeeping: opts.housekeeping })
     }
