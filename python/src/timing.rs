@@ -5,30 +5,34 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use frametree::At;
+use frametree::{At, Stamp};
 use pyo3::prelude::*;
 
 use crate::args;
 use crate::buffer::PyBuffer;
 use crate::client::PyClient;
 
-/// Mean nanoseconds of one Rust `Buffer::lookup(target, source, at)` over `n` calls.
+/// Mean nanoseconds of one Rust `Buffer::lookup(target, source, at)` over `n` calls, `at`
+/// cycling through `stamps` (as the Python loop it is compared with does).
 #[pyfunction]
-#[pyo3(name = "_rust_buffer_lookup_ns", signature = (buffer, target, source, at, n))]
+#[pyo3(name = "_rust_buffer_lookup_ns", signature = (buffer, target, source, stamps, n))]
 pub fn rust_buffer_lookup_ns(
     py: Python<'_>,
     buffer: PyRef<'_, PyBuffer>,
     target: &str,
     source: &str,
-    at: Option<&Bound<'_, PyAny>>,
+    stamps: Vec<i64>,
     n: u32,
 ) -> PyResult<f64> {
-    let at = args::at(at)?;
+    if stamps.is_empty() {
+        return Err(pyo3::exceptions::PyValueError::new_err("no stamps"));
+    }
+    let ats: Vec<At> = stamps.into_iter().map(|ns| At::Stamp(Stamp::from_nanos(ns))).collect();
     let buffer = &buffer.0;
     let elapsed = py.detach(|| {
         let start = Instant::now();
-        for _ in 0..n {
-            let _ = black_box(buffer.lookup(black_box(target), black_box(source), black_box(at)));
+        for at in ats.iter().cycle().take(n as usize) {
+            let _ = black_box(buffer.lookup(black_box(target), black_box(source), *at));
         }
         start.elapsed()
     });
