@@ -268,3 +268,18 @@ def test_pose_stream_latest_wait_next_and_iteration(client, daemon):
     with pytest.raises(ft.DaemonTimeoutError):
         stream.wait_next(timeout=0.3)
     assert 0.3 <= time.monotonic() - started < 3.0
+
+
+def test_ctrl_c_interrupts_a_blocking_wait(client):
+    import _thread
+
+    interrupter = threading.Timer(0.3, _thread.interrupt_main)
+    interrupter.start()
+    started = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        client.wait_for("map", "nowhere", timeout=30.0)
+    interrupter.join()
+    assert time.monotonic() - started < 10.0
+    # The client still works afterwards.
+    client.insert_static("map", "here", ft.Se2())
+    assert client.wait_for("map", "here", timeout=10.0).child == "here"
