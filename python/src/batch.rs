@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 
 /// What to do with a stamp whose lookup fails.
 #[derive(Clone, Copy, PartialEq, Eq)]
-pub enum OnError {
+enum OnError {
     /// Raise the first failure's exception.
     Raise,
     /// Fill its row with NaN and go on.
@@ -18,7 +18,7 @@ pub enum OnError {
 }
 
 impl OnError {
-    pub fn parse(s: &str) -> PyResult<OnError> {
+    fn parse(s: &str) -> PyResult<OnError> {
         match s {
             "raise" => Ok(OnError::Raise),
             "nan" => Ok(OnError::Nan),
@@ -30,7 +30,7 @@ impl OnError {
 /// The stamps as int64 nanoseconds, copied out of the array (so no Python code can change
 /// them while the GIL is released). Integer arrays of other widths are converted; float
 /// arrays are a `TypeError`, as a float stamp is.
-pub fn stamps(value: &Bound<'_, PyAny>) -> PyResult<Vec<Stamp>> {
+fn stamps(value: &Bound<'_, PyAny>) -> PyResult<Vec<Stamp>> {
     let py = value.py();
     let array = match value.extract::<PyReadonlyArray1<'_, i64>>() {
         Ok(a) => a,
@@ -57,17 +57,20 @@ pub fn stamps(value: &Bound<'_, PyAny>) -> PyResult<Vec<Stamp>> {
     Ok(array.as_array().iter().map(|&ns| Stamp::from_nanos(ns)).collect())
 }
 
-/// Runs `lookup` for every stamp (with the GIL released) and returns the N×3 array.
+/// `lookup_many(stamps, on_error)` of the Python API: parses both, runs `lookup` for every
+/// stamp (with the GIL released) and returns the N×3 array.
 pub fn run<'py, E: Send>(
     py: Python<'py>,
-    stamps: &[Stamp],
-    on_error: OnError,
+    stamps: &Bound<'py, PyAny>,
+    on_error: &str,
     lookup: impl Fn(At) -> Result<StampedTransform, E> + Send + Sync,
     to_py: impl Fn(Python<'_>, &E) -> PyErr,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let on_error = OnError::parse(on_error)?;
+    let stamps = self::stamps(stamps)?;
     let computed = py.detach(|| {
         let mut out = Vec::with_capacity(stamps.len() * 3);
-        for &stamp in stamps {
+        for &stamp in &stamps {
             match lookup(At::Stamp(stamp)) {
                 Ok(t) => out.extend([t.transform.x(), t.transform.y(), t.transform.theta()]),
                 Err(e) if on_error == OnError::Raise => return Err(e),

@@ -11,7 +11,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::args;
-use crate::batch::{self, OnError};
+use crate::batch;
 use crate::errors;
 use crate::geometry::{PySe2, PyStampedTransform};
 
@@ -69,14 +69,13 @@ impl PyBuffer {
         stamp_ns: &Bound<'_, PyAny>,
         transform: PySe2,
     ) -> PyResult<()> {
-        let stamp = args::stamp(stamp_ns, "stamp_ns")?;
-        let t = PyStampedTransform::from_args(parent, child, stamp, transform);
+        let t = PyStampedTransform::sample(parent, child, stamp_ns, transform)?;
         self.0.insert(t).map_err(|e| errors::insert(py, &e, None))
     }
 
     /// Stores a static link: one value valid at every stamp.
     fn insert_static(&self, py: Python<'_>, parent: &str, child: &str, transform: PySe2) -> PyResult<()> {
-        let t = PyStampedTransform::from_args(parent, child, frametree::Stamp::ZERO, transform);
+        let t = PyStampedTransform::fixed(parent, child, transform);
         self.0.insert_static(t).map_err(|e| errors::insert(py, &e, None))
     }
 
@@ -161,9 +160,7 @@ impl PyBuffer {
         stamps: &Bound<'py, PyAny>,
         on_error: &str,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let on_error = OnError::parse(on_error)?;
-        let stamps = batch::stamps(stamps)?;
-        batch::run(py, &stamps, on_error, |at: At| self.0.lookup(target, source, at), errors::lookup)
+        batch::run(py, stamps, on_error, |at: At| self.0.lookup(target, source, at), errors::lookup)
     }
 
     fn __repr__(&self) -> String {

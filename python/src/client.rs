@@ -17,7 +17,7 @@ use numpy::PyArray2;
 use pyo3::prelude::*;
 
 use crate::args;
-use crate::batch::{self, OnError};
+use crate::batch;
 use crate::errors;
 use crate::geometry::{PySe2, PyStampedTransform};
 use crate::stream::PyPoseStream;
@@ -217,14 +217,14 @@ impl PyClient {
         stamp_ns: &Bound<'_, PyAny>,
         transform: PySe2,
     ) -> PyResult<()> {
-        let t = PyStampedTransform::from_args(parent, child, args::stamp(stamp_ns, "stamp_ns")?, transform);
+        let t = PyStampedTransform::sample(parent, child, stamp_ns, transform)?;
         self.call(py, |c| c.insert(&t))
     }
 
     /// Stores a static link in the daemon (which saves it to its state file, if it has one)
     /// and returns once it is stored.
     fn insert_static(&self, py: Python<'_>, parent: &str, child: &str, transform: PySe2) -> PyResult<()> {
-        let t = PyStampedTransform::from_args(parent, child, frametree::Stamp::ZERO, transform);
+        let t = PyStampedTransform::fixed(parent, child, transform);
         self.call(py, |c| c.insert_static(&t))
     }
 
@@ -238,13 +238,11 @@ impl PyClient {
         stamps: &Bound<'py, PyAny>,
         on_error: &str,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let on_error = OnError::parse(on_error)?;
-        let stamps = batch::stamps(stamps)?;
         let settings = &self.settings;
         let lookup = |at: At| -> Result<StampedTransform, ClientError> {
             with_client(settings, |c| c.lookup(target, source, at))
         };
-        batch::run(py, &stamps, on_error, lookup, errors::client)
+        batch::run(py, stamps, on_error, lookup, errors::client)
     }
 
     /// Blocks until ``target`` <- ``source`` can be looked up at ``at``, for at most

@@ -183,8 +183,18 @@ impl PyStampedTransform {
 }
 
 impl PyStampedTransform {
-    /// `parent_from_child = transform` at `stamp`, from Python arguments.
-    pub fn from_args(parent: &str, child: &str, stamp: Stamp, transform: PySe2) -> StampedTransform {
-        StampedTransform::new(parent, child, stamp, transform.0)
+    /// A dynamic sample from the Python arguments `(parent, child, stamp_ns, transform)`.
+    pub fn sample(
+        parent: &str,
+        child: &str,
+        stamp_ns: &Bound<'_, PyAny>,
+        transform: PySe2,
+    ) -> PyResult<StampedTransform> {
+        Ok(StampedTransform::new(parent, child, args::stamp(stamp_ns, "stamp_ns")?, transform.0))
+    }
+
+    /// A static link from the Python arguments `(parent, child, transform)`.
+    pub fn fixed(parent: &str, child: &str, transform: PySe2) -> StampedTransform {
+        StampedTransform::new(parent, child, Stamp::ZERO, transform.0)
     }
 }

@@ -68,7 +68,7 @@ impl PyPublisher {
         stamp_ns: &Bound<'_, PyAny>,
         transform: PySe2,
     ) -> PyResult<()> {
-        let t = PyStampedTransform::from_args(parent, child, args::stamp(stamp_ns, "stamp_ns")?, transform);
+        let t = PyStampedTransform::sample(parent, child, stamp_ns, transform)?;
         self.run(py, |p| p.send(&t))
     }
 
@@ -81,7 +81,7 @@ impl PyPublisher {
     /// Sends a static link. The daemon stores it without answering; use
     /// ``Client.insert_static`` to know when one is stored.
     fn send_static(&mut self, py: Python<'_>, parent: &str, child: &str, transform: PySe2) -> PyResult<()> {
-        let t = PyStampedTransform::from_args(parent, child, frametree::Stamp::ZERO, transform);
+        let t = PyStampedTransform::fixed(parent, child, transform);
         self.run(py, |p| p.send_static_batch(std::slice::from_ref(&t)))
     }
 

@@ -54,6 +54,13 @@ struct Job {
     reply: Reply,
 }
 
+impl Job {
+    fn new(target: &str, source: &str, at: At, timeout: Duration, cancel: Arc<Notify>, reply: Reply) -> Job {
+        let (target, source) = (target.to_owned(), source.to_owned());
+        Job { target, source, at, timeout, deadline: Instant::now() + timeout, cancel, reply }
+    }
+}
+
 /// The handle a `Client` keeps: the channel to its waiter thread, started on first use. The
 /// thread ends once the client is gone and its last wait has ended.
 pub struct Waiter {
@@ -98,15 +105,7 @@ impl Waiter {
     ) -> PyResult<PyStampedTransform> {
         let (tx, rx) = std_mpsc::channel();
         let cancel = Arc::new(Notify::new());
-        let job = Job {
-            target: target.to_owned(),
-            source: source.to_owned(),
-            at,
-            timeout,
-            deadline: Instant::now() + timeout,
-            cancel: Arc::clone(&cancel),
-            reply: Reply::Blocking(tx),
-        };
+        let job = Job::new(target, source, at, timeout, Arc::clone(&cancel), Reply::Blocking(tx));
         self.submit(job).map_err(pyo3::exceptions::PyRuntimeError::new_err)?;
         let give_up = Instant::now() + timeout + GIVE_UP_MARGIN;
         let mut rx = rx;
@@ -158,16 +157,9 @@ impl Waiter {
             "call_later",
             ((timeout + GIVE_UP_MARGIN).as_secs_f64(), resolve, &future, false, gave_up),
         )?;
-        let job = Job {
-            target: target.to_owned(),
-            source: source.to_owned(),
-            at,
-            timeout,
-            deadline: Instant::now() + timeout,
-            cancel,
-            reply: Reply::Async { event_loop: event_loop.unbind(), future: future.clone().unbind() },
-        };
-        self.submit(job).map_err(pyo3::exceptions::PyRuntimeError::new_err)?;
+        let reply = Reply::Async { event_loop: event_loop.unbind(), future: future.clone().unbind() };
+        self.submit(Job::new(target, source, at, timeout, cancel, reply))
+            .map_err(pyo3::exceptions::PyRuntimeError::new_err)?;
         Ok(future)
     }
 }
