@@ -1,6 +1,6 @@
 //! `Publisher` for Python: pushes updates to the daemon without waiting for an answer. It
-//! holds iceoryx2 ports, so it belongs to the thread that made it (pyo3 refuses other
-//! threads); sends release the GIL, since one may wait for room in the daemon's queue.
+//! holds iceoryx2 ports, so it belongs to the thread that made it (other threads get a
+//! `RuntimeError`); sends release the GIL, since one may wait for room in the daemon's queue.
 
 use frametree::ipc;
 use pyo3::prelude::*;
@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use crate::args;
 use crate::errors;
 use crate::geometry::{PySe2, PyStampedTransform};
-use crate::same_thread::SameThread;
+use crate::same_thread::{Owned, SameThread};
 
 /// Pushes transforms to the daemon of ``service`` (``None``: ``FRAMETREE_SERVICE`` or
 /// ``"frametree"``); a send waits at most ``timeout`` seconds for room in the daemon's queue,
@@ -16,8 +16,8 @@ use crate::same_thread::SameThread;
 /// returns was delivered to the daemon's queue; ``flush()`` returns once the daemon applied it.
 ///
 /// Belongs to the thread that made it.
-#[pyclass(unsendable, name = "Publisher", module = "frametree")]
-pub struct PyPublisher(ipc::Publisher);
+#[pyclass(name = "Publisher", module = "frametree")]
+pub struct PyPublisher(Owned<ipc::Publisher>);
 
 impl PyPublisher {
     fn run<R: Send>(
@@ -25,7 +25,7 @@ impl PyPublisher {
         py: Python<'_>,
         f: impl FnOnce(&mut ipc::Publisher) -> Result<R, ipc::PublisherError> + Send,
     ) -> PyResult<R> {
-        let publisher = SameThread(&mut self.0);
+        let publisher = SameThread(self.0.get_mut()?);
         py.detach(move || {
             let publisher = publisher.into_inner();
             f(publisher)
@@ -43,19 +43,20 @@ impl PyPublisher {
         if let Some(root) = &service {
             builder = builder.service(root);
         }
-        builder.build().map(PyPublisher).map_err(|e| errors::publisher(py, &e))
+        let publisher = builder.build().map_err(|e| errors::publisher(py, &e))?;
+        Ok(PyPublisher(Owned::new(publisher, "Publisher")))
     }
 
     /// This publisher's id, as the daemon's statistics show it.
     #[getter]
-    fn id(&self) -> u64 {
-        self.0.id()
+    fn id(&self) -> PyResult<u64> {
+        Ok(self.0.get()?.id())
     }
 
     /// Batches sent so far.
     #[getter]
-    fn batches_sent(&self) -> u64 {
-        self.0.batches_sent()
+    fn batches_sent(&self) -> PyResult<u64> {
+        Ok(self.0.get()?.batches_sent())
     }
 
     /// Sends ``parent_from_child = transform`` at ``stamp_ns`` (a dynamic sample). Raises
@@ -91,6 +92,9 @@ impl PyPublisher {
     }
 
     fn __repr__(&self) -> String {
-        format!("Publisher(id={})", self.0.id())
+        match self.0.get() {
+            Ok(p) => format!("Publisher(id={})", p.id()),
+            Err(_) => "Publisher(of another thread)".to_owned(),
+        }
     }
 }

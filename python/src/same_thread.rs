@@ -1,12 +1,74 @@
-//! [`SameThread`]: lets a `!Send` value (an iceoryx2 port) into `Python::detach`, which runs
-//! its closure on the calling thread while the GIL is released.
+//! Values bound to one thread (iceoryx2 ports), inside Python objects that any thread can
+//! reach: [`Owned`] refuses other threads with a clear `RuntimeError` (rather than pyo3's
+//! panic for `unsendable` classes), and [`SameThread`] lets such a value into
+//! `Python::detach`, which runs its closure on the calling thread while the GIL is released.
+
+use std::mem::ManuallyDrop;
+use std::thread::ThreadId;
+
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+
+/// A `!Send` value that only the thread that made it may use.
+pub struct Owned<T> {
+    owner: ThreadId,
+    /// The Python class name, for the error.
+    what: &'static str,
+    value: ManuallyDrop<T>,
+}
+
+// SAFETY: the value is only reached through `get`/`get_mut`, which refuse every thread but the
+// owner, and it is dropped only on the owner thread (elsewhere it is leaked), so it never
+// crosses a thread.
+unsafe impl<T> Send for Owned<T> {}
+// SAFETY: as above: a shared reference gives access to the value only on the owner thread.
+unsafe impl<T> Sync for Owned<T> {}
+
+impl<T> Owned<T> {
+    pub fn new(value: T, what: &'static str) -> Owned<T> {
+        Owned { owner: std::thread::current().id(), what, value: ManuallyDrop::new(value) }
+    }
+
+    fn check(&self) -> PyResult<()> {
+        if std::thread::current().id() == self.owner {
+            Ok(())
+        } else {
+            Err(PyRuntimeError::new_err(format!(
+                "a frametree.{} belongs to the thread that made it (its shared-memory ports are \
+                 bound to that thread): make one in each thread that needs one",
+                self.what
+            )))
+        }
+    }
+
+    /// The value, on the owner thread.
+    pub fn get(&self) -> PyResult<&T> {
+        self.check()?;
+        Ok(&self.value)
+    }
+
+    /// The value, on the owner thread.
+    pub fn get_mut(&mut self) -> PyResult<&mut T> {
+        self.check()?;
+        Ok(&mut self.value)
+    }
+}
+
+impl<T> Drop for Owned<T> {
+    fn drop(&mut self) {
+        if std::thread::current().id() == self.owner {
+            // SAFETY: dropped once, here, and never used again.
+            unsafe { ManuallyDrop::drop(&mut self.value) }
+        }
+        // Elsewhere the value is leaked: its ports must not be touched from this thread.
+    }
+}
 
 /// A value that is only ever used on the thread that owns it.
 ///
 /// `Python::detach` asks for a `Send` closure because, in general, another thread might run
 /// Python code meanwhile; the closure itself runs synchronously on the current thread. The
-/// types wrapped here are fields of `#[pyclass(unsendable)]` objects, which pyo3 only lets the
-/// creating thread touch, so the value never crosses a thread.
+/// values wrapped here come from [`Owned::get_mut`], so they are on their owner thread.
 pub struct SameThread<T>(pub T);
 
 // SAFETY: see the type's docs: the value is only ever accessed on its owner thread, inside a

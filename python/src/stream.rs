@@ -1,6 +1,6 @@
 //! `PoseStream` for Python: the pose of one frame in another, pushed by the daemon whenever a
 //! link on the path changes. It holds iceoryx2 ports, so it belongs to the thread that opened
-//! it; waits release the GIL and look at signals every 50 ms, so Ctrl-C ends them.
+//! it (other threads get a `RuntimeError`); waits release the GIL and look at signals every 50 ms, so Ctrl-C ends them.
 
 use std::time::{Duration, Instant};
 
@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use crate::args;
 use crate::errors;
 use crate::geometry::PyStampedTransform;
-use crate::same_thread::SameThread;
+use crate::same_thread::{Owned, SameThread};
 
 /// How long one GIL-free slice of a wait lasts before signals are looked at.
 const SLICE: Duration = Duration::from_millis(50);
@@ -20,12 +20,12 @@ const SLICE: Duration = Duration::from_millis(50);
 /// without a round trip; ``wait_next(timeout)`` and iteration (``for t in stream``) wait for the
 /// next one. A reader that falls behind skips poses (``skipped`` counts them): it only ever
 /// wants the newest. Belongs to the thread that opened it.
-#[pyclass(unsendable, name = "PoseStream", module = "frametree")]
-pub struct PyPoseStream(ipc::PoseStream);
+#[pyclass(name = "PoseStream", module = "frametree")]
+pub struct PyPoseStream(Owned<ipc::PoseStream>);
 
 impl PyPoseStream {
     pub fn new(stream: ipc::PoseStream) -> PyPoseStream {
-        PyPoseStream(stream)
+        PyPoseStream(Owned::new(stream, "PoseStream"))
     }
 
     /// Waits in slices until a pose comes or `deadline` (never, for `None`) passes.
@@ -40,7 +40,7 @@ impl PyPoseStream {
                 Some(d) => d.saturating_duration_since(Instant::now()).min(SLICE),
                 None => SLICE,
             };
-            let stream = SameThread(&mut self.0);
+            let stream = SameThread(self.0.get_mut()?);
             let outcome: Result<StampedTransform, ClientError> = py.detach(move || {
                 let stream = stream.into_inner();
                 stream.wait_next(slice)
@@ -63,38 +63,38 @@ impl PyPoseStream {
 impl PyPoseStream {
     /// The target frame.
     #[getter]
-    fn target(&self) -> &str {
-        self.0.target()
+    fn target(&self) -> PyResult<&str> {
+        Ok(self.0.get()?.target())
     }
 
     /// The source frame.
     #[getter]
-    fn source(&self) -> &str {
-        self.0.source()
+    fn source(&self) -> PyResult<&str> {
+        Ok(self.0.get()?.source())
     }
 
     /// Poses skipped because newer ones came before they were read.
     #[getter]
-    fn skipped(&self) -> u64 {
-        self.0.skipped()
+    fn skipped(&self) -> PyResult<u64> {
+        Ok(self.0.get()?.skipped())
     }
 
     /// Poses read so far.
     #[getter]
-    fn received(&self) -> u64 {
-        self.0.received()
+    fn received(&self) -> PyResult<u64> {
+        Ok(self.0.get()?.received())
     }
 
     /// The daemon's sequence number of the latest pose read.
     #[getter]
-    fn sequence(&self) -> u64 {
-        self.0.sequence()
+    fn sequence(&self) -> PyResult<u64> {
+        Ok(self.0.get()?.sequence())
     }
 
     /// The newest pose, without a round trip: ``None`` until the daemon published one. When the
     /// newest news is that the pose cannot be computed, that ``LookupError``.
     fn latest(&mut self, py: Python<'_>) -> PyResult<Option<PyStampedTransform>> {
-        self.0.latest().map(|t| t.map(PyStampedTransform)).map_err(|e| errors::client(py, &e))
+        self.0.get_mut()?.latest().map(|t| t.map(PyStampedTransform)).map_err(|e| errors::client(py, &e))
     }
 
     /// Waits at most ``timeout`` seconds for a pose newer than any read so far. Raises
@@ -116,6 +116,9 @@ impl PyPoseStream {
     }
 
     fn __repr__(&self) -> String {
-        format!("PoseStream(target={:?}, source={:?})", self.0.target(), self.0.source())
+        match self.0.get() {
+            Ok(s) => format!("PoseStream(target={:?}, source={:?})", s.target(), s.source()),
+            Err(_) => "PoseStream(of another thread)".to_owned(),
+        }
     }
 }

@@ -283,3 +283,27 @@ def test_ctrl_c_interrupts_a_blocking_wait(client):
     # The client still works afterwards.
     client.insert_static("map", "here", ft.Se2())
     assert client.wait_for("map", "here", timeout=10.0).child == "here"
+
+
+def test_publishers_and_streams_refuse_other_threads_clearly(client, daemon):
+    p = ft.Publisher(service=daemon.root)
+    p.send_static("map", "odom", ft.Se2())
+    p.flush()
+    stream = client.stream("map", "odom")
+    errors = []
+
+    def use():
+        for call in (lambda: p.send("map", "odom", 0, ft.Se2()), lambda: stream.latest(), lambda: p.id):
+            try:
+                call()
+            except RuntimeError as exc:
+                errors.append(str(exc))
+
+    t = threading.Thread(target=use)
+    t.start()
+    t.join()
+    assert len(errors) == 3 and all("belongs to the thread that made it" in e for e in errors), errors
+    # Still fine on their own thread.
+    p.send("map", "odom", 5, ft.Se2(1.0, 0.0, 0.0))
+    p.flush()
+    assert stream.wait_next(timeout=10.0).stamp_ns >= 0
