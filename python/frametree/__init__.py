@@ -35,7 +35,9 @@ from ._errors import (
     LoopError,
     NotAvailableError,
     NotConnectedError,
+    NotPersistedError,
     ProtocolError,
+    RefusedError,
     UnknownFrameError,
 )
 from ._native import (
@@ -66,9 +68,11 @@ __all__ = [
     "LoopError",
     "NotAvailableError",
     "NotConnectedError",
+    "NotPersistedError",
     "PoseStream",
     "ProtocolError",
     "Publisher",
+    "RefusedError",
     "Se2",
     "StampedTransform",
     "UnknownFrameError",

@@ -88,11 +88,13 @@ class InsertError(Error, ValueError):
 
     ``kind`` says why; the other attributes are those of that kind (the rest are ``None``):
     ``invalid_frame`` (frame, reason), ``self_transform`` (frame), ``non_finite`` (parent, child),
-    ``too_old`` (parent, child, stamp_ns, oldest_allowed_ns), ``loop`` (parent, child).
+    ``too_old`` (parent, child, stamp_ns, oldest_allowed_ns), ``loop`` (parent, child),
+    ``too_many_frames`` (frame, limit: the daemon's ``--max-frames``).
     ``index`` is the position in a publisher's batch, or ``None``.
     """
 
-    kind: Literal["invalid_frame", "self_transform", "non_finite", "too_old", "loop"]
+    kind: Literal["invalid_frame", "self_transform", "non_finite", "too_old", "loop", "too_many_frames"]
+    limit: Optional[int] = None
     frame: Optional[str] = None
     reason: Optional[str] = None
     parent: Optional[str] = None
@@ -100,6 +102,14 @@ class InsertError(Error, ValueError):
     stamp_ns: Optional[int] = None
     oldest_allowed_ns: Optional[int] = None
     index: Optional[int] = None
+
+
+class RefusedError(Error, ValueError):
+    """The daemon refused by one of its own rules: another publisher owns the link, a static
+    link's kind or parent would change without ``replace``, a stamp far ahead of its clock."""
+
+    reason: str
+    """The daemon's reason, in words."""
 
 
 class DaemonError(Error):
@@ -112,12 +122,25 @@ class DaemonError(Error):
 class DaemonUnavailableError(DaemonError, ConnectionError):
     """No daemon serves the service root."""
 
+    lost: Optional[int] = None
+    """For a publisher: earlier updates, accepted by ``send``, that the daemon died with."""
+
+
+class NotPersistedError(DaemonError):
+    """The daemon stored (or removed) a static link but could not write its state file: the
+    change is lost when the daemon restarts."""
+
+    child: str
+
 
 class DaemonTimeoutError(DaemonError, TimeoutError):
-    """The daemon did not answer in time (or a stream brought no new pose in time)."""
+    """The daemon did not answer in time (or a stream brought no new pose in time, or a
+    publisher's ``flush`` was not acknowledged in time)."""
 
-    after: float
+    after: Optional[float] = None
     """Seconds waited."""
+    pending: Optional[int] = None
+    """For a publisher's ``flush``: updates still unacknowledged."""
 
 
 class BackpressureError(DaemonError, TimeoutError):

@@ -120,6 +120,10 @@ pub fn insert(py: Python<'_>, e: &InsertError, index: Option<usize>) -> PyErr {
             data.extend([("parent", obj(py, parent)), ("child", obj(py, child))]);
             "loop"
         }
+        InsertError::TooManyFrames { frame, limit } => {
+            data.extend([("frame", obj(py, frame)), ("limit", obj(py, *limit))]);
+            "too_many_frames"
+        }
     };
     data.push(("kind", obj(py, kind)));
     build(py, "InsertError", message, &data)
@@ -147,6 +151,12 @@ pub fn client(py: Python<'_>, e: &ClientError) -> PyErr {
         ClientError::Protocol { root, detail } => {
             build(py, "ProtocolError", message, &[("root", obj(py, root)), ("detail", obj(py, detail))])
         }
+        ClientError::Refused(refusal) => {
+            build(py, "RefusedError", message, &[("reason", obj(py, refusal.to_string()))])
+        }
+        ClientError::NotPersisted { root, child } => {
+            build(py, "NotPersistedError", message, &[("root", obj(py, root)), ("child", obj(py, child))])
+        }
         ClientError::Exhausted { root, what } => {
             build(py, "ExhaustedError", message, &[("root", obj(py, root)), ("what", obj(py, *what))])
         }
@@ -172,9 +182,15 @@ pub fn publisher(py: Python<'_>, e: &PublisherError) -> PyErr {
     let message = e.to_string();
     match e {
         PublisherError::Invalid { index, error } => insert(py, error, Some(*index)),
-        PublisherError::DaemonUnavailable { root } => {
-            build(py, "DaemonUnavailableError", message, &[("root", obj(py, root))])
+        PublisherError::DaemonUnavailable { root, lost } => {
+            build(py, "DaemonUnavailableError", message, &[("root", obj(py, root)), ("lost", obj(py, *lost))])
         }
+        PublisherError::Unconfirmed { root, pending } => build(
+            py,
+            "DaemonTimeoutError",
+            message,
+            &[("root", obj(py, root)), ("pending", obj(py, *pending))],
+        ),
         PublisherError::Backpressure { root, after } => build(
             py,
             "BackpressureError",
