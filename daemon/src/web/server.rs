@@ -180,7 +180,12 @@ async fn events(State(app): State<App>, Query(params): Query<Params>) -> Respons
         s.snapshots.changed().await.ok()?;
         let snapshot = Arc::clone(&s.snapshots.borrow_and_update());
         s.not_before = Instant::now() + period;
-        let with_tree = !s.last_tree.as_ref().is_some_and(|t| Arc::ptr_eq(t, &snapshot.tree_svg));
+        // Compared by content: the poller may draw the same picture again after a different
+        // one this stream skipped (A, B, A), and the page already shows A.
+        let with_tree = !s
+            .last_tree
+            .as_ref()
+            .is_some_and(|t| Arc::ptr_eq(t, &snapshot.tree_svg) || **t == *snapshot.tree_svg);
         s.last_tree = Some(Arc::clone(&snapshot.tree_svg));
         let mut event = Event::default().data(view_json(&snapshot, &s.interest, &s.watch, s.seq, with_tree));
         if s.seq == 0 {
