@@ -20,7 +20,11 @@ fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
-struct Bridge(Child, std::path::PathBuf, TempDir);
+struct Bridge {
+    child: Child,
+    log: std::path::PathBuf,
+    _dir: TempDir,
+}
 
 impl Bridge {
     fn start(root: &str, domain: u16, zenoh: String) -> Bridge {
@@ -35,21 +39,21 @@ impl Bridge {
             .stderr(std::fs::File::create(&log).unwrap())
             .spawn()
             .expect("spawn the bridge");
-        Bridge(child, log, dir)
+        Bridge { child, log, _dir: dir }
     }
 
     fn log(&self) -> String {
-        std::fs::read_to_string(&self.1).unwrap_or_default()
+        std::fs::read_to_string(&self.log).unwrap_or_default()
     }
 }
 
 impl Drop for Bridge {
     fn drop(&mut self) {
         // SAFETY: kill(2) on our own child.
-        unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
-        let _ = eventually(Duration::from_secs(5), || self.0.try_wait().ok().flatten());
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+        let _ = eventually(Duration::from_secs(5), || self.child.try_wait().ok().flatten());
+        let _ = self.child.kill();
+        let _ = self.child.wait();
     }
 }
 

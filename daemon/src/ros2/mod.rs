@@ -157,6 +157,12 @@ pub fn run(options: BridgeOptions, stop: Arc<AtomicBool>) -> Result<Snapshot, Br
         "bridging ROS 2 and frametree"
     );
     let to_ros = options.direction.sends_out().then_some(&to_ros);
+    // ros2-client's zenoh backend keeps no history for late joiners (no transient local):
+    // there, `/tf_static` is sent again every second.
+    #[cfg(feature = "ros2-zenoh")]
+    if options.ros.transport == Transport::Zenoh {
+        tree.static_repeat = Some(Duration::from_secs(1));
+    }
     tree.run(&from_ros, to_ros, options.out_period, &stop);
     stop.store(true, Ordering::Relaxed);
     let _ = ros_thread.join();

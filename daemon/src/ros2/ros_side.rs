@@ -106,7 +106,15 @@ impl RosThread {
     /// Joins the graph, says so on `ready`, then serves until `stop` is set or the frametree
     /// side hangs up.
     pub(super) fn run(self, ready: Sender<Result<(), JoinError>>) {
-        let runtime = match tokio::runtime::Builder::new_current_thread().enable_time().build() {
+        let runtime = match self.options.transport {
+            Transport::Dds => tokio::runtime::Builder::new_current_thread().enable_time().build(),
+            // zenoh runs its own tasks on the runtime it finds, and refuses a current-thread one.
+            #[cfg(feature = "ros2-zenoh")]
+            Transport::Zenoh => {
+                tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()
+            }
+        };
+        let runtime = match runtime {
             Ok(rt) => rt,
             Err(e) => {
                 let _ = ready.send(Err(JoinError::Entity { what: "runtime", detail: e.to_string() }));

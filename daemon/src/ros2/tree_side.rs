@@ -45,6 +45,11 @@ pub(super) struct TreeSide {
     statics_sent: BTreeMap<FrameName, (FrameName, Se2)>,
     /// Whether `/tf_static` must be sent again (it changed, or the last send did not go out).
     statics_dirty: bool,
+    /// How often `/tf_static` is sent again though unchanged, for a middleware that does not
+    /// keep it for late joiners (`None`: never, transient local does).
+    pub(super) static_repeat: Option<Duration>,
+    /// When `/tf_static` was last sent.
+    statics_sent_at: Instant,
     /// frametree's own dynamic links as last sent: child -> (newest stamp, inserts then).
     dynamic_sent: HashMap<FrameName, (Stamp, u64)>,
 }
@@ -69,6 +74,8 @@ impl TreeSide {
             reading: true,
             statics_sent: BTreeMap::new(),
             statics_dirty: false,
+            static_repeat: None,
+            statics_sent_at: Instant::now(),
             dynamic_sent: HashMap::new(),
         })
     }
@@ -255,6 +262,12 @@ impl TreeSide {
             self.statics_sent = statics;
             self.statics_dirty = true;
         }
+        if let Some(every) = self.static_repeat
+            && !self.statics_sent.is_empty()
+            && self.statics_sent_at.elapsed() >= every
+        {
+            self.statics_dirty = true;
+        }
         if self.statics_dirty {
             let stamp = Stamp::now();
             let msg = TfMessage {
@@ -275,6 +288,7 @@ impl TreeSide {
             if to_ros.try_send(ToRos::Static(msg)).is_ok() {
                 Counters::add(&self.counters.sent_static, n);
                 self.statics_dirty = false;
+                self.statics_sent_at = Instant::now();
             }
         }
     }
