@@ -51,3 +51,22 @@ fn help_shows_global_options_apart() {
         }
     }
 }
+
+#[test]
+fn static_says_what_it_stored_and_takes_negative_and_non_finite_numbers_as_values() {
+    let daemon = Daemon::start(&unique_root("static-says"), &[]);
+    let out = run(&["static", "map", "odom", "1", "-2", "0.5", "--service", &daemon.root]);
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{out:?}");
+    assert!(said.starts_with("stored map -> odom: x 1 m, y -2 m, θ 0.5 rad (not saved"), "{said}");
+
+    let out = run(&["static", "-q", "odom", "base", "0", "0", "0", "--service", &daemon.root]);
+    assert!(out.status.success() && out.stdout.is_empty(), "-q says nothing: {out:?}");
+
+    // `-inf` is a value, not a flag, and it is refused as the non-finite number it is.
+    let out = run(&["static", "base", "laser", "0", "0", "-inf", "--service", &daemon.root]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(!err.contains("unexpected argument") && err.contains("finite"), "{err}");
+    assert!(client(&daemon.root).lookup("base", "laser", frametree::At::Latest).is_err(), "nothing stored");
+}
