@@ -198,14 +198,46 @@ fn seconds(ns: i64) -> String {
     format!("{:.3} s", ns as f64 * 1e-9)
 }
 
+/// Stamps before 2000 are not wall-clock times (a simulated clock, a static stored at 0).
+const WALL_CLOCK_FROM_NS: i64 = 946_684_800_000_000_000;
+
+/// A stamp as a person reads it: a wall-clock time in UTC and how long ago it was (or, for
+/// stamps that are no wall-clock time, in seconds).
+pub fn when(ns: i64, now: Stamp) -> String {
+    if ns < WALL_CLOCK_FROM_NS {
+        return format!("t = {}", seconds(ns));
+    }
+    let (secs, milli) = (ns.div_euclid(1_000_000_000), ns.rem_euclid(1_000_000_000) / 1_000_000);
+    let (days, day_secs) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let (y, m, d) = civil_from_days(days);
+    let (hh, mm, ss) = (day_secs / 3600, day_secs % 3600 / 60, day_secs % 60);
+    let age = now.as_nanos().saturating_sub(ns);
+    let ago = if age >= 0 { format!("{} ago", seconds(age)) } else { format!("in {}", seconds(-age)) };
+    format!("{y:04}-{m:02}-{d:02} {hh:02}:{mm:02}:{ss:02}.{milli:03} UTC, {ago}")
+}
+
+/// The proleptic Gregorian date of a day count since 1970-01-01 (Howard Hinnant's algorithm).
+fn civil_from_days(days: i64) -> (i64, i64, i64) {
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
+}
+
 /// The indented text: each root, then its children below it, sorted.
-pub fn text(rows: &[FrameRow]) -> String {
+pub fn text(rows: &[FrameRow], now: Stamp) -> String {
     let mut out = String::new();
     fn walk<'a>(
         out: &mut String,
         row: &'a FrameRow,
         depth: usize,
         children: &dyn Fn(&str) -> Vec<&'a FrameRow>,
+        now: Stamp,
     ) {
         let indent = "  ".repeat(depth);
         let _ = write!(out, "{indent}{}", row.frame);
@@ -218,7 +250,7 @@ pub fn text(rows: &[FrameRow]) -> String {
                 }
             }
             if let Some(n) = row.newest_ns {
-                let _ = write!(out, ", newest {}", Stamp::from_nanos(n));
+                let _ = write!(out, ", newest {}", when(n, now));
             }
             let _ = write!(out, ", {} sample{}", row.samples, if row.samples == 1 { "" } else { "s" });
             match (&row.owner, row.owner_alive) {
@@ -230,7 +262,7 @@ pub fn text(rows: &[FrameRow]) -> String {
                     }
                     let _ = write!(out, " ({state}");
                     if let Some(since) = row.owner_since_ns {
-                        let _ = write!(out, " since {}", Stamp::from_nanos(since));
+                        let _ = write!(out, " since {}", when(since, now));
                     }
                     out.push(')');
                 }
@@ -247,12 +279,12 @@ pub fn text(rows: &[FrameRow]) -> String {
         }
         out.push('\n');
         for child in children(&row.frame) {
-            walk(out, child, depth + 1, children);
+            walk(out, child, depth + 1, children, now);
         }
     }
     let list = |p: &str| rows.iter().filter(|r| r.parent.as_deref() == Some(p)).collect::<Vec<_>>();
     for root in rows.iter().filter(|r| r.parent.is_none()) {
-        walk(&mut out, root, 0, &list);
+        walk(&mut out, root, 0, &list, now);
     }
     out
 }
@@ -300,7 +332,7 @@ pub fn run(args: FramesArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
         println!("drew {} frames to {}", rows.len(), path.display());
     } else {
-        print!("{}", text(&rows));
+        print!("{}", text(&rows, now));
     }
     Ok(())
 }
@@ -358,6 +390,15 @@ mod tests {
     }
 
     #[test]
+    fn stamps_read_as_utc_times_and_ages() {
+        let now = Stamp::from_nanos(1_797_311_649_755_839_005);
+        assert_eq!(when(1_797_311_649_505_839_005, now), "2026-12-15 05:14:09.505 UTC, 0.250 s ago");
+        assert_eq!(when(1_797_311_650_755_839_005, now), "2026-12-15 05:14:10.755 UTC, in 1.000 s");
+        assert_eq!(when(951_782_400_000_000_000, now).get(..10), Some("2000-02-29"), "a leap day");
+        assert_eq!(when(1_500_000_000, now), "t = 1.500 s", "no wall-clock time");
+    }
+
+    #[test]
     fn text_dot_and_rows_of_a_small_tree() {
         let links = [
             link("map", "odom", LinkKind::Static, 0),
@@ -369,10 +410,10 @@ mod tests {
             rows.iter().map(|r| r.frame.as_str()).collect::<Vec<_>>(),
             ["base_link", "laser", "map", "odom"]
         );
-        let t = text(&rows);
+        let t = text(&rows, Stamp::from_nanos(1_250_000_000));
         assert_eq!(
             t,
-            "map\n  odom  [static, newest 0.000000000, 1 sample]\n    base_link  [dynamic, 50.0 Hz, delay 0.250 s, newest 1.000000000, 10 samples, publisher 00000000000000ab]\n      laser  [static, newest 0.000000000, 1 sample]\n"
+            "map\n  odom  [static, newest t = 0.000 s, 1 sample]\n    base_link  [dynamic, 50.0 Hz, delay 0.250 s, newest t = 1.000 s, 10 samples, publisher 00000000000000ab]\n      laser  [static, newest t = 0.000 s, 1 sample]\n"
         );
         let d = dot(&rows);
         assert!(
