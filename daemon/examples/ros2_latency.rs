@@ -64,7 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         c.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::null());
     };
     let mut serve = Command::new(&bin);
-    serve.args(["serve", "--service", &root]);
+    serve.args(["serve", "--no-state", "--service", &root]);
     quiet(&mut serve);
     let daemon = Kill(serve.spawn()?);
     let client = ClientBuilder::new().service(&root).timeout(Duration::from_secs(2)).build()?;

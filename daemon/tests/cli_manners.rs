@@ -70,3 +70,41 @@ fn static_says_what_it_stored_and_takes_negative_and_non_finite_numbers_as_value
     assert!(!err.contains("unexpected argument") && err.contains("finite"), "{err}");
     assert!(client(&daemon.root).lookup("base", "laser", frametree::At::Latest).is_err(), "nothing stored");
 }
+
+#[test]
+fn serve_keeps_statics_in_the_users_state_directory_by_default() {
+    let home = common::TempDir::new("xdg-state");
+    let root = unique_root("default-state");
+    let serve = || {
+        Command::new(common::binary())
+            .args(["serve", "-q", "--service", &root])
+            .env("XDG_STATE_HOME", &home.0)
+            .stdin(Stdio::null())
+            .spawn()
+            .expect("spawn serve")
+    };
+    let stop = |mut child: std::process::Child| {
+        // SAFETY: kill(2) on our own child.
+        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+        eventually(Duration::from_secs(10), || child.try_wait().expect("wait"))
+            .expect("serve stops at SIGTERM");
+    };
+    let c = client(&root);
+    let daemon = serve();
+    eventually(Duration::from_secs(10), || c.hello().ok()).expect("serve comes up");
+    c.insert_static(&StampedTransform::new("map", "odom", Stamp::now(), Se2::new(1.0, 2.0, 0.5)))
+        .expect("stored");
+    stop(daemon);
+    let file = home.0.join("frametree").join(format!("{}.json", root.replace('/', "%2F")));
+    assert!(file.exists(), "the state file is {}", file.display());
+    let mode = std::fs::metadata(home.0.join("frametree")).unwrap().permissions();
+    assert_eq!(std::os::unix::fs::PermissionsExt::mode(&mode) & 0o777, 0o700, "only the user reads it");
+
+    let daemon = serve();
+    let back = eventually(Duration::from_secs(10), || c.lookup("map", "odom", frametree::At::Latest).ok());
+    stop(daemon);
+    assert!(
+        back.is_some_and(|t| t.transform.approx_eq(&Se2::new(1.0, 2.0, 0.5), 1e-12)),
+        "the static came back"
+    );
+}

@@ -56,7 +56,7 @@ fn a_corrupt_state_file_stops_the_daemon_with_a_clear_message_and_is_kept() {
 fn a_second_daemon_on_the_same_root_is_refused() {
     let daemon = Daemon::start(&unique_root("twice"), &[]);
     let started = Instant::now();
-    let out = run(&["serve", "--service", &daemon.root]);
+    let out = run(&["serve", "--no-state", "--service", &daemon.root]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("another frametree daemon already serves"));
     assert!(started.elapsed() < Duration::from_secs(5));

@@ -96,7 +96,7 @@ fn serve_loads_statics_at_start_or_refuses_to_start() {
     let root = unique_root("serve-statics");
     // The tilted camera: the daemon must not start.
     let out = std::process::Command::new(common::binary())
-        .args(["serve", "--service", &root, "--statics", URDF])
+        .args(["serve", "--no-state", "--service", &root, "--statics", URDF])
         .output()
         .expect("run");
     assert!(!out.status.success());

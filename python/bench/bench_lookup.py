@@ -170,7 +170,7 @@ def bench_schiebung(b: ft.Buffer, stamps: list[int]) -> float | str:
 
 def bench_client(binary: str, stamps: list[int]) -> dict[str, float]:
     root_name = f"ft-bench-py/{os.getpid()}"
-    daemon = subprocess.Popen([binary, "serve", "-q", "--service", root_name], stdin=subprocess.DEVNULL)
+    daemon = subprocess.Popen([binary, "serve", "-q", "--no-state", "--service", root_name], stdin=subprocess.DEVNULL)
     try:
         c = ft.Client(service=root_name, timeout=5.0)
         deadline = time.monotonic() + 20

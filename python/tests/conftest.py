@@ -49,7 +49,7 @@ class Daemon:
     def start(self) -> None:
         env = {k: v for k, v in os.environ.items() if k != "FRAMETREE_SERVICE"}
         self.process = subprocess.Popen(
-            [str(daemon_binary()), "serve", "-q", "--service", self.root],
+            [str(daemon_binary()), "serve", "-q", "--no-state", "--service", self.root],
             stdin=subprocess.DEVNULL,
             env=env,
         )

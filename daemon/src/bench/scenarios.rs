@@ -65,7 +65,7 @@ pub(super) struct Daemon {
 impl Daemon {
     pub(super) fn start(name: &str, extra: &[&str]) -> anyhow::Result<Daemon> {
         let root = format!("frametree-bench-{}-{name}", std::process::id());
-        let mut args = vec!["serve", "-q", "--service", root.as_str()];
+        let mut args = vec!["serve", "-q", "--no-state", "--service", root.as_str()];
         args.extend_from_slice(extra);
         let process = ChildProcess::spawn_self(&args).context("cannot start a daemon")?;
         let daemon = Daemon { root, process };

@@ -54,8 +54,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let seconds = args.seconds.unwrap_or(10.0);
     anyhow::ensure!(seconds.is_finite() && seconds > 0.0, "--seconds must be positive");
     let root = format!("frametree-demo-{}", std::process::id());
-    let _daemon =
-        ChildProcess::spawn_self(&["serve", "-q", "--service", &root]).context("cannot start the daemon")?;
+    let _daemon = ChildProcess::spawn_self(&["serve", "-q", "--no-state", "--service", &root])
+        .context("cannot start the daemon")?;
     let client = ClientBuilder::new().service(&root).timeout(Duration::from_secs(1)).build()?;
     let started = Instant::now();
     while let Err(e) = client.hello() {

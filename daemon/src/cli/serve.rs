@@ -21,9 +21,14 @@ pub struct ServeArgs {
     /// Seconds of history kept per link.
     #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
     cache: f64,
-    /// Save static links to this file whenever they change, and load them at start.
-    #[arg(long, value_name = "FILE")]
+    /// Save static links to this file whenever they change, and load them at start. Default:
+    /// `$XDG_STATE_HOME/frametree/ROOT.json` (or `~/.local/state/frametree/ROOT.json`), in a
+    /// directory only you can read.
+    #[arg(long, value_name = "FILE", conflicts_with = "no_state")]
     state: Option<PathBuf>,
+    /// Keep static links only as long as the daemon runs: no state file.
+    #[arg(long)]
+    no_state: bool,
     /// Load these static links at start, after the state file (a URDF's fixed joints, or a
     /// TOML list as `frametree static --file` takes); any problem and the daemon does not start.
     #[arg(long, value_name = "FILE")]
@@ -64,7 +69,14 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let mut opts = ServeOptions::new(&args.service.root);
     opts.buffer.cache_duration = Duration::from_secs_f64(args.cache);
     opts.buffer.max_samples_per_link = args.max_samples.max(1);
-    opts.state = args.state;
+    opts.state = match (args.state, args.no_state) {
+        (Some(path), _) => Some(path),
+        (None, true) => None,
+        (None, false) => Some(default_state(&args.service.root)?),
+    };
+    if let Some(path) = &opts.state {
+        tracing::info!(path = %path.display(), "static links are saved in the state file");
+    }
     opts.spin = Duration::from_micros(args.spin_us);
     opts.limits.clients = args.max_clients.max(1);
     opts.limits.publishers = args.max_publishers.max(1);
@@ -116,4 +128,25 @@ fn load_statics(server: &Server, set: &StaticSet) -> anyhow::Result<()> {
             .with_context(|| format!("{source} refused"))?;
     }
     Ok(())
+}
+
+/// The state file of `root` in the user's state directory (`$XDG_STATE_HOME/frametree`, or
+/// `~/.local/state/frametree`), made (mode 0700) if missing. `/` and `%` in the root are
+/// written as `%2F` and `%25`, so that two roots never share a file.
+fn default_state(root: &str) -> anyhow::Result<PathBuf> {
+    use std::os::unix::fs::DirBuilderExt;
+    let env = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty()).map(PathBuf::from);
+    let base = env("XDG_STATE_HOME")
+        .filter(|p| p.is_absolute())
+        .or_else(|| env("HOME").map(|home| home.join(".local/state")))
+        .context(
+            "no state directory (neither XDG_STATE_HOME nor HOME is set): give --state FILE or --no-state",
+        )?;
+    let dir = base.join("frametree");
+    std::fs::DirBuilder::new()
+        .recursive(true)
+        .mode(0o700)
+        .create(&dir)
+        .with_context(|| format!("cannot make the state directory {}", dir.display()))?;
+    Ok(dir.join(format!("{}.json", root.replace('%', "%25").replace('/', "%2F"))))
 }

@@ -76,6 +76,9 @@ impl Daemon {
     fn spawn(&mut self) {
         let child = Command::new(binary())
             .args(["serve", "-q", "--service", &self.root])
+            // Statics in a state file only where a test asks for one (the default file is in
+            // the user's state directory).
+            .args(if self.args.iter().any(|a| a == "--state") { &[][..] } else { &["--no-state"][..] })
             .args(&self.args)
             .stdin(Stdio::null())
             .spawn()
