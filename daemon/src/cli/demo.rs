@@ -70,6 +70,11 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let (x, y, t) = BASE_FROM_LASER;
     client.insert_static(&StampedTransform::new("base_link", "laser", Stamp::now(), Se2::new(x, y, t)))?;
     println!("static links stored: map -> odom, base_link -> laser");
+    println!(
+        "lookups below read the daemon's tree from shared memory in this process (no round trip);\n\
+         one every pose (20 ms) starts with cold caches, so it takes a few µs, not the 0.4 µs of\n\
+         lookups back to back (see BENCHMARKS.md)"
+    );
 
     // The robot: a figure eight of 0.9 m circles at 1.2 m/s, odometry at 50 Hz.
     let stop = Arc::new(AtomicBool::new(false));

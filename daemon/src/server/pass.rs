@@ -319,10 +319,10 @@ impl Core {
         // when their number changes.
         if cleaned.failed_cleanups != self.cleanup_failures {
             if cleaned.failed_cleanups > 0 {
-                warn!(
+                info!(
                     failed = cleaned.failed_cleanups,
                     cause = %cleanup_failure_cause(&io.node),
-                    "resources of dead processes cannot be removed"
+                    "resources of dead processes cannot be removed (said again only when their number changes)"
                 );
             } else {
                 info!("the resources of dead processes that could not be removed are gone");
