@@ -92,6 +92,32 @@ fn take(
     taken
 }
 
+/// Runs [`RosThread::pump`] over one backend's ports: its (optional) `/tf` and `/tf_static`
+/// subscriptions, its two publishers, and what keeps its node going. A macro rather than a
+/// function because each backend has its own port types, with the same methods.
+macro_rules! pump_ports {
+    ($thread:ident, $subs:ident, $tf_pub:ident, $static_pub:ident, $spin:expr) => {{
+        let own = [$tf_pub.gid(), $static_pub.gid()];
+        let (tf_sub, static_sub) = match &$subs {
+            Some((a, b)) => (Some(a), Some(b)),
+            None => (None, None),
+        };
+        let tf_in = futures::stream::iter(tf_sub).flat_map(|s| s.async_stream());
+        let static_in = futures::stream::iter(static_sub).flat_map(|s| s.async_stream());
+        let publish = |out: ToRos| {
+            let (tf_pub, static_pub) = (&$tf_pub, &$static_pub);
+            async move {
+                let sent = match out {
+                    ToRos::Tf(msg) => tf_pub.async_publish(msg).await,
+                    ToRos::Static(msg) => static_pub.async_publish(msg).await,
+                };
+                sent.map_err(|e| format!("{e:?}"))
+            }
+        };
+        $thread.pump(tf_in, static_in, own, publish, $spin).await;
+    }};
+}
+
 /// Everything the ROS thread needs.
 pub(super) struct RosThread {
     pub(super) options: RosOptions,
@@ -166,24 +192,7 @@ impl RosThread {
                 return;
             }
         };
-        let own = [tf_pub.gid(), static_pub.gid()];
-        let (tf_sub, static_sub) = match &subs {
-            Some((a, b)) => (Some(a), Some(b)),
-            None => (None, None),
-        };
-        let tf_in = futures::stream::iter(tf_sub).flat_map(|s| s.async_stream());
-        let static_in = futures::stream::iter(static_sub).flat_map(|s| s.async_stream());
-        let publish = |out: ToRos| {
-            let (tf_pub, static_pub) = (&tf_pub, &static_pub);
-            async move {
-                let sent = match out {
-                    ToRos::Tf(msg) => tf_pub.async_publish(msg).await,
-                    ToRos::Static(msg) => static_pub.async_publish(msg).await,
-                };
-                sent.map_err(|e| format!("{e:?}"))
-            }
-        };
-        self.pump(tf_in, static_in, own, publish, spinner.spin()).await;
+        pump_ports!(self, subs, tf_pub, static_pub, spinner.spin());
     }
 
     /// The zenoh backend (rmw_zenoh's key expressions; the session's configuration comes from
@@ -232,25 +241,8 @@ impl RosThread {
                 return;
             }
         };
-        let own = [tf_pub.gid(), static_pub.gid()];
-        let (tf_sub, static_sub) = match &subs {
-            Some((a, b)) => (Some(a), Some(b)),
-            None => (None, None),
-        };
-        let tf_in = futures::stream::iter(tf_sub).flat_map(|s| s.async_stream());
-        let static_in = futures::stream::iter(static_sub).flat_map(|s| s.async_stream());
-        let publish = |out: ToRos| {
-            let (tf_pub, static_pub) = (&tf_pub, &static_pub);
-            async move {
-                let sent = match out {
-                    ToRos::Tf(msg) => tf_pub.async_publish(msg).await,
-                    ToRos::Static(msg) => static_pub.async_publish(msg).await,
-                };
-                sent.map_err(|e| format!("{e:?}"))
-            }
-        };
         // A zenoh node needs no spinner: its session runs on zenoh's own threads.
-        self.pump(tf_in, static_in, own, publish, std::future::pending::<()>()).await;
+        pump_ports!(self, subs, tf_pub, static_pub, std::future::pending::<()>());
     }
 
     /// The loop, whatever the backend: takes what came in on `/tf` and `/tf_static` (the
