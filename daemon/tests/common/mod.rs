@@ -130,6 +130,12 @@ impl Daemon {
 impl Drop for Daemon {
     fn drop(&mut self) {
         self.stop();
+        // A daemon killed with SIGKILL leaves its shared-memory mirror for the next daemon of
+        // its root to replace; no test starts one again on a unique root, so remove it here
+        // (a clean stop has removed it already).
+        if let Ok(names) = frametree::ipc::names::Names::new(&self.root) {
+            let _ = std::fs::remove_file(names.mirror_path());
+        }
     }
 }
 
