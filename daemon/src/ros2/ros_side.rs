@@ -92,6 +92,46 @@ fn take(
     taken
 }
 
+/// The `/tf` and `/tf_static` ports of a node, on either backend: the subscriptions (when
+/// the bridge takes ROS in) and the two publishers, with tf2_ros' QoS. Inside a function that
+/// returns `Result<_, JoinError>`.
+macro_rules! tf_ports {
+    ($node:ident, $tf:ident, $tf_static:ident, $takes_in:expr) => {{
+        let subs = match $takes_in {
+            true => Some((
+                $node
+                    .create_subscription::<TfMessage>(&$tf, Some(TF_QOS))
+                    .map_err(dds::failed("/tf subscription"))?,
+                $node
+                    .create_subscription::<TfMessage>(&$tf_static, Some(TF_STATIC_QOS))
+                    .map_err(dds::failed("/tf_static subscription"))?,
+            )),
+            false => None,
+        };
+        let pubs = (
+            $node.create_publisher::<TfMessage>(&$tf, Some(TF_QOS)).map_err(dds::failed("/tf publisher"))?,
+            $node
+                .create_publisher::<TfMessage>(&$tf_static, Some(TF_STATIC_QOS))
+                .map_err(dds::failed("/tf_static publisher"))?,
+        );
+        (subs, pubs)
+    }};
+}
+
+/// Says on `ready` whether the graph was joined; what was made, if it was.
+fn announce<T>(ready: &Sender<Result<(), JoinError>>, joined: Result<T, JoinError>) -> Option<T> {
+    match joined {
+        Ok(parts) => {
+            let _ = ready.send(Ok(()));
+            Some(parts)
+        }
+        Err(e) => {
+            let _ = ready.send(Err(e));
+            None
+        }
+    }
+}
+
 /// Runs [`RosThread::pump`] over one backend's ports: its (optional) `/tf` and `/tf_static`
 /// subscriptions, its two publishers, and what keeps its node going. A macro rather than a
 /// function because each backend has its own port types, with the same methods.
@@ -164,33 +204,12 @@ impl RosThread {
             let context = dds::context(self.options.domain, &dds::networks(&self.options.networks))?;
             let mut node = dds::node(&context, &self.options.node_name)?;
             let (tf, tf_static) = dds::tf_topics(&node)?;
-            let subs = match self.direction.takes_in() {
-                true => Some((
-                    node.create_subscription::<TfMessage>(&tf, Some(TF_QOS))
-                        .map_err(dds::failed("/tf subscription"))?,
-                    node.create_subscription::<TfMessage>(&tf_static, Some(TF_STATIC_QOS))
-                        .map_err(dds::failed("/tf_static subscription"))?,
-                )),
-                false => None,
-            };
-            let pubs = (
-                node.create_publisher::<TfMessage>(&tf, Some(TF_QOS))
-                    .map_err(dds::failed("/tf publisher"))?,
-                node.create_publisher::<TfMessage>(&tf_static, Some(TF_STATIC_QOS))
-                    .map_err(dds::failed("/tf_static publisher"))?,
-            );
+            let (subs, pubs) = tf_ports!(node, tf, tf_static, self.direction.takes_in());
             let spinner = node.spinner().map_err(dds::failed("node spinner"))?;
             Ok((context, node, subs, pubs, spinner))
         })();
-        let (_context, _node, subs, (tf_pub, static_pub), spinner) = match joined {
-            Ok(parts) => {
-                let _ = ready.send(Ok(()));
-                parts
-            }
-            Err(e) => {
-                let _ = ready.send(Err(e));
-                return;
-            }
+        let Some((_context, _node, subs, (tf_pub, static_pub), spinner)) = announce(&ready, joined) else {
+            return;
         };
         pump_ports!(self, subs, tf_pub, static_pub, spinner.spin());
     }
@@ -214,32 +233,11 @@ impl RosThread {
                 Ok::<_, JoinError>(node.create_topic(&name, TfMessage::type_name(), qos))
             };
             let (tf, tf_static) = (topic("tf", &TF_QOS)?, topic("tf_static", &TF_STATIC_QOS)?);
-            let subs = match self.direction.takes_in() {
-                true => Some((
-                    node.create_subscription::<TfMessage>(&tf, Some(TF_QOS))
-                        .map_err(dds::failed("/tf subscription"))?,
-                    node.create_subscription::<TfMessage>(&tf_static, Some(TF_STATIC_QOS))
-                        .map_err(dds::failed("/tf_static subscription"))?,
-                )),
-                false => None,
-            };
-            let pubs = (
-                node.create_publisher::<TfMessage>(&tf, Some(TF_QOS))
-                    .map_err(dds::failed("/tf publisher"))?,
-                node.create_publisher::<TfMessage>(&tf_static, Some(TF_STATIC_QOS))
-                    .map_err(dds::failed("/tf_static publisher"))?,
-            );
+            let (subs, pubs) = tf_ports!(node, tf, tf_static, self.direction.takes_in());
             Ok((context, node, subs, pubs))
         })();
-        let (_context, _node, subs, (tf_pub, static_pub)) = match joined {
-            Ok(parts) => {
-                let _ = ready.send(Ok(()));
-                parts
-            }
-            Err(e) => {
-                let _ = ready.send(Err(e));
-                return;
-            }
+        let Some((_context, _node, subs, (tf_pub, static_pub))) = announce(&ready, joined) else {
+            return;
         };
         // A zenoh node needs no spinner: its session runs on zenoh's own threads.
         pump_ports!(self, subs, tf_pub, static_pub, std::future::pending::<()>());
