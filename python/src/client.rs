@@ -199,7 +199,14 @@ impl PyClient {
 
     /// As ``Buffer.latest_common_time``: the stamp a lookup at ``None`` resolves to.
     fn latest_common_time(&self, py: Python<'_>, target: &str, source: &str) -> PyResult<i64> {
-        self.call(py, |c| c.lookup(target, source, At::Latest)).map(|t| t.stamp.as_nanos())
+        self.call(py, |c| c.latest_common_time(target, source)).map(|t| t.as_nanos())
+    }
+
+    /// As tf2's ``clear()``, in the daemon: drops every link, or with ``dynamic_only`` only the
+    /// dynamic samples (statics stay). The number of links changed.
+    #[pyo3(signature = (dynamic_only = false))]
+    fn clear(&self, py: Python<'_>, dynamic_only: bool) -> PyResult<u64> {
+        self.call(py, |c| c.clear(dynamic_only))
     }
 
     /// The frames in the daemon's tree, sorted.

@@ -242,6 +242,19 @@ def test_publisher_sends_batches_statics_and_refuses_bad_input(client, daemon):
     assert client.frames() == ["arm", "base", "map", "odom"]
 
 
+def test_client_clear_as_tf2(client, daemon):
+    client.insert_static("map", "odom", ft.Se2(1.0, 0.0, 0.0))
+    client.insert("odom", "base", S(1.0), ft.Se2(0.5, 0.0, 0.0))
+    assert client.latest_common_time("map", "base") == S(1.0)
+    assert client.clear(dynamic_only=True) >= 1
+    assert client.lookup("map", "odom").transform.approx_eq(ft.Se2(1.0, 0.0, 0.0)), "statics stay"
+    with pytest.raises(ft.LookupError):
+        client.lookup("map", "base")
+    client.clear()
+    with pytest.raises(ft.LookupError):
+        client.lookup("map", "odom")
+
+
 def test_publisher_without_daemon(root):
     p = ft.Publisher(service=root, timeout=0.2)
     with pytest.raises(ft.DaemonUnavailableError):
