@@ -25,6 +25,8 @@ pub struct Counters {
     pub daemon_refused: AtomicU64,
     /// Of the forwarded, lost: the daemon died with them in its queue.
     pub lost: AtomicU64,
+    /// Of the forwarded, stored in the tree, as the daemon's acknowledgements say.
+    pub stored: AtomicU64,
     /// Links sent to ROS on `/tf`.
     pub sent_tf: AtomicU64,
     /// Links sent to ROS on `/tf_static` (each message carries every static link).
@@ -53,6 +55,8 @@ pub struct Snapshot {
     pub daemon_refused: u64,
     /// See [`Counters::lost`].
     pub lost: u64,
+    /// See [`Counters::stored`].
+    pub stored: u64,
     /// See [`Counters::sent_tf`].
     pub sent_tf: u64,
     /// See [`Counters::sent_static`].
@@ -79,6 +83,7 @@ impl Counters {
             forwarded: get(&self.forwarded),
             daemon_refused: get(&self.daemon_refused),
             lost: get(&self.lost),
+            stored: get(&self.stored),
             sent_tf: get(&self.sent_tf),
             sent_static: get(&self.sent_static),
             out_skipped: get(&self.out_skipped),
@@ -92,10 +97,9 @@ impl Snapshot {
         self.refused_tilted + self.refused_not_rigid + self.refused_bad_frame
     }
 
-    /// Forwarded and neither refused by the daemon nor lost: stored in the tree (or, for the
-    /// newest few, still on their way).
+    /// Stored in the tree, as the daemon acknowledged (what is still on its way is not counted).
     pub fn accepted(&self) -> u64 {
-        self.forwarded.saturating_sub(self.daemon_refused + self.lost)
+        self.stored
     }
 }
 

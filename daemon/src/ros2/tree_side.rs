@@ -193,6 +193,7 @@ impl TreeSide {
         let delivery = self.publisher.delivery();
         self.counters.daemon_refused.store(delivery.refused, Ordering::Relaxed);
         self.counters.lost.store(delivery.lost, Ordering::Relaxed);
+        self.counters.stored.store(delivery.stored, Ordering::Relaxed);
         if let Some(refusal) = delivery.last_refusal
             && self.last_refusal.as_ref() != Some(&refusal)
         {
