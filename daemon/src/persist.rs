@@ -3,9 +3,9 @@
 //!
 //! The file is JSON, readable and editable by hand:
 //! `{"version": 1, "statics": [{"parent": "map", "child": "odom", "x": 0, "y": 0, "theta": 0, "stamp_ns": 0}]}`.
-//! It is written atomically: to a temporary file beside it, `fsync`ed, renamed over the old
-//! one, and the directory `fsync`ed, so a crash leaves the old file or the new one, never half
-//! of one. A file that cannot be read or parsed is an error and is left as it is.
+//! It is written atomically (see [`save`]): to an exclusively made temporary file beside it,
+//! `fsync`ed, renamed over the old one, and the directory `fsync`ed, so a crash leaves the old
+//! file or the new one, never half of one. It is mode 0600 (0640 with `serve --group`). A file that cannot be read or parsed is an error and is left as it is.
 
 use std::fs;
 use std::io::Write;
@@ -46,6 +46,17 @@ pub enum StateError {
         /// Why.
         error: InsertError,
     },
+    /// Another user owns the file, or others may write to it: its links cannot be trusted.
+    #[error(
+        "the state file {path} {why}; another user could have written its links, so it is not \
+         loaded: move it away, or `chown`/`chmod 600` it if it is yours"
+    )]
+    Untrusted {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        why: String,
+    },
     /// The file cannot be written.
     #[error("cannot write the state file {path}: {source}")]
     Write {
@@ -79,6 +90,18 @@ struct Entry {
 /// [`StateError::Read`] or [`StateError::Corrupt`]; [`StateError::Refused`] for a link the
 /// buffer would refuse (checked here, so that loading is all or nothing).
 pub fn load(path: &Path) -> Result<Vec<StampedTransform>, StateError> {
+    use std::os::unix::fs::MetadataExt;
+    if let Ok(meta) = fs::metadata(path) {
+        // SAFETY: geteuid cannot fail.
+        let uid = unsafe { libc::geteuid() };
+        let untrusted = |why: String| StateError::Untrusted { path: path.to_owned(), why };
+        if meta.uid() != uid {
+            return Err(untrusted(format!("belongs to uid {}, not to this user (uid {uid})", meta.uid())));
+        }
+        if meta.mode() & 0o022 != 0 {
+            return Err(untrusted(format!("has mode {:04o} (others may write to it)", meta.mode() & 0o7777)));
+        }
+    }
     let text = match fs::read_to_string(path) {
         Ok(text) => text,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
@@ -105,11 +128,17 @@ pub fn load(path: &Path) -> Result<Vec<StampedTransform>, StateError> {
         .collect()
 }
 
-/// Saves `statics` to `path` atomically.
+/// Saves `statics` to `path` atomically, readable by this user only (mode 0600) or, with
+/// `group`, also by that group (0640).
+///
+/// The new content goes to a temporary file beside `path`, made exclusively (`O_EXCL`) under
+/// an unpredictable name with mode 0600, so no other user can make it first or link it
+/// elsewhere; it is then `fsync`ed and renamed over `path`, and the directory `fsync`ed.
 ///
 /// # Errors
 /// [`StateError::Write`]; the old file is then still whole.
-pub fn save(path: &Path, statics: &[StampedTransform]) -> Result<(), StateError> {
+pub fn save(path: &Path, statics: &[StampedTransform], group: Option<u32>) -> Result<(), StateError> {
+    use std::os::unix::fs::PermissionsExt;
     let file = File {
         version: FILE_VERSION,
         statics: statics
@@ -129,23 +158,26 @@ pub fn save(path: &Path, statics: &[StampedTransform]) -> Result<(), StateError>
     text.push('\n');
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp.{}", std::process::id()));
     let written = (|| {
-        let mut f = fs::File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        fs::rename(&tmp, path)?;
+        // Dropped on any error below: the temporary file is removed with it.
+        let mut tmp =
+            tempfile::Builder::new().prefix(&format!(".{name}.")).suffix(".tmp").tempfile_in(dir)?;
+        if let Some(gid) = group {
+            std::os::unix::fs::fchown(tmp.as_file(), None, Some(gid))?;
+            tmp.as_file().set_permissions(fs::Permissions::from_mode(0o640))?;
+        }
+        tmp.write_all(text.as_bytes())?;
+        tmp.as_file().sync_all()?;
+        tmp.persist(path).map_err(|e| e.error)?;
         fs::File::open(dir)?.sync_all()
     })();
-    if written.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
     written.map_err(write_error)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::fs::PermissionsExt;
 
     fn dir(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("frametree-persist-{name}-{}", std::process::id()));
@@ -163,7 +195,8 @@ mod tests {
             StampedTransform::new("map", "odom", Stamp::from_nanos(5), Se2::new(1.0, 2.0, 0.5)),
             StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.2, 0.0, -3.0)),
         ];
-        save(&path, &statics).unwrap();
+        save(&path, &statics, None).unwrap();
+        assert_eq!(fs::metadata(&path).unwrap().permissions().mode() & 0o777, 0o600);
         let back = load(&path).unwrap();
         assert_eq!(back.len(), 2);
         for (a, b) in statics.iter().zip(&back) {
@@ -193,8 +226,21 @@ mod tests {
     }
 
     #[test]
+    fn a_file_others_may_write_is_not_loaded() {
+        let d = dir("untrusted");
+        let path = d.join("state.json");
+        save(&path, &[], None).unwrap();
+        fs::set_permissions(&path, fs::Permissions::from_mode(0o666)).unwrap();
+        let e = load(&path).unwrap_err();
+        assert!(matches!(e, StateError::Untrusted { .. }) && e.to_string().contains("mode 0666"), "{e}");
+        fs::set_permissions(&path, fs::Permissions::from_mode(0o640)).unwrap();
+        assert!(load(&path).unwrap().is_empty());
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
     fn unwritable_place_is_an_error() {
-        let e = save(Path::new("/proc/frametree-cannot-write/state.json"), &[]).unwrap_err();
+        let e = save(Path::new("/proc/frametree-cannot-write/state.json"), &[], None).unwrap_err();
         assert!(matches!(e, StateError::Write { .. }), "{e}");
     }
 }

@@ -8,7 +8,8 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{Daemon, TempDir, client, eventually, run, unique_root};
-use frametree::ipc::names::{self, Names};
+use frametree::ipc::domain;
+use frametree::ipc::names::Names;
 use frametree::ipc::{ClientError, PublisherBuilder};
 use frametree::wire::{
     PROTOCOL_VERSION, Record, Reply, Request, RequestKind, Status, UpdateHeader, WireAt, WireName,
@@ -98,7 +99,7 @@ fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
     let pid = child.id();
     let gone = eventually(Duration::from_secs(5), || {
         let mut listed = false;
-        let _ = Node::<ipc::Service>::list(&names::config(), |state| {
+        let _ = Node::<domain::Service>::list(&domain::config(), |state| {
             if let NodeState::Dead(view) = &state {
                 listed |= view.details().as_ref().is_some_and(|d| d.process_id().value() as u32 == pid);
             }
@@ -120,7 +121,7 @@ fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
     assert_eq!(stats.gaps, 0, "the killed publisher lost nothing it had sent");
 }
 
-type RawClient = iceoryx2::port::client::Client<ipc::Service, Request, (), [Record], Reply>;
+type RawClient = iceoryx2::port::client::Client<domain::Service, Request, (), [Record], Reply>;
 
 fn raw_request(port: &RawClient, req: Request) -> Reply {
     let pending = port.send_copy(req).unwrap();
@@ -138,7 +139,7 @@ fn raw_request(port: &RawClient, req: Request) -> Reply {
 fn garbage_on_the_wire_gets_error_statuses_and_never_hurts_the_daemon() {
     let daemon = Daemon::start(&unique_root("garbage"), &["--spin-us", "0"]);
     let names = Names::new(&daemon.root).unwrap();
-    let node = NodeBuilder::new().config(&names::config()).create::<ipc::Service>().unwrap();
+    let node = NodeBuilder::new().config(&domain::config()).create::<domain::Service>().unwrap();
     let rpc = node
         .service_builder(&names.rpc())
         .request_response::<Request, [Record]>()

@@ -221,10 +221,10 @@ fn wait_for_resolves_when_the_transform_arrives_and_times_out_otherwise() {
 
 #[test]
 fn the_daemon_announces_every_change_of_the_tree() {
-    use frametree::ipc::names::{self, Names};
+    use frametree::ipc::{domain, names::Names};
     let daemon = Daemon::start(&unique_root("changed"), &[]);
     let names = Names::new(&daemon.root).unwrap();
-    let node = names::node("frametree-test").unwrap();
+    let node = domain::node("frametree-test").unwrap();
     let service = node.service_builder(&names.changed()).event().open().unwrap();
     let listener = service.listener_builder().create().unwrap();
     let heard = |what: &str| {

@@ -99,7 +99,19 @@ fn foxglove_clients_receive_the_tree_as_frame_transforms() {
         let subscribe = serde_json::json!({ "op": "subscribe", "subscriptions": [{ "id": 7, "channelId": channel["id"] }] });
         ws.send(Message::text(subscribe.to_string())).await.unwrap();
 
-        let first = tokio::time::timeout(within, next_transforms(&mut ws, 7)).await.expect("frame transforms");
+        // The first message with the robot in it: the robot's first updates may reach the
+        // daemon after the view's first message.
+        let has_robot = |m: &FrameTransforms| m.transforms.iter().any(|t| t.child_frame_id == "base_link");
+        let first = tokio::time::timeout(within, async {
+            loop {
+                let m = next_transforms(&mut ws, 7).await;
+                if has_robot(&m) {
+                    return m;
+                }
+            }
+        })
+        .await
+        .expect("frame transforms with the robot");
         let odom = first
             .transforms
             .iter()

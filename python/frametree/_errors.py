@@ -156,6 +156,13 @@ class ProtocolError(DaemonError):
     detail: str
 
 
+class ForbiddenError(DaemonError, PermissionError):
+    """This user may only read the daemon's tree (a member of its group, ``serve --group``):
+    requests, inserts and streams need the daemon's own user."""
+
+    detail: str
+
+
 class ExhaustedError(DaemonError):
     """The daemon has no room for this (too many streams or clients)."""
 

@@ -157,6 +157,9 @@ pub fn client(py: Python<'_>, e: &ClientError) -> PyErr {
         ClientError::NotPersisted { root, child } => {
             build(py, "NotPersistedError", message, &[("root", obj(py, root)), ("child", obj(py, child))])
         }
+        ClientError::Forbidden { root, detail } => {
+            build(py, "ForbiddenError", message, &[("root", obj(py, root)), ("detail", obj(py, detail))])
+        }
         ClientError::Exhausted { root, what } => {
             build(py, "ExhaustedError", message, &[("root", obj(py, root)), ("what", obj(py, *what))])
         }

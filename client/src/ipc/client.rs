@@ -27,11 +27,11 @@ use iceoryx2::node::Node;
 use iceoryx2::port::client::Client as RpcPort;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
-use iceoryx2::prelude::*;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::request_response::PortFactory as RpcFactory;
 
+use super::domain;
 use super::error::ClientError;
 use super::names::{self, Names, REQUESTS_IN_FLIGHT};
 use super::stream::PoseStream;
@@ -107,13 +107,12 @@ impl ClientBuilder {
     /// make a node.
     pub fn build(self) -> Result<Client, ClientError> {
         let names = Names::new(&self.root).map_err(|e| ClientError::protocol(&self.root, e))?;
-        let node = names::node("frametree-client").map_err(|e| ClientError::protocol(&self.root, e))?;
         let inner = Inner {
             names,
             timeout: self.timeout,
             spin: self.spin,
             id: names::random_id(),
-            node,
+            node: std::cell::OnceCell::new(),
             connection: RefCell::new(None),
             mirror: RefCell::new(None),
         };
@@ -134,12 +133,12 @@ impl ClientBuilder {
 
 /// The ports of one connection to the daemon.
 struct Connection {
-    _rpc: RpcFactory<ipc::Service, Request, (), [Record], Reply>,
-    port: RpcPort<ipc::Service, Request, (), [Record], Reply>,
-    _daemon_wake: EventFactory<ipc::Service>,
-    wake_daemon: Notifier<ipc::Service>,
-    _my_wake: EventFactory<ipc::Service>,
-    woken: Listener<ipc::Service>,
+    _rpc: RpcFactory<domain::Service, Request, (), [Record], Reply>,
+    port: RpcPort<domain::Service, Request, (), [Record], Reply>,
+    _daemon_wake: EventFactory<domain::Service>,
+    wake_daemon: Notifier<domain::Service>,
+    _my_wake: EventFactory<domain::Service>,
+    woken: Listener<domain::Service>,
 }
 
 pub(crate) struct Inner {
@@ -147,7 +146,9 @@ pub(crate) struct Inner {
     timeout: Duration,
     spin: Duration,
     id: u64,
-    node: Node<ipc::Service>,
+    /// Made on the first request: reads from the mirror need none (a member of the daemon's
+    /// group may read the mirror but not make a node in the daemon's runtime directory).
+    node: std::cell::OnceCell<Node<domain::Service>>,
     connection: RefCell<Option<Connection>>,
     mirror: RefCell<Option<MirrorReader>>,
 }
@@ -199,8 +200,24 @@ impl Client {
         self.inner.timeout
     }
 
-    pub(crate) fn node(&self) -> &Node<ipc::Service> {
-        &self.inner.node
+    pub(crate) fn node(&self) -> Result<&Node<domain::Service>, ClientError> {
+        if let Some(node) = self.inner.node.get() {
+            return Ok(node);
+        }
+        let root = self.root();
+        let node = domain::node("frametree-client").map_err(|e| match e {
+            domain::NodeError::RuntimeDir(e @ domain::RuntimeDirError::NotOwned { .. }) => {
+                ClientError::Forbidden {
+                    root: root.to_owned(),
+                    detail: format!(
+                        "{e}; requests, inserts and streams need the daemon's own user (the members of \
+                         its group, with `serve --group`, may only read)"
+                    ),
+                }
+            }
+            e => ClientError::protocol(root, e),
+        })?;
+        Ok(self.inner.node.get_or_init(|| node))
     }
 
     pub(crate) fn names(&self) -> &Names {
@@ -453,6 +470,16 @@ impl Client {
     }
 
     fn mirror_error(&self, e: MirrorError) -> ClientError {
+        if let MirrorError::Forbidden { path } = &e {
+            return ClientError::Forbidden {
+                root: self.root().to_owned(),
+                detail: format!(
+                    "this user may not read the mirror {}: only the daemon's user may, and the members of \
+                     its group when it serves with `--group`",
+                    path.display()
+                ),
+            };
+        }
         match e.is_unavailable() {
             true => ClientError::DaemonUnavailable { root: self.root().to_owned() },
             false => ClientError::protocol(self.root(), e),
@@ -462,7 +489,7 @@ impl Client {
     // ---- the exchange ----
 
     fn connect(&self) -> Result<Connection, ClientError> {
-        let (names, node, root) = (&self.inner.names, &self.inner.node, self.root());
+        let (names, node, root) = (&self.inner.names, self.node()?, self.root());
         let transport =
             |what: &str, e: &dyn std::fmt::Debug| ClientError::protocol(root, format!("{what}: {e:?}"));
         let rpc = match node
@@ -544,27 +571,42 @@ impl Client {
         // A failed notify only costs latency: the daemon also wakes on its own interval.
         let _ = conn.wake_daemon.notify();
         let spin_until = Instant::now() + self.inner.spin;
+        // An answer longer than `wire::ANSWER_CHUNK` records comes in several responses; they
+        // are gathered until the one without `more`.
+        let mut first: Option<Reply> = None;
+        let mut records: smallvec::SmallVec<[Record; 1]> = smallvec::SmallVec::new();
         loop {
             let receive = || {
                 pending.receive().map_err(|e| ClientError::protocol(root, format!("cannot receive: {e:?}")))
             };
-            // Copied out of the daemon's memory first, then checked, then used.
-            let copied = |a: &iceoryx2::response::Response<ipc::Service, [Record], Reply>| {
-                (*a.user_header(), a.payload().iter().copied().collect::<smallvec::SmallVec<[Record; 1]>>())
-            };
-            if let Some(answer) = receive()? {
-                let (reply, records) = copied(&answer);
+            // Read before draining: a daemon that let go of the request sent all of it first.
+            let connected = pending.is_connected();
+            while let Some(answer) = receive()? {
+                // Copied out of the daemon's memory first, then checked, then used.
+                let reply = *answer.user_header();
+                records.extend(answer.payload().iter().copied());
+                drop(answer);
                 if reply.version != PROTOCOL_VERSION {
                     return Err(self.wire_error(wire::WireError::Version { theirs: reply.version }));
                 }
-                return read(&reply, &records);
-            }
-            if !pending.is_connected() {
-                // The daemon let go of the request: answered just now, or gone.
-                if let Some(answer) = receive()? {
-                    let (reply, records) = copied(&answer);
+                if first.is_none() {
+                    first = Some(reply);
+                }
+                if reply.more == 0 {
+                    let reply = first.expect("set above");
+                    if reply.status == Status::Exhausted as u8
+                        && reply.detail == wire::EXHAUSTED_ANSWER_MEMORY
+                    {
+                        return Err(ClientError::Exhausted {
+                            root: root.to_owned(),
+                            what: "answer (its memory is taken by unread answers)",
+                        });
+                    }
                     return read(&reply, &records);
                 }
+            }
+            if !connected {
+                // The daemon let go of the request without (all of) an answer: it is gone.
                 return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
             }
             let now = Instant::now();
@@ -672,7 +714,7 @@ impl ChangeWatcher {
         let (notify, stop) = (Arc::new(tokio::sync::Notify::new()), Arc::new(AtomicBool::new(false)));
         let (n, s, names) = (Arc::clone(&notify), Arc::clone(&stop), names.clone());
         let spawned = std::thread::Builder::new().name("frametree-wait-for".into()).spawn(move || {
-            let Ok(node) = names::node("frametree-wait-for") else { return };
+            let Ok(node) = domain::node("frametree-wait-for") else { return };
             let Ok(service) = node.service_builder(&names.changed()).event().open() else { return };
             let Ok(listener) = service.listener_builder().create() else { return };
             while !s.load(Ordering::Relaxed) {

@@ -52,6 +52,15 @@ pub enum ClientError {
         /// The link's child.
         child: String,
     },
+    /// This user may not do this: read a daemon's mirror that is not shared with it, or make
+    /// requests to a daemon of another user (a member of its group may only read).
+    #[error("{detail}")]
+    Forbidden {
+        /// The service root.
+        root: String,
+        /// What was refused.
+        detail: String,
+    },
     /// The daemon refused the request for lack of room (too many streams or clients).
     #[error("the daemon of {root:?} has no room for this {what}")]
     Exhausted {

@@ -7,11 +7,13 @@
 //!   an answer; the daemon's acknowledgements account for every update ([`Delivery`]).
 //!
 //! Everything is addressed by a service root (`FRAMETREE_SERVICE`, default `frametree`), so
-//! several daemons and parallel tests never collide. The ports of `ipc::Service` are bound to
-//! one thread: clients, publishers and streams are `!Send`.
+//! several daemons and parallel tests never collide. Every file lives in the user's private
+//! runtime directory ([`domain`]). The ports of iceoryx2 are bound to one thread: clients,
+//! publishers and streams are `!Send`.
 
 mod admin;
 mod client;
+pub mod domain;
 mod error;
 mod ledger;
 pub mod names;

@@ -11,7 +11,6 @@
 //! - `R/publisher/<id>/acks`: publish/subscribe, one per publisher, made by the publisher; the
 //!   daemon acknowledges there what it took (stored, refused, lost) so nothing is lost unseen.
 
-use iceoryx2::config::Config;
 use iceoryx2::prelude::ServiceName;
 
 /// The root used when neither `--service` nor `FRAMETREE_SERVICE` names one.
@@ -38,11 +37,21 @@ pub struct Limits {
     pub streams: usize,
     /// Subscribers of one pose stream.
     pub stream_subscribers: usize,
+    /// Records in the longest answer (a links list holds one per frame); the daemon's answer
+    /// memory is sized for it at start and never grows.
+    pub answer_records: usize,
 }
 
 impl Default for Limits {
     fn default() -> Limits {
-        Limits { clients: 128, publishers: 64, update_queue: 512, streams: 256, stream_subscribers: 64 }
+        Limits {
+            clients: 128,
+            publishers: 64,
+            update_queue: 512,
+            streams: 256,
+            stream_subscribers: 64,
+            answer_records: 1025,
+        }
     }
 }
 
@@ -52,32 +61,22 @@ impl Limits {
     pub fn nodes(&self) -> usize {
         self.clients + self.publishers + 8
     }
+
+    /// Responses in the longest answer.
+    pub fn answer_chunks(&self) -> usize {
+        self.answer_records.div_ceil(crate::wire::ANSWER_CHUNK).max(1)
+    }
+
+    /// Answer chunks the daemon's answer memory holds: one for each request a client may
+    /// have in flight, and two of the longest answers. Answers a client has not read yet keep
+    /// theirs; when none is free the client is told `Exhausted`.
+    pub fn answer_pool(&self) -> usize {
+        self.clients * REQUESTS_IN_FLIGHT + 2 * self.answer_chunks()
+    }
 }
 
 /// Requests one client may have in flight.
 pub const REQUESTS_IN_FLIGHT: usize = 2;
-
-/// The configuration every frametree process uses: iceoryx2's defaults, built in code so that
-/// no config file is searched for (and no warning printed) and all processes agree.
-pub fn config() -> Config {
-    Config::default()
-}
-
-/// The iceoryx2 node of one frametree process, named `name` (which says what the process is,
-/// in `iceoryx2` node listings), with the shared [`config`] and no signal handling of its own.
-///
-/// # Errors
-/// iceoryx2's error, in words.
-pub fn node(name: &'static str) -> Result<iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>, String> {
-    use iceoryx2::prelude::{NodeBuilder, NodeName, SignalHandlingMode, ipc};
-    let name = NodeName::new(name).map_err(|e| format!("bad node name {name:?}: {e:?}"))?;
-    NodeBuilder::new()
-        .name(&name)
-        .config(&config())
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| format!("cannot create an iceoryx2 node: {e:?}"))
-}
 
 /// The service names under one root.
 #[derive(Clone, Debug)]
@@ -160,12 +159,11 @@ impl Names {
         self.name(&format!("stream/{stream_id}"))
     }
 
-    /// The file of the root's shared-memory mirror: on tmpfs (`/dev/shm`, else the temporary
-    /// directory), private to the user, named after the root (made safe for a file name, with
-    /// a hash so that two roots never share one).
+    /// The file of the root's shared-memory mirror: in the [runtime
+    /// directory](super::domain::runtime_dir) (tmpfs, private to the daemon's user and, with
+    /// `serve --group`, readable by its group), named after the root (made safe for a file
+    /// name, with a hash so that two roots never share one).
     pub fn mirror_path(&self) -> std::path::PathBuf {
-        let shm = std::path::Path::new("/dev/shm");
-        let dir = if shm.is_dir() { shm.to_owned() } else { std::env::temp_dir() };
         let safe: String = self
             .root
             .chars()
@@ -176,9 +174,7 @@ impl Names {
             .root
             .bytes()
             .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
-        // SAFETY: getuid cannot fail.
-        let uid = unsafe { libc::getuid() };
-        dir.join(format!("frametree.{uid}.{safe}.{hash:016x}.mirror"))
+        super::domain::runtime_dir().join(format!("{safe}.{hash:016x}.mirror"))
     }
 
     /// `R/stream/<id>/wake`.
@@ -223,7 +219,7 @@ mod tests {
         assert_eq!(names.client_wake(255).as_str(), "r/client/00000000000000ff");
         let (a, b) = (Names::new("a/b").unwrap().mirror_path(), Names::new("a_b").unwrap().mirror_path());
         assert_ne!(a, b);
-        assert!(a.to_string_lossy().contains(".a_b."));
+        assert!(a.to_string_lossy().contains("/a_b."));
     }
 
     #[test]

@@ -32,6 +32,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use iceoryx2::port::subscriber::Subscriber;
 
 use super::client::{Client, ClientBuilder};
+use super::domain;
 use super::error::{ClientError, PublisherError};
 use super::ledger::{Delivery, Ledger};
 use super::names::{self, Names};
@@ -105,7 +106,7 @@ impl PublisherBuilder {
     pub fn build(self) -> Result<Publisher, PublisherError> {
         let transport = |detail: String| PublisherError::Transport { root: self.root.clone(), detail };
         let names = Names::new(&self.root).map_err(|e| transport(e.to_string()))?;
-        let node = names::node("frametree-publisher").map_err(transport)?;
+        let node = domain::node("frametree-publisher").map_err(|e| transport(e.to_string()))?;
         let id = names::random_id();
         let acks_service = node
             .service_builder(&names.publisher_acks(id))
@@ -150,10 +151,10 @@ fn default_name() -> String {
 }
 
 struct Connection {
-    updates: PubSubFactory<ipc::Service, [WireTransform], UpdateHeader>,
-    port: Port<ipc::Service, [WireTransform], UpdateHeader>,
-    _daemon_wake: EventFactory<ipc::Service>,
-    wake_daemon: Notifier<ipc::Service>,
+    updates: PubSubFactory<domain::Service, [WireTransform], UpdateHeader>,
+    port: Port<domain::Service, [WireTransform], UpdateHeader>,
+    _daemon_wake: EventFactory<domain::Service>,
+    wake_daemon: Notifier<domain::Service>,
 }
 
 /// Sends transform updates to the daemon of one service root.
@@ -168,7 +169,7 @@ struct Connection {
 /// ```
 pub struct Publisher {
     names: Names,
-    node: Node<ipc::Service>,
+    node: Node<domain::Service>,
     timeout: Duration,
     id: u64,
     name: WireName,
@@ -177,8 +178,8 @@ pub struct Publisher {
     connection: Option<Connection>,
     /// The client a flush makes its round trip with.
     flusher: Option<Client>,
-    _acks_service: PubSubFactory<ipc::Service, Ack, ()>,
-    acks: Subscriber<ipc::Service, Ack, ()>,
+    _acks_service: PubSubFactory<domain::Service, Ack, ()>,
+    acks: Subscriber<domain::Service, Ack, ()>,
     ledger: Ledger,
     /// When the last acknowledgement with news arrived.
     last_news: Instant,

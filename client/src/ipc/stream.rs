@@ -15,6 +15,7 @@ use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 use super::client::Client;
+use super::domain;
 use super::error::ClientError;
 use crate::frame::FrameName;
 use crate::stamped::StampedTransform;
@@ -25,10 +26,10 @@ use crate::wire::StreamSample;
 const REOPEN_EVERY: Duration = Duration::from_millis(200);
 
 struct Ports {
-    service: PubSubFactory<ipc::Service, StreamSample, ()>,
-    subscriber: Subscriber<ipc::Service, StreamSample, ()>,
-    _wake_service: EventFactory<ipc::Service>,
-    wake: Listener<ipc::Service>,
+    service: PubSubFactory<domain::Service, StreamSample, ()>,
+    subscriber: Subscriber<domain::Service, StreamSample, ()>,
+    _wake_service: EventFactory<domain::Service>,
+    wake: Listener<domain::Service>,
 }
 
 /// A stream of the poses of `source` in `target`, from [`Client::stream`].
@@ -103,7 +104,7 @@ impl PoseStream {
 
     fn register(&self) -> Result<Ports, ClientError> {
         let id = self.client.open_stream(&self.target, &self.source)?;
-        let (node, names, root) = (self.client.node(), self.client.names(), self.client.root());
+        let (node, names, root) = (self.client.node()?, self.client.names(), self.client.root());
         let transport =
             |what: &str, e: &dyn std::fmt::Debug| ClientError::protocol(root, format!("{what}: {e:?}"));
         let service = node

@@ -44,6 +44,12 @@ pub enum MirrorError {
         /// Where it was looked for.
         path: PathBuf,
     },
+    /// This user may not read it (or enter its directory).
+    #[error("no permission to read the mirror {path:?}")]
+    Forbidden {
+        /// The mirror.
+        path: PathBuf,
+    },
     /// Its daemon stopped.
     #[error("the daemon of the mirror {path:?} stopped")]
     Stopped {

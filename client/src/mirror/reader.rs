@@ -80,6 +80,9 @@ impl MirrorReader {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 return Err(MirrorError::Missing { path: path.to_owned() });
             }
+            Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => {
+                return Err(MirrorError::Forbidden { path: path.to_owned() });
+            }
             Err(e) => {
                 return Err(MirrorError::Io {
                     path: path.to_owned(),

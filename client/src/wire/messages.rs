@@ -155,7 +155,7 @@ impl Request {
 /// The header of every answer: a status and the data of its error.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::Reply.v1")]
+#[type_name("frametree::wire::Reply.v2")]
 pub struct Reply {
     /// [`PROTOCOL_VERSION`] of the daemon.
     pub version: u32,
@@ -163,8 +163,12 @@ pub struct Reply {
     pub status: u8,
     /// Detail of the status: the extrapolation kind, the frame-id error kind, the wire error.
     pub detail: u8,
+    /// 1 when another response with more of the answer's records follows (an answer longer than
+    /// [`ANSWER_CHUNK`] records comes in several responses, each with the same header), 0 on
+    /// the last one.
+    pub more: u8,
     /// Zero.
-    pub reserved: [u8; 2],
+    pub reserved: u8,
     /// Frames the error names (which ones depends on the status).
     pub names: [WireName; 4],
     /// Stamps the error names (requested, oldest, newest), or a byte offset.
@@ -174,6 +178,28 @@ pub struct Reply {
 }
 
 impl Reply {
+    /// The responses that carry an answer of `records`: one per [`ANSWER_CHUNK`] records (one
+    /// for none), each with this header and `more` set on all but the last.
+    ///
+    /// ```
+    /// use frametree::wire::{ANSWER_CHUNK, Record, Reply};
+    /// let records = vec![Record::default(); ANSWER_CHUNK + 1];
+    /// let parts: Vec<_> = Reply::ok(7).chunks(&records).collect();
+    /// assert_eq!(parts.len(), 2);
+    /// assert_eq!((parts[0].0.more, parts[0].1.len()), (1, ANSWER_CHUNK));
+    /// assert_eq!((parts[1].0.more, parts[1].1.len(), parts[1].0.value), (0, 1, 7));
+    /// assert_eq!(Reply::ok(0).chunks(&[]).count(), 1);
+    /// ```
+    pub fn chunks<'a>(&self, records: &'a [Record]) -> impl Iterator<Item = (Reply, &'a [Record])> + 'a {
+        let count = records.len().div_ceil(ANSWER_CHUNK).max(1);
+        let header = *self;
+        (0..count).map(move |i| {
+            let part =
+                &records[(i * ANSWER_CHUNK).min(records.len())..((i + 1) * ANSWER_CHUNK).min(records.len())];
+            (Reply { more: u8::from(i + 1 < count), ..header }, part)
+        })
+    }
+
     /// A successful answer carrying `value`.
     pub fn ok(value: u64) -> Reply {
         Reply { version: PROTOCOL_VERSION, value, ..Reply::default() }
@@ -229,7 +255,7 @@ pub struct LinkRecord {
 /// element's publisher).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::Record.v2")]
+#[type_name("frametree::wire::Record.v3")]
 pub struct Record {
     /// A link, or the transform a lookup answers.
     pub link: LinkRecord,
@@ -259,7 +285,7 @@ pub struct StreamSample {
 /// The daemon's counters (`Stats` answer, one record).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::DaemonStats.v2")]
+#[type_name("frametree::wire::DaemonStats.v3")]
 pub struct DaemonStats {
     /// Update batches received.
     pub batches: u64,
@@ -289,6 +315,8 @@ pub struct DaemonStats {
     pub time_jumps: u64,
     /// Static saves that failed.
     pub save_failures: u64,
+    /// Answers refused (`Exhausted`) because the answer memory was taken.
+    pub answers_refused: u64,
 }
 
 /// One publisher's counters, as the daemon reports them.

@@ -21,7 +21,11 @@ use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 
 /// The protocol version this build speaks.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
+
+/// The most records one response carries; a longer answer comes in several responses, so that
+/// the daemon's answer memory is sized once for this many records and never grows.
+pub const ANSWER_CHUNK: usize = 32;
 
 mod messages;
 mod primitives;
@@ -120,10 +124,10 @@ mod tests {
         );
         assert_eq!(
             [size_of::<Reply>(), size_of::<LinkRecord>(), size_of::<Record>(), size_of::<StreamSample>()],
-            [296, 256, 656, 496]
+            [296, 256, 664, 496]
         );
         assert_eq!([size_of::<UpdateHeader>(), size_of::<Ack>()], [104, 352]);
-        assert_eq!(PROTOCOL_VERSION, 2);
+        assert_eq!(PROTOCOL_VERSION, 3);
     }
 
     #[test]

@@ -45,6 +45,10 @@ pub enum Status {
     DynamicLink = 17,
 }
 
+/// The `detail` of an [`Status::Exhausted`] answer when the daemon's answer memory is taken
+/// (by other clients' unread answers); 0 is a full table of streams.
+pub const EXHAUSTED_ANSWER_MEMORY: u8 = 1;
+
 impl Status {
     /// Decodes a status code.
     pub fn decode(code: u8) -> Result<Status, WireError> {

@@ -10,7 +10,8 @@ use std::os::unix::net::{UnixListener, UnixStream};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use frametree::ipc::names::{self, Names, REQUESTS_IN_FLIGHT};
+use frametree::ipc::domain;
+use frametree::ipc::names::{Names, REQUESTS_IN_FLIGHT};
 use frametree::wire::{self, LinkRecord, Record, Reply, Request, WireTransform};
 use frametree::{At, Buffer, Stamp};
 
@@ -26,7 +27,7 @@ pub const ANSWER_BYTES: usize = std::mem::size_of::<Reply>() + std::mem::size_of
 /// iceoryx2 failures, in words.
 pub fn raw_rpc_server(root: &str, spin: Duration, stop: &AtomicBool) -> Result<(), String> {
     let names = Names::new(root).map_err(|e| e.to_string())?;
-    let node = names::node("frametree-bench-raw")?;
+    let node = domain::node("frametree-bench-raw").map_err(|e| e.to_string())?;
     fn e(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> String {
         move |err| format!("{what}: {err:?}")
     }

@@ -7,12 +7,12 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
+use frametree::ipc::domain;
 use frametree::ipc::names::{self, Names, monotonic_ns};
 use frametree::ipc::{Client, ClientBuilder, PublisherBuilder};
 use frametree::wire::{Record, Reply, Request, RequestKind, WireAt, WireName};
 use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
 use hdrhistogram::Histogram;
-use iceoryx2::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::peers::{self, UdsClient, chain_at};
@@ -100,13 +100,13 @@ impl Daemon {
     }
 }
 
-type Event = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+type Event = iceoryx2::service::port_factory::event::PortFactory<domain::Service>;
 
 /// A notifier on the root's wake-up event (and the service it lives in).
 fn wake_notifier(
-    node: &iceoryx2::node::Node<ipc::Service>,
+    node: &iceoryx2::node::Node<domain::Service>,
     names: &Names,
-) -> anyhow::Result<(Event, iceoryx2::port::notifier::Notifier<ipc::Service>)> {
+) -> anyhow::Result<(Event, iceoryx2::port::notifier::Notifier<domain::Service>)> {
     let wake =
         node.service_builder(&names.daemon_wake()).event().open().map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let notifier = wake.notifier_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
@@ -116,19 +116,19 @@ fn wake_notifier(
 /// A raw iceoryx2 client of [`peers::raw_rpc_server`]: the frametree client's exchange with
 /// nothing of frametree in it.
 struct RawClient {
-    _node: iceoryx2::node::Node<ipc::Service>,
+    _node: iceoryx2::node::Node<domain::Service>,
     _rpc: iceoryx2::service::port_factory::request_response::PortFactory<
-        ipc::Service,
+        domain::Service,
         Request,
         (),
         [Record],
         Reply,
     >,
-    port: iceoryx2::port::client::Client<ipc::Service, Request, (), [Record], Reply>,
-    _wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-    notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
-    _mine: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-    woken: iceoryx2::port::listener::Listener<ipc::Service>,
+    port: iceoryx2::port::client::Client<domain::Service, Request, (), [Record], Reply>,
+    _wake: iceoryx2::service::port_factory::event::PortFactory<domain::Service>,
+    notifier: iceoryx2::port::notifier::Notifier<domain::Service>,
+    _mine: iceoryx2::service::port_factory::event::PortFactory<domain::Service>,
+    woken: iceoryx2::port::listener::Listener<domain::Service>,
     request: Request,
     spin: Duration,
 }
@@ -136,7 +136,7 @@ struct RawClient {
 impl RawClient {
     fn connect(root: &str, spin: Duration) -> anyhow::Result<RawClient> {
         let names = Names::new(root)?;
-        let node = names::node("frametree-bench-client").map_err(anyhow::Error::msg)?;
+        let node = domain::node("frametree-bench-client").map_err(anyhow::Error::msg)?;
         let deadline = Instant::now() + Duration::from_secs(10);
         let rpc = loop {
             match node
@@ -303,7 +303,7 @@ fn raw_pubsub(duration: Duration) -> anyhow::Result<(Histogram<u64>, Duration)> 
     type Payload = frametree::wire::StreamSample;
     let root = format!("frametree-bench-{}-rawps", std::process::id());
     let names = Names::new(&root)?;
-    let node = names::node("frametree-bench-sub").map_err(anyhow::Error::msg)?;
+    let node = domain::node("frametree-bench-sub").map_err(anyhow::Error::msg)?;
     let service = node
         .service_builder(&names.updates())
         .publish_subscribe::<Payload>()
@@ -318,7 +318,7 @@ fn raw_pubsub(duration: Duration) -> anyhow::Result<(Histogram<u64>, Duration)> 
     let sender = {
         let (stop, names) = (Arc::clone(&stop), names.clone());
         std::thread::spawn(move || -> anyhow::Result<()> {
-            let node = names::node("frametree-bench-pub").map_err(anyhow::Error::msg)?;
+            let node = domain::node("frametree-bench-pub").map_err(anyhow::Error::msg)?;
             let service = node
                 .service_builder(&names.updates())
                 .publish_subscribe::<Payload>()

@@ -56,6 +56,11 @@ pub struct ServeArgs {
     /// (`off`: no check, for publishers on simulated time).
     #[arg(long, default_value = "60", value_name = "SECONDS|off")]
     max_ahead: String,
+    /// Let the members of this group (a name or a number) read the tree: look up transforms
+    /// from the daemon's shared-memory mirror (the runtime directory becomes 0750 and the
+    /// mirror and state file 0640, of this group). Without it only the daemon's user can.
+    #[arg(long, value_name = "GROUP")]
+    group: Option<String>,
 }
 
 /// Runs the daemon until SIGINT or SIGTERM.
@@ -95,6 +100,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             Some(Duration::from_secs_f64(s))
         }
     };
+    opts.group = args.group.as_deref().map(group_id).transpose()?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))
@@ -114,6 +120,23 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     }
     server.run(&stop)?;
     Ok(())
+}
+
+/// The id of a group named by name or number.
+fn group_id(group: &str) -> anyhow::Result<u32> {
+    if let Ok(gid) = group.parse::<u32>() {
+        return Ok(gid);
+    }
+    let name =
+        std::ffi::CString::new(group).map_err(|_| anyhow::anyhow!("--group {group:?}: not a group name"))?;
+    // SAFETY: a valid C string; the result is read at once, before any other call that could
+    // reuse its static storage (the daemon is single-threaded here).
+    let entry = unsafe { libc::getgrnam(name.as_ptr()) };
+    if entry.is_null() {
+        anyhow::bail!("--group {group:?}: there is no such group");
+    }
+    // SAFETY: non-null, so it points to a valid group entry.
+    Ok(unsafe { (*entry).gr_gid })
 }
 
 /// Stores a checked set in the daemon's buffer before it serves: checked against what the

@@ -24,6 +24,7 @@ use std::collections::{HashMap, VecDeque};
 use std::path::PathBuf;
 use std::time::Duration;
 
+use frametree::ipc::domain;
 use frametree::ipc::names::{self, Limits, Names};
 use frametree::{Buffer, BufferConfig};
 use iceoryx2::prelude::*;
@@ -57,6 +58,9 @@ pub struct ServeOptions {
     pub rules: Rules,
     /// The most frames the tree (and its shared-memory mirror) holds.
     pub max_frames: usize,
+    /// The group whose members may read the tree (`serve --group`): the runtime directory,
+    /// the mirror and the state file become theirs to read; `None`: the daemon's user only.
+    pub group: Option<u32>,
 }
 
 impl ServeOptions {
@@ -75,6 +79,7 @@ impl ServeOptions {
             housekeeping: Duration::from_secs(1),
             rules: Rules::default(),
             max_frames: crate::mirror::DEFAULT_MAX_FRAMES,
+            group: None,
         }
     }
 }
@@ -105,6 +110,19 @@ pub enum ServeError {
     /// The shared-memory mirror cannot be made.
     #[error(transparent)]
     Mirror(#[from] frametree::mirror::MirrorError),
+    /// The memory of the daemon's segments cannot be reserved.
+    #[error(transparent)]
+    Reserve(#[from] domain::ReserveError),
+    /// The group of `serve --group` cannot be given read access.
+    #[error("cannot let group {gid} read {}: {source} (is the daemon's user a member of it?)", path.display())]
+    Share {
+        /// The file or directory.
+        path: PathBuf,
+        /// The group.
+        gid: u32,
+        /// Why.
+        source: std::io::Error,
+    },
 }
 
 fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ServeError {
@@ -153,6 +171,23 @@ impl Server {
         // Claim the root first: the mirror path is then ours to replace.
         let io = Io::create(&names, &limits)?;
         let buffer = crate::mirror::mirrored_buffer(&names, opts.buffer, opts.max_frames)?;
+        let dir = domain::runtime_dir();
+        if let Some(gid) = opts.group {
+            let share = |path: PathBuf, mode| {
+                domain::share_with_group(&path, gid, mode).map_err(|source| ServeError::Share {
+                    path,
+                    gid,
+                    source,
+                })
+            };
+            share(names.mirror_path(), 0o640)?;
+            share(dir.clone(), 0o750)?;
+            info!(gid, dir = %dir.display(), "the group may read the tree (its mirror)");
+        }
+        // Every segment made so far (the services, the answer memory, the mirror) gets its
+        // memory now: a full file system stops the start, it cannot kill the daemon later.
+        let reserved = domain::reserve(&dir)?;
+        info!(dir = %dir.display(), mib = reserved as f64 / (1 << 20) as f64, "memory of the segments reserved");
         let daemon_id = names::random_id();
         let mut ingest = Ingest::new(opts.rules, opts.buffer.cache_duration, daemon_id);
         if let Some(path) = &opts.state {
@@ -167,7 +202,7 @@ impl Server {
             ingest.load_statics(&statics);
             // Refuse to start with a state file that cannot be written: every static stored
             // later would be lost at the next restart.
-            persist::save(path, &statics)?;
+            persist::save(path, &statics, opts.group)?;
             info!(count = statics.len(), path = %path.display(), "static links loaded");
         }
         let core = Core {
@@ -180,7 +215,7 @@ impl Server {
             clients: HashMap::new(),
             ingest,
             acks: HashMap::new(),
-            saver: opts.state.map(Saver::spawn),
+            saver: opts.state.map(|path| Saver::spawn(path, opts.group)),
             asked: 0,
             waiting: Vec::new(),
             cleanup_failures: 0,

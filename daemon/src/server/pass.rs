@@ -7,7 +7,9 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use frametree::wire::{self, PROTOCOL_VERSION, Reply, Status, UpdateHeader, WireTransform, update_flags};
+use frametree::wire::{
+    self, PROTOCOL_VERSION, Record, Reply, Status, UpdateHeader, WireTransform, update_flags,
+};
 use iceoryx2::port::ReceiveError;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -283,13 +285,37 @@ impl Core {
         answered
     }
 
+    /// Sends `answer` in responses of at most [`wire::ANSWER_CHUNK`] records. Every response is
+    /// loaned before the first is sent, so an answer goes whole or not at all; when the answer
+    /// memory (sized once, at start) is taken by other clients' unread answers, the client gets
+    /// `Exhausted` instead, and the daemon says so.
     pub(super) fn respond(&mut self, io: &Io, active: Active, answer: &Answer, client_id: u64) {
-        let sent = active.loan_slice_uninit(answer.records.len()).map(|mut response| {
-            *response.user_header_mut() = answer.reply;
-            response.write_from_fn(|i| answer.records[i]).send()
-        });
-        if !matches!(sent, Ok(Ok(()))) {
-            debug!(client = client_id, "the answer could not be sent (client gone?)");
+        let mut loans = Vec::with_capacity(answer.records.len().div_ceil(wire::ANSWER_CHUNK).max(1));
+        for (reply, part) in answer.reply.chunks(&answer.records) {
+            match active.loan_slice_uninit(part.len()) {
+                Ok(mut response) => {
+                    *response.user_header_mut() = reply;
+                    loans.push(response.write_from_fn(|i| part[i]));
+                }
+                Err(e) => {
+                    loans.clear();
+                    self.stats.totals.answers_refused += 1;
+                    warn!(client = client_id, records = answer.records.len(), error = ?e, "no answer memory left: the client is told Exhausted");
+                    let refusal =
+                        Reply { detail: wire::EXHAUSTED_ANSWER_MEMORY, ..Reply::status(Status::Exhausted) };
+                    if let Ok(mut response) = active.loan_slice_uninit(0) {
+                        *response.user_header_mut() = refusal;
+                        let _ = response.write_from_fn(|_| Record::default()).send();
+                    }
+                    break;
+                }
+            }
+        }
+        for response in loans {
+            if response.send().is_err() {
+                debug!(client = client_id, "the answer could not be sent (client gone?)");
+                break;
+            }
         }
         drop(active);
         self.wake_client(io, client_id);
@@ -380,11 +406,11 @@ impl Core {
 
 /// Says once what changed in the tree's ownership and kinds.
 /// Why the dead nodes' resources cannot be removed, as iceoryx2 says for the first one.
-fn cleanup_failure_cause(node: &iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>) -> String {
+fn cleanup_failure_cause(node: &iceoryx2::node::Node<frametree::ipc::domain::Service>) -> String {
     use iceoryx2::node::{Node, NodeState};
     use iceoryx2::prelude::CallbackProgression;
     let mut cause = String::from("unknown (iceoryx2 gave no reason)");
-    let _ = Node::<iceoryx2::prelude::ipc::Service>::list(node.config(), |state| match state {
+    let _ = Node::<frametree::ipc::domain::Service>::list(node.config(), |state| match state {
         NodeState::Dead(dead) => match dead.try_remove_stale_resources() {
             Err(e) => {
                 cause = format!("{e:?}");

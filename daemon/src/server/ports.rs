@@ -4,8 +4,9 @@
 
 use std::time::{Duration, Instant};
 
-use frametree::ipc::names::{self, Limits, Names, REQUESTS_IN_FLIGHT};
-use frametree::wire::{Ack, Record, Reply, Request, StreamSample, UpdateHeader, WireTransform};
+use frametree::ipc::domain;
+use frametree::ipc::names::{Limits, Names, REQUESTS_IN_FLIGHT};
+use frametree::wire::{self, Ack, Record, Reply, Request, StreamSample, UpdateHeader, WireTransform};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
@@ -22,53 +23,53 @@ use tracing::{debug, warn};
 
 use super::{Core, ServeError, ipc};
 
-type UpdatesFactory = PubSubFactory<ipc::Service, [WireTransform], UpdateHeader>;
+type UpdatesFactory = PubSubFactory<domain::Service, [WireTransform], UpdateHeader>;
 
 /// The ports the loop reads from (all used through `&self`).
 pub(super) struct Io {
-    pub(super) node: Node<ipc::Service>,
-    pub(super) _rpc: RpcFactory<ipc::Service, Request, (), [Record], Reply>,
-    pub(super) server: RpcServer<ipc::Service, Request, (), [Record], Reply>,
+    pub(super) node: Node<domain::Service>,
+    pub(super) _rpc: RpcFactory<domain::Service, Request, (), [Record], Reply>,
+    pub(super) server: RpcServer<domain::Service, Request, (), [Record], Reply>,
     pub(super) _updates: UpdatesFactory,
-    pub(super) updates: Subscriber<ipc::Service, [WireTransform], UpdateHeader>,
-    pub(super) _wake: EventFactory<ipc::Service>,
-    pub(super) woken: Listener<ipc::Service>,
-    pub(super) _changed: EventFactory<ipc::Service>,
-    pub(super) changed: Notifier<ipc::Service>,
+    pub(super) updates: Subscriber<domain::Service, [WireTransform], UpdateHeader>,
+    pub(super) _wake: EventFactory<domain::Service>,
+    pub(super) woken: Listener<domain::Service>,
+    pub(super) _changed: EventFactory<domain::Service>,
+    pub(super) changed: Notifier<domain::Service>,
 }
 
 /// The ports of one pose stream.
 pub(super) struct StreamPorts {
-    pub(super) service: PubSubFactory<ipc::Service, StreamSample, ()>,
-    pub(super) publisher: Publisher<ipc::Service, StreamSample, ()>,
-    pub(super) _wake_service: EventFactory<ipc::Service>,
-    pub(super) wake: Notifier<ipc::Service>,
+    pub(super) service: PubSubFactory<domain::Service, StreamSample, ()>,
+    pub(super) publisher: Publisher<domain::Service, StreamSample, ()>,
+    pub(super) _wake_service: EventFactory<domain::Service>,
+    pub(super) wake: Notifier<domain::Service>,
     pub(super) idle_since: Option<Instant>,
 }
 
 /// The port that acknowledges to one publisher.
 pub(super) struct AckPort {
-    pub(super) service: PubSubFactory<ipc::Service, Ack, ()>,
-    pub(super) publisher: Publisher<ipc::Service, Ack, ()>,
+    pub(super) service: PubSubFactory<domain::Service, Ack, ()>,
+    pub(super) publisher: Publisher<domain::Service, Ack, ()>,
     /// When its liveness was last looked at outside housekeeping.
     pub(super) checked: Option<Instant>,
 }
 
 /// A batch of updates handed out by the update subscriber.
-pub(super) type UpdateSample = iceoryx2::sample::Sample<ipc::Service, [WireTransform], UpdateHeader>;
+pub(super) type UpdateSample = iceoryx2::sample::Sample<domain::Service, [WireTransform], UpdateHeader>;
 
 /// A request being answered.
-pub(super) type Active = ActiveRequest<ipc::Service, Request, (), [Record], Reply>;
+pub(super) type Active = ActiveRequest<domain::Service, Request, (), [Record], Reply>;
 
 /// The notifier that wakes one client.
 pub(super) struct ClientWake {
-    pub(super) _service: EventFactory<ipc::Service>,
-    pub(super) notifier: Notifier<ipc::Service>,
+    pub(super) _service: EventFactory<domain::Service>,
+    pub(super) notifier: Notifier<domain::Service>,
 }
 
 impl Io {
     pub(super) fn create(names: &Names, limits: &Limits) -> Result<Io, ServeError> {
-        let node = names::node("frametree-daemon").map_err(|e| ipc("creating the node")(&e))?;
+        let node = domain::node("frametree-daemon").map_err(|e| ipc("creating the node")(&e))?;
         let nodes = limits.nodes();
         // The request service allows one server: whoever holds it is the daemon of the root.
         let rpc = node
@@ -79,15 +80,21 @@ impl Io {
             .max_clients(limits.clients)
             .max_nodes(nodes)
             .max_active_requests_per_client(REQUESTS_IN_FLIGHT)
-            .max_response_buffer_size(REQUESTS_IN_FLIGHT)
+            .max_response_buffer_size(limits.answer_chunks())
             .max_loaned_requests(REQUESTS_IN_FLIGHT)
             .enable_fire_and_forget_requests(false)
             .open_or_create()
             .map_err(|e| ipc("creating the request service")(&e))?;
         let server = match rpc
             .server_builder()
-            .initial_max_slice_len(1)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            // Sized once: a chunk of an answer each, as many as `answer_pool`; never grown.
+            .initial_max_slice_len(wire::ANSWER_CHUNK)
+            .allocation_strategy(AllocationStrategy::Static)
+            .max_loaned_responses_per_request(limits.answer_chunks())
+            .override_response_preallocation({
+                let pool = limits.answer_pool();
+                move |worst| worst.min(pool)
+            })
             .create()
         {
             Ok(server) => server,

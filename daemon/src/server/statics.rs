@@ -29,8 +29,8 @@ pub struct Saver {
 }
 
 impl Saver {
-    /// Starts the thread for `path`.
-    pub fn spawn(path: PathBuf) -> Saver {
+    /// Starts the thread for `path` (shared with `group` for reading, if any).
+    pub fn spawn(path: PathBuf, group: Option<u32>) -> Saver {
         let (jobs, todo) = mpsc::channel::<(u64, Vec<StampedTransform>)>();
         let (report, done) = mpsc::channel();
         let thread = std::thread::Builder::new()
@@ -41,7 +41,7 @@ impl Saver {
                     while let Ok(newer) = todo.try_recv() {
                         job = newer;
                     }
-                    let result = persist::save(&path, &job.1).map_err(|e| e.to_string());
+                    let result = persist::save(&path, &job.1, group).map_err(|e| e.to_string());
                     if report.send((job.0, result)).is_err() {
                         return;
                     }
@@ -145,7 +145,7 @@ mod tests {
     fn a_burst_is_coalesced_and_every_generation_is_reported_as_covered() {
         let dir = std::env::temp_dir().join(format!("ft-saver-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let saver = Saver::spawn(dir.join("state.json"));
+        let saver = Saver::spawn(dir.join("state.json"), None);
         for g in 1..=50 {
             let t = StampedTransform::new("a", "b", Stamp::ZERO, Se2::new(g as f64, 0.0, 0.0));
             saver.save(g, vec![t]);
@@ -155,7 +155,7 @@ mod tests {
         assert_eq!(done.last().map(|d| d.0), Some(50));
         assert!(done.iter().all(|d| d.1.is_ok()));
         assert_eq!(persist::load(&dir.join("state.json")).unwrap()[0].transform.x(), 50.0);
-        let bad = Saver::spawn(dir.join("missing/dir/state.json"));
+        let bad = Saver::spawn(dir.join("missing/dir/state.json"), None);
         bad.save(1, Vec::new());
         assert!(bad.finish()[0].1.is_err());
         let _ = std::fs::remove_dir_all(&dir);
