@@ -243,3 +243,29 @@ fn the_daemon_announces_every_change_of_the_tree() {
         .unwrap();
     heard("an acknowledged insert");
 }
+
+#[test]
+fn an_answer_longer_than_one_response_arrives_whole() {
+    let daemon = Daemon::start(&unique_root("chunks"), &[]);
+    let client = client(&daemon.root);
+    // A chain of frames: its links list is answered in several responses.
+    let n = frametree::wire::ANSWER_CHUNK * 3 + 5;
+    let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
+    let batch: Vec<StampedTransform> = (0..n)
+        .map(|i| {
+            let parent = if i == 0 { "map".to_owned() } else { format!("f{}", i - 1) };
+            StampedTransform::new(&parent, &format!("f{i}"), Stamp::now(), Se2::new(0.1, 0.0, 0.0))
+        })
+        .collect();
+    let sent = eventually(Duration::from_secs(5), || publisher.send_static_batch(&batch).ok());
+    assert!(sent.is_some(), "the batch was taken");
+    publisher.flush().unwrap();
+    assert_eq!(publisher.delivery().stored, n as u64);
+    let links = client.links().unwrap();
+    let mut children: Vec<String> = links.iter().map(|l| l.info.child.to_string()).collect();
+    children.sort_by_key(|c| c[1..].parse::<usize>().unwrap());
+    let expected: Vec<String> = (0..n).map(|i| format!("f{i}")).collect();
+    assert_eq!(children, expected, "every link once");
+    let chain = client.chain("map", &format!("f{}", n - 1), At::Latest).unwrap();
+    assert_eq!(chain.len(), n + 1);
+}

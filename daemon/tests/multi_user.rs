@@ -38,12 +38,14 @@ fn main() {
         std::process::exit(1);
     }
     let bin = install_binary();
-    let tests: [(&str, Test); 5] = [
+    let tests: [(&str, Test); 7] = [
         // First: it finds /run empty, as on a fresh host.
         ("another_user_cannot_squat_a_root", another_user_cannot_squat_a_root),
         ("nothing_of_root_is_writable_by_another_user", nothing_of_root_is_writable_by_another_user),
-        ("a_full_dev_shm_kills_nobody", a_full_dev_shm_kills_nobody),
+        ("a_full_tmpfs_kills_nobody", a_full_tmpfs_kills_nobody),
         ("a_group_may_read_and_only_read", a_group_may_read_and_only_read),
+        ("a_group_with_write_may_publish", a_group_with_write_may_publish),
+        ("a_group_may_publish_to_a_daemon_of_another_user", a_group_may_publish_to_a_daemon_of_another_user),
         ("the_state_file_is_private_or_the_groups", the_state_file_is_private_or_the_groups),
     ];
     let mut failed = Vec::new();
@@ -92,7 +94,7 @@ fn isolate() -> std::io::Result<()> {
         ))?;
         for (dir, opts) in [
             ("/dev/shm", "mode=1777,size=64m"),
-            ("/tmp", "mode=1777,size=256m"),
+            ("/tmp", "mode=1777,size=512m"),
             ("/run", "mode=0755,size=512m"),
         ] {
             check(libc::mount(
@@ -120,14 +122,18 @@ fn install_binary() -> PathBuf {
 
 /// Runs `sh -c script` as `nobody`, in group `READERS` too when `reader`.
 fn as_nobody(reader: bool, script: &str) -> Output {
-    let groups = if reader { format!("--groups={READERS}") } else { "--clear-groups".to_owned() };
-    Command::new("setpriv")
-        .args([&format!("--reuid={NOBODY}"), &format!("--regid={NOBODY}"), &groups, "--", "sh", "-c", script])
+    as_user(NOBODY, reader, script).output().expect("run setpriv")
+}
+
+/// `sh -c script` as user `uid` (group `uid`), in group `READERS` too when `member`.
+fn as_user(uid: u32, member: bool, script: &str) -> Command {
+    let groups = if member { format!("--groups={READERS}") } else { "--clear-groups".to_owned() };
+    let mut cmd = Command::new("setpriv");
+    cmd.args([&format!("--reuid={uid}"), &format!("--regid={uid}"), &groups, "--", "sh", "-c", script])
         .env_clear()
         .env("PATH", "/usr/bin:/bin")
-        .env("HOME", "/tmp")
-        .output()
-        .expect("run setpriv")
+        .env("HOME", "/tmp");
+    cmd
 }
 
 fn text(o: &Output) -> String {
@@ -219,15 +225,25 @@ fn nothing_of_root_is_writable_by_another_user(bin: &Path) {
     let dir = Path::new("/run/frametree");
     let meta = std::fs::metadata(dir).unwrap();
     assert_eq!((meta.uid(), meta.mode() & 0o777), (0, 0o700), "the runtime directory");
-    let mut all = Vec::new();
-    walk(dir, &mut all);
-    assert!(
-        all.iter().any(|(p, _)| p.to_string_lossy().ends_with(".global_mgmt")),
-        "iceoryx2's management file is there"
-    );
-    for (path, meta) in &all {
-        assert_eq!(meta.mode() & 0o022, 0, "{} is writable by others: {:o}", path.display(), meta.mode());
+    // iceoryx2 makes its files 0666 (`dev_permissions`); the daemon takes that away on its
+    // next housekeeping (every second).
+    let loose = || {
+        let mut all = Vec::new();
+        walk(dir, &mut all);
+        assert!(
+            all.iter().any(|(p, _)| p.to_string_lossy().ends_with(".global_mgmt")),
+            "iceoryx2's management file is there"
+        );
+        all.into_iter()
+            .filter(|(_, m)| m.mode() & 0o077 != 0)
+            .map(|(p, m)| (p, m.mode() & 0o7777))
+            .collect::<Vec<_>>()
+    };
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !loose().is_empty() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
     }
+    assert_eq!(loose(), [], "files or directories others (or the group) may open");
     // The attack: write 16 bytes into every iceoryx2 management file the attacker can find, or
     // plant one where stock iceoryx2 would look. It reaches none of root's.
     let attack = as_nobody(
@@ -293,7 +309,7 @@ fn another_user_cannot_squat_a_root(bin: &Path) {
     let _ = theirs.wait();
 }
 
-fn a_full_dev_shm_kills_nobody(bin: &Path) {
+fn a_full_tmpfs_kills_nobody(bin: &Path) {
     let root = "mu/full";
     // 600 frames: their links list is answered in 19 responses.
     let mut toml = String::new();
@@ -328,6 +344,27 @@ fn a_full_dev_shm_kills_nobody(bin: &Path) {
     let pose = ok(frametree(bin, &["echo", "--once", "--json", "--service", root, "map", "tool"]));
     assert!((x_of(&pose) - 6.1).abs() < 1e-9, "{pose}");
     assert!(daemon.alive(), "the daemon survived a full /dev/shm");
+
+    // The daemon's own user fills the runtime directory but for 2 MiB: the answer memory was
+    // reserved at start, so answers still go out; a new stream (new segments) is refused with
+    // a clear error instead of a SIGBUS.
+    let dir = Path::new("/run/frametree");
+    let fill = dir.join("fill");
+    let file = std::fs::File::create(&fill).unwrap();
+    let free = frametree::ipc::domain::free_bytes(dir).unwrap();
+    let len = free.saturating_sub(2 << 20) as libc::off_t;
+    // SAFETY: a valid descriptor.
+    assert_eq!(unsafe { libc::posix_fallocate(std::os::fd::AsRawFd::as_raw_fd(&file), 0, len) }, 0);
+    let client =
+        frametree::ipc::ClientBuilder::new().service(root).timeout(Duration::from_secs(2)).build().unwrap();
+    let refused = client.stream("map", "f10").map(|_| ()).unwrap_err();
+    assert!(matches!(refused, frametree::ipc::ClientError::Exhausted { .. }), "{refused}");
+    let frames = ok(frametree(bin, &["frames", "--json", "--service", root]));
+    assert_eq!(frames.matches("\"kind\": \"static\"").count(), 601);
+    assert!(daemon.alive(), "the daemon survived a full runtime directory");
+    drop(file);
+    std::fs::remove_file(&fill).unwrap();
+    client.stream("map", "f10").expect("a stream once there is room again");
 }
 
 /// The `x` of `echo --json`'s line.
@@ -369,6 +406,64 @@ fn a_group_may_read_and_only_read(bin: &Path) {
     drop(daemon);
     // Put the directory back to private for the tests after this one.
     std::fs::set_permissions("/run/frametree", std::fs::Permissions::from_mode(0o700)).unwrap();
+}
+
+fn a_group_with_write_may_publish(bin: &Path) {
+    let root = "mu/group-write";
+    let mut daemon =
+        Daemon::start(bin, root, &["--no-state", "--group", &READERS.to_string(), "--group-write"]);
+    let dir = std::fs::metadata("/run/frametree").unwrap();
+    assert_eq!((dir.gid(), dir.mode() & 0o7777), (READERS, 0o2770), "the runtime directory is the group's");
+    let env = format!("FRAMETREE_RUNTIME_DIR=/run/frametree {}", bin.display());
+    // A member stores a static (a request) and publishes odometry (a publisher).
+    let stored = as_nobody(true, &format!("{env} static --service {root} map dock 2 1 0"));
+    assert!(stored.status.success(), "{}", text(&stored));
+    let published =
+        as_nobody(true, &format!("{env} odometry --service {root} --v 0.5 --rate 50 --seconds 1.5"));
+    assert!(published.status.success(), "{}", text(&published));
+    let pose = ok(frametree(bin, &["echo", "--once", "--json", "--service", root, "odom", "base_link"]));
+    assert!(x_of(&pose) > 0.1, "the member's odometry arrived: {pose}");
+    let pose = ok(frametree(bin, &["echo", "--once", "--json", "--service", root, "map", "dock"]));
+    assert!((x_of(&pose) - 2.0).abs() < 1e-12, "{pose}");
+    // Someone outside the group still can do nothing.
+    let outside = as_nobody(false, &format!("{env} static --service {root} map intruder 9 9 0"));
+    assert!(!outside.status.success(), "{}", text(&outside));
+    assert!(daemon.alive());
+    drop(daemon);
+    std::fs::set_permissions("/run/frametree", std::fs::Permissions::from_mode(0o700)).unwrap();
+}
+
+/// The usual deployment: the daemon runs as a robot user (not root), and the members of its
+/// group publish too. Every file must be the group's, since the daemon cannot read the others.
+fn a_group_may_publish_to_a_daemon_of_another_user(bin: &Path) {
+    const ROBOT: u32 = 4000;
+    let root = "mu/robot";
+    let env = format!("FRAMETREE_RUNTIME_DIR=/tmp/ft-robot {}", bin.display());
+    let serve = format!(
+        "exec env {env} serve -q --no-state --max-frames 64 --max-samples 64 --service {root} --group {READERS} --group-write"
+    );
+    let mut daemon = Daemon(as_user(ROBOT, true, &serve).stdout(Stdio::null()).spawn().unwrap());
+    let ready = (0..200).any(|_| {
+        std::thread::sleep(Duration::from_millis(50));
+        as_user(ROBOT, true, &format!("{env} frames --json --service {root}"))
+            .output()
+            .unwrap()
+            .status
+            .success()
+    });
+    assert!(ready && daemon.alive(), "the robot user's daemon serves");
+    let stored = as_nobody(true, &format!("{env} static --service {root} map dock 2 1 0"));
+    assert!(stored.status.success(), "{}", text(&stored));
+    let published =
+        as_nobody(true, &format!("{env} odometry --service {root} --v 0.5 --rate 50 --seconds 1.5"));
+    assert!(published.status.success(), "{}", text(&published));
+    let pose = as_user(ROBOT, true, &format!("{env} echo --once --json --service {root} odom base_link"))
+        .output()
+        .unwrap();
+    assert!(pose.status.success() && x_of(&String::from_utf8_lossy(&pose.stdout)) > 0.1, "{}", text(&pose));
+    let frames = as_user(ROBOT, true, &format!("{env} frames --json --service {root}")).output().unwrap();
+    assert!(String::from_utf8_lossy(&frames.stdout).contains("\"dock\""), "{}", text(&frames));
+    assert!(daemon.alive());
 }
 
 fn the_state_file_is_private_or_the_groups(bin: &Path) {

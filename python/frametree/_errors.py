@@ -157,8 +157,9 @@ class ProtocolError(DaemonError):
 
 
 class ForbiddenError(DaemonError, PermissionError):
-    """This user may only read the daemon's tree (a member of its group, ``serve --group``):
-    requests, inserts and streams need the daemon's own user."""
+    """This user may not do this with another user's daemon: read its mirror (not shared
+    with this user's group), or make requests, inserts, streams or publish (its group, shared
+    with ``serve --group`` alone, may only read; ``--group-write`` lets it do all)."""
 
     detail: str
 

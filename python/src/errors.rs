@@ -200,6 +200,9 @@ pub fn publisher(py: Python<'_>, e: &PublisherError) -> PyErr {
             message,
             &[("root", obj(py, root)), ("after", obj(py, secs(after)))],
         ),
+        PublisherError::Forbidden { root, detail } => {
+            build(py, "ForbiddenError", message, &[("root", obj(py, root)), ("detail", obj(py, detail))])
+        }
         PublisherError::Transport { root, detail } => {
             build(py, "ProtocolError", message, &[("root", obj(py, root)), ("detail", obj(py, detail))])
         }

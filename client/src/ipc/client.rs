@@ -206,15 +206,16 @@ impl Client {
         }
         let root = self.root();
         let node = domain::node("frametree-client").map_err(|e| match e {
-            domain::NodeError::RuntimeDir(e @ domain::RuntimeDirError::NotOwned { .. }) => {
-                ClientError::Forbidden {
-                    root: root.to_owned(),
-                    detail: format!(
-                        "{e}; requests, inserts and streams need the daemon's own user (the members of \
-                         its group, with `serve --group`, may only read)"
-                    ),
-                }
-            }
+            domain::NodeError::RuntimeDir(
+                e @ (domain::RuntimeDirError::NotOwned { .. } | domain::RuntimeDirError::ReadOnly { .. }),
+            ) => ClientError::Forbidden {
+                root: root.to_owned(),
+                detail: format!(
+                    "{e}; requests, inserts and streams need the daemon's own user, or a group it \
+                         shares with `serve --group NAME --group-write` (with `--group` alone its \
+                         members may only read)"
+                ),
+            },
             e => ClientError::protocol(root, e),
         })?;
         Ok(self.inner.node.get_or_init(|| node))

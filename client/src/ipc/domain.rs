@@ -8,16 +8,20 @@
 //!
 //! frametree therefore runs iceoryx2 on [`Service`]: iceoryx2's own service flavour, built
 //! from its file-backed building blocks instead of POSIX shared memory, with its configuration
-//! ([`config`]) pointing every file at one **runtime directory** that only the user may enter
-//! ([`runtime_dir`]): `FRAMETREE_RUNTIME_DIR` if set; `/run/frametree` for root;
-//! `$XDG_RUNTIME_DIR/frametree` (a per-user tmpfs) otherwise; `/dev/shm/frametree-<uid>` as
-//! the last resort. The directory is made mode 0700 (0750 when a daemon lets a group read)
-//! and is refused, with the reason, when it is not a directory the user owns or when others
-//! may write to it. Names inside carry a per-user prefix (`ft<uid>_`).
+//! ([`config`]) pointing every file at one **runtime directory** ([`runtime_dir`]):
+//! `FRAMETREE_RUNTIME_DIR` if set; `/run/frametree` for root; `$XDG_RUNTIME_DIR/frametree` (a
+//! per-user tmpfs) otherwise; `/dev/shm/frametree-<uid>` as the last resort. Names inside
+//! carry a per-user prefix (`ft<uid>_`).
 //!
-//! Same user = trusted: a process of the same user can still write into these files (and so
-//! upset the iceoryx2 bookkeeping of every frametree process of that user, until they restart);
-//! other users cannot open them at all.
+//! The directory is the gate ([`ensure_runtime_dir`]): mode 0700, refused with the reason when
+//! it is not a directory or others may enter it. `serve --group NAME` makes it the group's,
+//! 0750 (members read the mirror, 0640); with `--group-write`, 2770 (members also make nodes
+//! and publish: iceoryx2 is built with `dev_permissions`, so its files can be opened by a
+//! second user at all, and [`tighten`] takes from them what the sharing does not call for).
+//!
+//! Same user = trusted: a process of the same user (or of a `--group-write` group) can still
+//! write into these files (and so upset the iceoryx2 bookkeeping of every frametree process
+//! using them, until they restart); other users cannot enter the directory at all.
 
 use std::fmt::Debug;
 use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
@@ -132,10 +136,10 @@ pub enum RuntimeDirError {
         /// This process's user.
         uid: u32,
     },
-    /// Other users may enter it, or the group may write to it.
+    /// Other users (not of its group) may enter it.
     #[error(
-        "the runtime directory {} has mode {mode:04o}: other users may enter it or its group may write; \
-         frametree wants 0700 (or 0750 with `serve --group`): run `chmod 700 {}`",
+        "the runtime directory {} has mode {mode:04o}: other users may enter it; frametree wants \
+         0700 (0750 or 0770 and the group's with `serve --group`): run `chmod 700 {}`",
         path.display(), path.display()
     )]
     TooOpen {
@@ -144,14 +148,53 @@ pub enum RuntimeDirError {
         /// Its permission bits.
         mode: u32,
     },
+    /// It is another user's, shared with a group of this user for reading only.
+    #[error(
+        "the runtime directory {} is uid {owner}'s, shared with this user's group {gid} for reading only",
+        path.display()
+    )]
+    ReadOnly {
+        /// The directory.
+        path: PathBuf,
+        /// Its owner.
+        owner: u32,
+        /// Its group.
+        gid: u32,
+    },
 }
 
-/// Makes `dir` (mode 0700, parents too) if it is missing, then checks that it is a directory of
-/// this user that no one else may write to or (except its group, for reading) enter.
+/// What this process may do in a checked runtime directory.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DirAccess {
+    /// It is this user's.
+    Own,
+    /// It is another user's (a daemon's), shared for writing with a group this user is in
+    /// (`serve --group NAME --group-write`).
+    Member,
+}
+
+/// Whether this process is in group `gid` (as its effective or a supplementary group).
+fn in_group(gid: u32) -> bool {
+    // SAFETY: getegid cannot fail; getgroups with a buffer of the size it reported.
+    unsafe {
+        if libc::getegid() == gid {
+            return true;
+        }
+        let n = libc::getgroups(0, std::ptr::null_mut());
+        let mut groups = vec![0; n.max(0) as usize];
+        let n = libc::getgroups(n, groups.as_mut_ptr());
+        groups.truncate(n.max(0) as usize);
+        groups.contains(&gid)
+    }
+}
+
+/// Makes `dir` (mode 0700, parents too) if it is missing, then checks it: a directory (not a
+/// link) that only its owner and its group may enter, and either this user's own or another
+/// user's shared for writing with a group this user is in.
 ///
 /// # Errors
 /// [`RuntimeDirError`], saying which rule failed.
-pub fn ensure_runtime_dir(dir: &Path) -> Result<(), RuntimeDirError> {
+pub fn ensure_runtime_dir(dir: &Path) -> Result<DirAccess, RuntimeDirError> {
     let created = std::fs::DirBuilder::new().recursive(true).mode(0o700).create(dir);
     if let Err(source) = created
         && std::fs::symlink_metadata(dir).is_err()
@@ -163,24 +206,66 @@ pub fn ensure_runtime_dir(dir: &Path) -> Result<(), RuntimeDirError> {
     if !meta.file_type().is_dir() {
         return Err(RuntimeDirError::NotADirectory { path: dir.to_owned() });
     }
-    let uid = uid();
-    if meta.uid() != uid {
-        return Err(RuntimeDirError::NotOwned { path: dir.to_owned(), owner: meta.uid(), uid });
-    }
     let mode = meta.permissions().mode() & 0o7777;
-    if mode & 0o027 != 0 {
+    if mode & 0o007 != 0 {
         return Err(RuntimeDirError::TooOpen { path: dir.to_owned(), mode });
     }
-    Ok(())
+    let uid = uid();
+    if meta.uid() == uid {
+        return Ok(DirAccess::Own);
+    }
+    if in_group(meta.gid()) {
+        if mode & 0o070 == 0o070 {
+            return Ok(DirAccess::Member);
+        }
+        return Err(RuntimeDirError::ReadOnly { path: dir.to_owned(), owner: meta.uid(), gid: meta.gid() });
+    }
+    Err(RuntimeDirError::NotOwned { path: dir.to_owned(), owner: meta.uid(), uid })
 }
 
-/// Lets the members of group `gid` enter `dir` (mode 0750, group `gid`), for `serve --group`.
+/// Gives `path` to group `gid` with `mode` (for `serve --group`).
 ///
 /// # Errors
 /// The system's error (e.g. this user is not a member of the group).
 pub fn share_with_group(path: &Path, gid: u32, mode: u32) -> std::io::Result<()> {
     std::os::unix::fs::chown(path, None, Some(gid))?;
     std::fs::set_permissions(path, std::fs::Permissions::from_mode(mode))
+}
+
+/// Shares the runtime directory `dir` with group `gid` (`serve --group`): for reading, the
+/// directory becomes 0750 (the mirror is shared by its maker); for writing, the directory
+/// and every directory of this user below it 2770 and every file 0660, all the group's, so
+/// that what was made before (a node's directory, iceoryx2's management file) is theirs too.
+///
+/// # Errors
+/// The system's error, for the first path that cannot be shared.
+pub fn share_tree(dir: &Path, gid: u32, write: bool) -> std::io::Result<()> {
+    if !write {
+        return share_with_group(dir, gid, 0o750);
+    }
+    share_with_group(dir, gid, 0o2770)?;
+    // iceoryx2 sets the modes of the directories it makes, which drops the set-group-id bit:
+    // made here first, its two directories keep it, and so what is made in them is the group's.
+    for sub in ["services", "nodes"] {
+        let _ = std::fs::DirBuilder::new().mode(0o770).create(dir.join(sub));
+    }
+    let mut stack = vec![dir.to_owned()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d)?.flatten() {
+            let path = entry.path();
+            let meta = std::fs::symlink_metadata(&path)?;
+            if meta.uid() != uid() || meta.file_type().is_symlink() {
+                continue;
+            }
+            if meta.is_dir() {
+                share_with_group(&path, gid, 0o2770)?;
+                stack.push(path);
+            } else {
+                share_with_group(&path, gid, 0o660)?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The iceoryx2 configuration of the runtime directory `dir`: every file in it, named with
@@ -197,7 +282,10 @@ pub fn config_in(dir: &Path) -> Config {
     if let Ok(root) = iceoryx2::prelude::Path::new(&root) {
         cfg.global.set_root_path(&root);
     }
-    if let Ok(prefix) = iceoryx2::prelude::FileName::new(format!("ft{}_", uid()).as_bytes()) {
+    // The directory's owner names everything in it, so that a group member sharing a daemon's
+    // directory (`--group-write`) finds the daemon's services under the same names.
+    let owner = std::fs::metadata(dir).map(|m| m.uid()).unwrap_or_else(|_| uid());
+    if let Ok(prefix) = iceoryx2::prelude::FileName::new(format!("ft{owner}_").as_bytes()) {
         cfg.global.prefix = prefix;
     }
     cfg
@@ -289,14 +377,69 @@ pub fn reserve(dir: &Path) -> Result<u64, ReserveError> {
     Ok(total)
 }
 
-/// iceoryx2 makes its global management file world-writable; inside a private directory no one
-/// else can reach it, but nothing of frametree's should read as world-writable either.
-fn tighten(dir: &Path) {
+/// The bytes still free for this user on the file system of `dir` (`statvfs`).
+///
+/// # Errors
+/// The system's error.
+pub fn free_bytes(dir: &Path) -> std::io::Result<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let path = std::ffi::CString::new(dir.as_os_str().as_bytes()).map_err(std::io::Error::other)?;
+    // SAFETY: an all-zero statvfs is a valid value to be overwritten.
+    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
+    // SAFETY: a NUL-terminated path and a valid, writable statvfs.
+    if unsafe { libc::statvfs(path.as_ptr(), &mut st) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(st.f_bavail.saturating_mul(st.f_frsize))
+}
+
+/// Takes from this user's files and directories in `dir` (and below) every permission the
+/// directory's sharing does not call for.
+///
+/// frametree builds iceoryx2 with its `dev_permissions` feature, so iceoryx2 makes its files
+/// 0666 and its directories 0777: that is what lets a second user of a group publish
+/// (`serve --group-write`), and the runtime directory is the gate (no one else can enter it).
+/// Each process tightens what it made once it made its node, the daemon again on every
+/// housekeeping: files 0600 (0640 for the mirror when the group may read, 0660 when it may
+/// write), directories 0700 (0770 when it may write).
+pub fn tighten(dir: &Path) {
+    let Ok(top) = std::fs::metadata(dir) else { return };
+    let group_writes = top.permissions().mode() & 0o070 == 0o070;
+    let group_reads = top.permissions().mode() & 0o050 == 0o050;
+    tighten_below(dir, group_writes.then_some(top.gid()), group_reads);
+}
+
+/// `group`: the group that may write (whose every file must be), if any.
+fn tighten_below(dir: &Path, group: Option<u32>, group_reads: bool) {
+    let group_writes = group.is_some();
     let Ok(entries) = std::fs::read_dir(dir) else { return };
     for entry in entries.flatten() {
-        let Ok(meta) = entry.metadata() else { continue };
-        if meta.is_file() && meta.uid() == uid() && meta.permissions().mode() & 0o022 != 0 {
-            let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
+        let path = entry.path();
+        let Ok(meta) = std::fs::symlink_metadata(&path) else { continue };
+        if meta.uid() != uid() || meta.file_type().is_symlink() {
+            continue;
+        }
+        let mode = meta.permissions().mode() & 0o7777;
+        let allowed = if meta.is_dir() {
+            if group_writes { 0o2770 } else { 0o700 }
+        } else if group_writes {
+            0o660
+        } else if group_reads && path.extension().is_some_and(|e| e == "mirror") {
+            0o640
+        } else {
+            0o600
+        };
+        if let Some(gid) = group
+            && meta.gid() != gid
+        {
+            // A file made in a directory without the set-group-id bit (a node's own).
+            let _ = std::os::unix::fs::lchown(&path, None, Some(gid));
+        }
+        if mode & !allowed != 0 {
+            let _ = std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode & allowed));
+        }
+        if meta.is_dir() {
+            tighten_below(&path, group, group_reads);
         }
     }
 }
@@ -315,8 +458,17 @@ mod tests {
         std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
         let e = ensure_runtime_dir(&dir).unwrap_err();
         assert!(matches!(e, RuntimeDirError::TooOpen { mode: 0o777, .. }), "{e}");
-        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o750)).unwrap();
-        ensure_runtime_dir(&dir).unwrap();
+        for shared in [0o750, 0o2770] {
+            std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(shared)).unwrap();
+            assert_eq!(ensure_runtime_dir(&dir).unwrap(), DirAccess::Own);
+        }
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).unwrap();
+        let file = dir.join("f");
+        std::fs::write(&file, b"").unwrap();
+        std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o666)).unwrap();
+        tighten(&dir);
+        assert_eq!(std::fs::metadata(&file).unwrap().permissions().mode() & 0o777, 0o600);
+        std::fs::remove_file(&file).unwrap();
         std::fs::remove_dir(&dir).unwrap();
         std::os::unix::fs::symlink("/", &dir).unwrap();
         let e = ensure_runtime_dir(&dir).unwrap_err();

@@ -142,6 +142,15 @@ pub enum PublisherError {
         /// The time waited.
         after: Duration,
     },
+    /// This user may not publish to the daemon (it is another user's, and shares its runtime
+    /// directory with this user's group for reading only, or not at all).
+    #[error("{detail}")]
+    Forbidden {
+        /// The service root.
+        root: String,
+        /// What was refused.
+        detail: String,
+    },
     /// The shared-memory transport failed.
     #[error("transport error towards the daemon of {root:?}: {detail}")]
     Transport {

@@ -106,7 +106,18 @@ impl PublisherBuilder {
     pub fn build(self) -> Result<Publisher, PublisherError> {
         let transport = |detail: String| PublisherError::Transport { root: self.root.clone(), detail };
         let names = Names::new(&self.root).map_err(|e| transport(e.to_string()))?;
-        let node = domain::node("frametree-publisher").map_err(|e| transport(e.to_string()))?;
+        let node = domain::node("frametree-publisher").map_err(|e| match e {
+            domain::NodeError::RuntimeDir(
+                e @ (domain::RuntimeDirError::NotOwned { .. } | domain::RuntimeDirError::ReadOnly { .. }),
+            ) => PublisherError::Forbidden {
+                root: self.root.clone(),
+                detail: format!(
+                    "{e}; publishing needs the daemon's own user, or a group it shares with \
+                     `serve --group NAME --group-write`"
+                ),
+            },
+            e => transport(e.to_string()),
+        })?;
         let id = names::random_id();
         let acks_service = node
             .service_builder(&names.publisher_acks(id))

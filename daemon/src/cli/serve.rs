@@ -10,7 +10,7 @@ use clap::Args;
 
 use super::Service;
 use crate::planar::Planar;
-use crate::server::{ServeOptions, Server};
+use crate::server::{Group, ServeOptions, Server};
 use crate::static_links::StaticSet;
 
 /// Arguments of `frametree serve`.
@@ -58,9 +58,14 @@ pub struct ServeArgs {
     max_ahead: String,
     /// Let the members of this group (a name or a number) read the tree: look up transforms
     /// from the daemon's shared-memory mirror (the runtime directory becomes 0750 and the
-    /// mirror and state file 0640, of this group). Without it only the daemon's user can.
+    /// mirror and state file 0640, of this group; members set FRAMETREE_RUNTIME_DIR to it).
+    /// Without it only the daemon's user can.
     #[arg(long, value_name = "GROUP")]
     group: Option<String>,
+    /// With --group: its members may also publish, insert and open streams (the runtime
+    /// directory becomes 2770, the group's); they are then as trusted as the daemon's user.
+    #[arg(long, requires = "group")]
+    group_write: bool,
 }
 
 /// Runs the daemon until SIGINT or SIGTERM.
@@ -100,7 +105,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             Some(Duration::from_secs_f64(s))
         }
     };
-    opts.group = args.group.as_deref().map(group_id).transpose()?;
+    opts.group = match args.group.as_deref() {
+        Some(g) => Some(Group { gid: group_id(g)?, write: args.group_write }),
+        None => None,
+    };
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))

@@ -58,9 +58,19 @@ pub struct ServeOptions {
     pub rules: Rules,
     /// The most frames the tree (and its shared-memory mirror) holds.
     pub max_frames: usize,
-    /// The group whose members may read the tree (`serve --group`): the runtime directory,
-    /// the mirror and the state file become theirs to read; `None`: the daemon's user only.
-    pub group: Option<u32>,
+    /// The group whose members may read the tree, and perhaps publish (`serve --group`);
+    /// `None`: the daemon's user only.
+    pub group: Option<Group>,
+}
+
+/// A group given access to the daemon (`serve --group NAME [--group-write]`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Group {
+    /// The group's id.
+    pub gid: u32,
+    /// Whether its members may also publish, insert and open streams (else they only read
+    /// the mirror).
+    pub write: bool,
 }
 
 impl ServeOptions {
@@ -149,6 +159,8 @@ struct Core {
     cleanup_failures: u64,
     /// Update batches handed out by iceoryx2, not applied yet (see `take_turns`).
     taken: VecDeque<UpdateSample>,
+    /// The runtime directory was found (nearly) full, as last logged.
+    short_of_room: bool,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -169,21 +181,30 @@ impl Server {
         let names = Names::new(&opts.root)?;
         let limits = opts.limits;
         // Claim the root first: the mirror path is then ours to replace.
+        let dir = domain::runtime_dir();
+        if let Some(group) = opts.group {
+            // Before any file is made: with the set-group-id bit, every file made inside is
+            // the group's.
+            domain::ensure_runtime_dir(&dir)
+                .map_err(|e| ServeError::Ipc { what: "the runtime directory", detail: e.to_string() })?;
+            domain::share_tree(&dir, group.gid, group.write).map_err(|source| ServeError::Share {
+                path: dir.clone(),
+                gid: group.gid,
+                source,
+            })?;
+        }
         let io = Io::create(&names, &limits)?;
         let buffer = crate::mirror::mirrored_buffer(&names, opts.buffer, opts.max_frames)?;
-        let dir = domain::runtime_dir();
-        if let Some(gid) = opts.group {
-            let share = |path: PathBuf, mode| {
-                domain::share_with_group(&path, gid, mode).map_err(|source| ServeError::Share {
-                    path,
-                    gid,
-                    source,
-                })
-            };
-            share(names.mirror_path(), 0o640)?;
-            share(dir.clone(), 0o750)?;
-            info!(gid, dir = %dir.display(), "the group may read the tree (its mirror)");
+        if let Some(group) = opts.group {
+            let mirror = names.mirror_path();
+            domain::share_with_group(&mirror, group.gid, 0o640).map_err(|source| ServeError::Share {
+                path: mirror,
+                gid: group.gid,
+                source,
+            })?;
+            info!(gid = group.gid, write = group.write, dir = %dir.display(), "the group may read the tree{}", if group.write { ", and publish" } else { "" });
         }
+        domain::tighten(&dir);
         // Every segment made so far (the services, the answer memory, the mirror) gets its
         // memory now: a full file system stops the start, it cannot kill the daemon later.
         let reserved = domain::reserve(&dir)?;
@@ -202,7 +223,7 @@ impl Server {
             ingest.load_statics(&statics);
             // Refuse to start with a state file that cannot be written: every static stored
             // later would be lost at the next restart.
-            persist::save(path, &statics, opts.group)?;
+            persist::save(path, &statics, opts.group.map(|g| g.gid))?;
             info!(count = statics.len(), path = %path.display(), "static links loaded");
         }
         let core = Core {
@@ -215,11 +236,12 @@ impl Server {
             clients: HashMap::new(),
             ingest,
             acks: HashMap::new(),
-            saver: opts.state.map(|path| Saver::spawn(path, opts.group)),
+            saver: opts.state.map(|path| Saver::spawn(path, opts.group.map(|g| g.gid))),
             asked: 0,
             waiting: Vec::new(),
             cleanup_failures: 0,
             taken: VecDeque::new(),
+            short_of_room: false,
         };
         Ok(Server { io, core, spin: opts.spin, housekeeping: opts.housekeeping })
     }

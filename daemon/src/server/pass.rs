@@ -336,6 +336,8 @@ impl Core {
     }
 
     pub(super) fn housekeeping(&mut self, io: &Io, now: Instant) {
+        // iceoryx2 makes its files 0666 (see `domain::tighten`): what peers made since.
+        frametree::ipc::domain::tighten(&frametree::ipc::domain::runtime_dir());
         let cleaned = io.node.try_cleanup_dead_nodes();
         if cleaned.cleanups > 0 {
             info!(cleaned = cleaned.cleanups, "resources of dead processes removed");

@@ -23,6 +23,9 @@ use tracing::{debug, warn};
 
 use super::{Core, ServeError, ipc};
 
+/// The room a new port's segments may need, at most.
+const MIN_ROOM: u64 = 4 << 20;
+
 type UpdatesFactory = PubSubFactory<domain::Service, [WireTransform], UpdateHeader>;
 
 /// The ports the loop reads from (all used through `&self`).
@@ -165,6 +168,9 @@ impl Core {
             let ingest = &self.ingest;
             self.acks.retain(|id, _| ingest.knows(*id));
         }
+        if !self.room_for_ports() {
+            return;
+        }
         let port = (|| {
             let service = io
                 .node
@@ -215,7 +221,24 @@ impl Core {
     }
 
     /// Creates the ports of a new stream; whether it could (if not, the stream is closed).
+    /// Whether the runtime directory has room for the segments of new ports. iceoryx2 writes
+    /// a new segment right after sizing it, and a write to a full tmpfs is a SIGBUS: a new
+    /// stream or acknowledgement port is refused instead (said once per shortage).
+    pub(super) fn room_for_ports(&mut self) -> bool {
+        let free = domain::free_bytes(&domain::runtime_dir()).unwrap_or(u64::MAX);
+        let room = free >= MIN_ROOM;
+        if !room && !self.short_of_room {
+            warn!(free, needed = MIN_ROOM, dir = %domain::runtime_dir().display(), "the runtime directory is (nearly) full: new streams and publishers' acknowledgements are refused until it has room");
+        }
+        self.short_of_room = !room;
+        room
+    }
+
     pub(super) fn create_stream(&mut self, io: &Io, id: u64) -> bool {
+        if !self.room_for_ports() {
+            self.streams.close(id);
+            return false;
+        }
         let made = (|| -> Result<StreamPorts, ServeError> {
             let service = io
                 .node
