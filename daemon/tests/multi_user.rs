@@ -33,11 +33,13 @@ fn main() {
         );
         std::process::exit(1);
     }
+    // Read before the private mounts: the build may itself live under /tmp.
+    let built = std::fs::read(env!("CARGO_BIN_EXE_frametree")).expect("the built binary");
     if let Err(e) = isolate() {
         eprintln!("multi_user: cannot set up the private mounts: {e}");
         std::process::exit(1);
     }
-    let bin = install_binary();
+    let bin = install_binary(&built);
     let tests: [(&str, Test); 7] = [
         // First: it finds /run empty, as on a fresh host.
         ("another_user_cannot_squat_a_root", another_user_cannot_squat_a_root),
@@ -109,13 +111,13 @@ fn isolate() -> std::io::Result<()> {
     Ok(())
 }
 
-/// The built binary, copied where `nobody` may run it.
-fn install_binary() -> PathBuf {
+/// The built binary, written where `nobody` may run it.
+fn install_binary(built: &[u8]) -> PathBuf {
     let dir = Path::new("/tmp/ft-bin");
     std::fs::create_dir_all(dir).unwrap();
     std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o755)).unwrap();
     let bin = dir.join("frametree");
-    std::fs::copy(env!("CARGO_BIN_EXE_frametree"), &bin).unwrap();
+    std::fs::write(&bin, built).unwrap();
     std::fs::set_permissions(&bin, std::fs::Permissions::from_mode(0o755)).unwrap();
     bin
 }
