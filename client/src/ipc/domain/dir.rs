@@ -1,86 +1,12 @@
-//! Where frametree's iceoryx2 files live and who may open them.
-//!
-//! iceoryx2's stock `ipc::Service` keeps its files under `/tmp/iceoryx2` and its shared memory
-//! under `/dev/shm`, both writable by every local user, and makes its global management
-//! segment world-writable (0666, fixed in its code, not in its configuration). Another user can
-//! then squat a service root, corrupt that segment (every new node fails), or fill `/dev/shm`
-//! so that a segment's first touch kills the process with SIGBUS.
-//!
-//! frametree therefore runs iceoryx2 on [`Service`]: iceoryx2's own service flavour, built
-//! from its file-backed building blocks instead of POSIX shared memory, with its configuration
-//! ([`config`]) pointing every file at one **runtime directory** ([`runtime_dir`]):
-//! `FRAMETREE_RUNTIME_DIR` if set; `/run/frametree` for root; `$XDG_RUNTIME_DIR/frametree` (a
-//! per-user tmpfs) otherwise; `/dev/shm/frametree-<uid>` as the last resort. Names inside
-//! carry a per-user prefix (`ft<uid>_`).
-//!
-//! The directory is the gate ([`ensure_runtime_dir`]): mode 0700, refused with the reason when
-//! it is not a directory or others may enter it. `serve --group NAME` makes it the group's,
-//! 0750 (members read the mirror, 0640); with `--group-write`, 2770 (members also make nodes
-//! and publish: iceoryx2 is built with `dev_permissions`, so its files can be opened by a
-//! second user at all, and [`tighten`] takes from them what the sharing does not call for).
-//!
-//! Same user = trusted: a process of the same user (or of a `--group-write` group) can still
-//! write into these files (and so upset the iceoryx2 bookkeeping of every frametree process
-//! using them, until they restart); other users cannot enter the directory at all.
+//! The runtime directory: which one a process uses, the rules it must meet to be used, and
+//! the sharing with a group (`serve --group`), down to each file's mode.
 
-use std::fmt::Debug;
 use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
-
-use iceoryx2::config::Config;
-use iceoryx2::node::Node;
-use iceoryx2::prelude::SemanticString as _;
-use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
-use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
-use iceoryx2_bb_lock_free::mpmc::counting_bit_set::RelocatableCountingBitSet;
-use iceoryx2_cal::event::trigger::State;
-use iceoryx2_cal::event::trigger::unix_datagram_socket::GenericUnixDatagramSocketTrigger;
-use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
-use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
-use iceoryx2_cal::{
-    arc_sync_policy, bag, dynamic_storage, hash, monitoring, reactor, resizable_shared_memory, serialize,
-    shared_memory, static_storage, zero_copy_connection,
-};
 
 /// The environment variable that names the runtime directory (for a system daemon, e.g.
 /// `/run/frametree`, and for the members of its group who read it).
 pub const RUNTIME_DIR_ENV: &str = "FRAMETREE_RUNTIME_DIR";
-
-/// frametree's iceoryx2 service flavour: `ipc::Service` with every storage a file in the
-/// runtime directory (tmpfs), so nothing is created in the host-wide `/dev/shm` or `/tmp`.
-/// Its ports are bound to one thread, as `ipc::Service`'s are.
-#[derive(Debug, Clone)]
-pub struct Service {}
-
-type FileStorage<T> = dynamic_storage::file::Storage<T>;
-
-impl iceoryx2::service::Service for Service {
-    type StaticStorage = static_storage::file::Storage;
-    type ConfigSerializer = serialize::recommended::Recommended;
-    type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> = FileStorage<T>;
-    type Bag = bag::recommended::Recommended;
-    type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> = FileStorage<T>;
-    type ServiceNameHasher = hash::recommended::Recommended;
-    type SharedMemory = shared_memory::file::Memory<PoolAllocator>;
-    type ResizableSharedMemory = resizable_shared_memory::dynamic::DynamicMemory<
-        PoolAllocator,
-        shared_memory::file::Memory<PoolAllocator>,
-    >;
-    type Connection = zero_copy_connection::file::Connection;
-    type Event = GenericUnixDatagramSocketTrigger<
-        RelocatableCountingBitSet,
-        FileStorage<State<RelocatableCountingBitSet, ()>>,
-    >;
-    type Monitoring = monitoring::recommended::Ipc;
-    type Reactor = reactor::recommended::Ipc;
-    type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
-        arc_sync_policy::single_threaded::SingleThreaded<T>;
-    type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> = FileStorage<KeyType>;
-    type BlackboardPayload = shared_memory::file::Memory<BumpAllocator>;
-    type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
-}
-
-impl iceoryx2::service::internal::ServiceInternal<Service> for Service {}
 
 /// The effective user id of this process.
 pub fn uid() -> u32 {
@@ -268,131 +194,6 @@ pub fn share_tree(dir: &Path, gid: u32, write: bool) -> std::io::Result<()> {
     Ok(())
 }
 
-/// The iceoryx2 configuration of the runtime directory `dir`: every file in it, named with
-/// this user's prefix. Built in code, so no config file is searched for and every frametree
-/// process of the user agrees.
-pub fn config_in(dir: &Path) -> Config {
-    let mut cfg = Config::default();
-    let mut root = dir.as_os_str().as_encoded_bytes().to_vec();
-    if root.last() != Some(&b'/') {
-        root.push(b'/');
-    }
-    // An unusable path (too long, not valid for iceoryx2) keeps iceoryx2's default; the
-    // runtime directory check then fails first with a clearer message.
-    if let Ok(root) = iceoryx2::prelude::Path::new(&root) {
-        cfg.global.set_root_path(&root);
-    }
-    // The directory's owner names everything in it, so that a group member sharing a daemon's
-    // directory (`--group-write`) finds the daemon's services under the same names.
-    let owner = std::fs::metadata(dir).map(|m| m.uid()).unwrap_or_else(|_| uid());
-    if let Ok(prefix) = iceoryx2::prelude::FileName::new(format!("ft{owner}_").as_bytes()) {
-        cfg.global.prefix = prefix;
-    }
-    cfg
-}
-
-/// [`config_in`] the [`runtime_dir`].
-pub fn config() -> Config {
-    config_in(&runtime_dir())
-}
-
-/// An iceoryx2 node cannot be made.
-#[derive(Debug, thiserror::Error)]
-pub enum NodeError {
-    /// The runtime directory cannot be used.
-    #[error(transparent)]
-    RuntimeDir(#[from] RuntimeDirError),
-    /// iceoryx2 refused.
-    #[error("cannot create an iceoryx2 node in {}: {detail}", dir.display())]
-    Iceoryx {
-        /// The runtime directory.
-        dir: PathBuf,
-        /// iceoryx2's error.
-        detail: String,
-    },
-}
-
-/// The iceoryx2 node of one frametree process, named `name` (which says what the process is,
-/// in node listings), in the checked runtime directory, with no signal handling of its own.
-///
-/// # Errors
-/// [`NodeError`]: the runtime directory's problem, or iceoryx2's.
-pub fn node(name: &'static str) -> Result<Node<Service>, NodeError> {
-    use iceoryx2::prelude::{NodeBuilder, NodeName, SignalHandlingMode};
-    let dir = runtime_dir();
-    ensure_runtime_dir(&dir)?;
-    let cfg = config_in(&dir);
-    let iceoryx = |detail: String| NodeError::Iceoryx { dir: dir.clone(), detail };
-    let node_name = NodeName::new(name).map_err(|e| iceoryx(format!("bad node name {name:?}: {e:?}")))?;
-    let node = NodeBuilder::new()
-        .name(&node_name)
-        .config(&cfg)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Service>()
-        .map_err(|e| iceoryx(format!("{e:?}")))?;
-    tighten(&dir);
-    Ok(node)
-}
-
-/// The memory of the files in `dir` could not be reserved.
-#[derive(Debug, thiserror::Error)]
-#[error("cannot reserve {bytes} bytes for {}: {source} (is the runtime directory's file system full?)", path.display())]
-pub struct ReserveError {
-    /// The file.
-    pub path: PathBuf,
-    /// Its size.
-    pub bytes: u64,
-    /// Why.
-    pub source: std::io::Error,
-}
-
-/// Reserves the memory of every file of this user in `dir` (`posix_fallocate` over each file's
-/// length), so that no page of iceoryx2's segments is allocated later, when it is first
-/// touched: a full file system is then an error now, not a SIGBUS while serving. Returns the
-/// bytes reserved.
-///
-/// # Errors
-/// [`ReserveError`] for the first file that cannot be reserved.
-pub fn reserve(dir: &Path) -> Result<u64, ReserveError> {
-    use std::os::fd::AsRawFd;
-    let mut total = 0;
-    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(0) };
-    for entry in entries.flatten() {
-        let path = entry.path();
-        let Ok(meta) = std::fs::symlink_metadata(&path) else { continue };
-        if !meta.is_file() || meta.uid() != uid() || meta.len() == 0 {
-            continue;
-        }
-        // Files made read-only (a service's static configuration) are never written again.
-        let Ok(file) = std::fs::OpenOptions::new().write(true).open(&path) else { continue };
-        let len = meta.len();
-        // SAFETY: a valid open descriptor; the range lies within the file, so nothing changes
-        // but the allocation.
-        let err = unsafe { libc::posix_fallocate(file.as_raw_fd(), 0, len as libc::off_t) };
-        if err != 0 {
-            return Err(ReserveError { path, bytes: len, source: std::io::Error::from_raw_os_error(err) });
-        }
-        total += len;
-    }
-    Ok(total)
-}
-
-/// The bytes still free for this user on the file system of `dir` (`statvfs`).
-///
-/// # Errors
-/// The system's error.
-pub fn free_bytes(dir: &Path) -> std::io::Result<u64> {
-    use std::os::unix::ffi::OsStrExt;
-    let path = std::ffi::CString::new(dir.as_os_str().as_bytes()).map_err(std::io::Error::other)?;
-    // SAFETY: an all-zero statvfs is a valid value to be overwritten.
-    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
-    // SAFETY: a NUL-terminated path and a valid, writable statvfs.
-    if unsafe { libc::statvfs(path.as_ptr(), &mut st) } != 0 {
-        return Err(std::io::Error::last_os_error());
-    }
-    Ok(st.f_bavail.saturating_mul(st.f_frsize))
-}
-
 /// Takes from this user's files and directories in `dir` (and below) every permission the
 /// directory's sharing does not call for.
 ///
@@ -474,12 +275,5 @@ mod tests {
         let e = ensure_runtime_dir(&dir).unwrap_err();
         assert!(matches!(e, RuntimeDirError::NotADirectory { .. }), "{e}");
         std::fs::remove_dir_all(&base).unwrap();
-    }
-
-    #[test]
-    fn the_configuration_points_into_the_directory() {
-        let cfg = config_in(Path::new("/run/user/1000/frametree"));
-        assert_eq!(cfg.global.root_path().to_string(), "/run/user/1000/frametree/");
-        assert_eq!(cfg.global.prefix.to_string(), format!("ft{}_", uid()));
     }
 }
