@@ -376,6 +376,27 @@ fn x_of(pose: &str) -> f64 {
 }
 
 fn a_group_may_read_and_only_read(bin: &Path) {
+    // A second daemon asking for a group on a root already served is refused, and shares
+    // nothing.
+    let private = Daemon::start(bin, "mu/private", &["--no-state"]);
+    let refused = frametree(
+        bin,
+        &[
+            "serve",
+            "-q",
+            "--no-state",
+            "--service",
+            "mu/private",
+            "--group",
+            &READERS.to_string(),
+            "--group-write",
+        ],
+    );
+    assert!(!refused.status.success() && text(&refused).contains("already serves"), "{}", text(&refused));
+    let dir = std::fs::metadata("/run/frametree").unwrap();
+    assert_eq!((dir.gid(), dir.mode() & 0o7777), (0, 0o700), "nothing was shared");
+    drop(private);
+
     let root = "mu/group";
     let mut daemon = Daemon::start(bin, root, &["--no-state", "--group", &READERS.to_string()]);
     ok(frametree(bin, &["static", "-q", "--service", root, "map", "dock", "2", "1", "0"]));

@@ -180,29 +180,19 @@ impl Server {
     pub fn new(opts: ServeOptions) -> Result<Server, ServeError> {
         let names = Names::new(&opts.root)?;
         let limits = opts.limits;
-        // Claim the root first: the mirror path is then ours to replace.
-        let dir = domain::runtime_dir();
-        if let Some(group) = opts.group {
-            // Before any file is made: with the set-group-id bit, every file made inside is
-            // the group's.
-            domain::ensure_runtime_dir(&dir)
-                .map_err(|e| ServeError::Ipc { what: "the runtime directory", detail: e.to_string() })?;
-            domain::share_tree(&dir, group.gid, group.write).map_err(|source| ServeError::Share {
-                path: dir.clone(),
-                gid: group.gid,
-                source,
-            })?;
-        }
+        // Claim the root first: the mirror path is then ours to replace, and a daemon refused
+        // (the root is served) changes nothing of the runtime directory's sharing.
         let io = Io::create(&names, &limits)?;
         let buffer = crate::mirror::mirrored_buffer(&names, opts.buffer, opts.max_frames)?;
+        let dir = domain::runtime_dir();
         if let Some(group) = opts.group {
+            let share_error =
+                |path: PathBuf| move |source| ServeError::Share { path, gid: group.gid, source };
+            domain::share_tree(&dir, group.gid, group.write).map_err(share_error(dir.clone()))?;
             let mirror = names.mirror_path();
-            domain::share_with_group(&mirror, group.gid, 0o640).map_err(|source| ServeError::Share {
-                path: mirror,
-                gid: group.gid,
-                source,
-            })?;
-            info!(gid = group.gid, write = group.write, dir = %dir.display(), "the group may read the tree{}", if group.write { ", and publish" } else { "" });
+            domain::share_with_group(&mirror, group.gid, 0o640).map_err(share_error(mirror.clone()))?;
+            let also = if group.write { ", and publish" } else { "" };
+            info!(gid = group.gid, write = group.write, dir = %dir.display(), "the group may read the tree{also}");
         }
         domain::tighten(&dir);
         // Every segment made so far (the services, the answer memory, the mirror) gets its

@@ -171,7 +171,8 @@ pub fn share_tree(dir: &Path, gid: u32, write: bool) -> std::io::Result<()> {
     }
     share_with_group(dir, gid, 0o2770)?;
     // iceoryx2 sets the modes of the directories it makes, which drops the set-group-id bit:
-    // made here first, its two directories keep it, and so what is made in them is the group's.
+    // its two directories get it back here (made now when missing, set by the walk below), so
+    // that what is made in them later is the group's.
     for sub in ["services", "nodes"] {
         let _ = std::fs::DirBuilder::new().mode(0o770).create(dir.join(sub));
     }
