@@ -291,10 +291,65 @@ fn streams(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
     publisher.join().map_err(|_| anyhow::anyhow!("the publisher panicked"))??;
     report.latencies.push(Latency::of("stream, frametree", &h, elapsed));
 
+    step("stream: computed from the mirror on each change notification");
+    let (h, elapsed) = mirror_stream(&daemon, opts)?;
+    report.latencies.push(Latency::of("stream, from the mirror on change", &h, elapsed));
+
     step("stream: raw iceoryx2 pub/sub");
     let (h, elapsed) = raw_pubsub(opts.duration)?;
     report.latencies.push(Latency::of("stream, raw iceoryx2 pub/sub", &h, elapsed));
     Ok(())
+}
+
+/// The alternative to a pushed [`PoseStream`](frametree::ipc::PoseStream): the reader waits on
+/// the daemon's change notification (`R/changed`, as `wait_for` does) and computes the pose on
+/// the mirror itself. The latency is from the publisher's send to the reader holding the pose
+/// with that update's stamp, as for the pushed stream (same publisher, same rate).
+fn mirror_stream(daemon: &Daemon, opts: &Options) -> anyhow::Result<(Histogram<u64>, Duration)> {
+    const SLOTS: usize = 1 << 16;
+    let sent_at: Arc<Vec<AtomicU64>> = Arc::new((0..SLOTS).map(|_| AtomicU64::new(0)).collect());
+    let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
+    let names = Names::new(&daemon.root)?;
+    let node = domain::node("frametree-bench-watch").map_err(anyhow::Error::msg)?;
+    let changed =
+        node.service_builder(&names.changed()).event().open().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let listener = changed.listener_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let publisher = {
+        let (root, stop, depth, sent_at) =
+            (daemon.root.clone(), Arc::clone(&stop), opts.depth, Arc::clone(&sent_at));
+        std::thread::spawn(move || -> anyhow::Result<()> {
+            let mut p = PublisherBuilder::new().service(&root).build()?;
+            // Newer than every stamp of the pushed phase before, so nothing looks like a clock jump.
+            let mut k = 1_000_000i64;
+            while !stop.load(Ordering::Relaxed) {
+                sent_at[k as usize % SLOTS].store(monotonic_ns() as u64, Ordering::Relaxed);
+                p.send_batch(&chain_at(depth, k))?;
+                k += 1;
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            Ok(())
+        })
+    };
+    let (leaf, mut last) = (frame(opts.depth), Stamp::ZERO);
+    let mut h = histogram();
+    let start = Instant::now();
+    while start.elapsed() < opts.duration {
+        listener.timed_wait(|_| {}, Duration::from_millis(200)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let Ok(t) = client.lookup("f0", &leaf, At::Latest) else { continue };
+        if t.stamp > last {
+            last = t.stamp;
+            let k = (t.stamp.as_nanos() / 10_000_000) as usize;
+            let sent = sent_at[k % SLOTS].load(Ordering::Relaxed) as i64;
+            if sent > 0 {
+                h.record((monotonic_ns() - sent).max(1) as u64)?;
+            }
+        }
+    }
+    let elapsed = start.elapsed();
+    stop.store(true, Ordering::Relaxed);
+    publisher.join().map_err(|_| anyhow::anyhow!("the publisher panicked"))??;
+    Ok((h, elapsed))
 }
 
 /// One-way publish/subscribe of a stream-sized sample with an event wake-up, between two
