@@ -100,11 +100,11 @@ impl ClientBuilder {
         self
     }
 
-    /// Makes the client; it connects on its first call, so no daemon is needed yet.
+    /// Makes the client; it connects on its first call, so no daemon is needed yet (its
+    /// iceoryx2 node too is made on the first request: reads from the mirror need none).
     ///
     /// # Errors
-    /// [`ClientError::Protocol`] when the root is not a valid service name or iceoryx2 cannot
-    /// make a node.
+    /// [`ClientError::Protocol`] when the root is not a valid service name.
     pub fn build(self) -> Result<Client, ClientError> {
         let names = Names::new(&self.root).map_err(|e| ClientError::protocol(&self.root, e))?;
         let inner = Inner {
@@ -205,18 +205,16 @@ impl Client {
             return Ok(node);
         }
         let root = self.root();
-        let node = domain::node("frametree-client").map_err(|e| match e {
-            domain::NodeError::RuntimeDir(
-                e @ (domain::RuntimeDirError::NotOwned { .. } | domain::RuntimeDirError::ReadOnly { .. }),
-            ) => ClientError::Forbidden {
+        let node = domain::node("frametree-client").map_err(|e| match e.is_forbidden() {
+            true => ClientError::Forbidden {
                 root: root.to_owned(),
                 detail: format!(
                     "{e}; requests, inserts and streams need the daemon's own user, or a group it \
-                         shares with `serve --group NAME --group-write` (with `--group` alone its \
-                         members may only read)"
+                     shares with `serve --group NAME --group-write` (with `--group` alone its \
+                     members may only read)"
                 ),
             },
-            e => ClientError::protocol(root, e),
+            false => ClientError::protocol(root, e),
         })?;
         Ok(self.inner.node.get_or_init(|| node))
     }

@@ -106,17 +106,15 @@ impl PublisherBuilder {
     pub fn build(self) -> Result<Publisher, PublisherError> {
         let transport = |detail: String| PublisherError::Transport { root: self.root.clone(), detail };
         let names = Names::new(&self.root).map_err(|e| transport(e.to_string()))?;
-        let node = domain::node("frametree-publisher").map_err(|e| match e {
-            domain::NodeError::RuntimeDir(
-                e @ (domain::RuntimeDirError::NotOwned { .. } | domain::RuntimeDirError::ReadOnly { .. }),
-            ) => PublisherError::Forbidden {
+        let node = domain::node("frametree-publisher").map_err(|e| match e.is_forbidden() {
+            true => PublisherError::Forbidden {
                 root: self.root.clone(),
                 detail: format!(
                     "{e}; publishing needs the daemon's own user, or a group it shares with \
                      `serve --group NAME --group-write`"
                 ),
             },
-            e => transport(e.to_string()),
+            false => transport(e.to_string()),
         })?;
         let id = names::random_id();
         let acks_service = node

@@ -131,6 +131,17 @@ pub enum NodeError {
     },
 }
 
+impl NodeError {
+    /// Whether the runtime directory is another user's, not shared for writing with this user:
+    /// the caller may at most read that daemon's mirror.
+    pub fn is_forbidden(&self) -> bool {
+        matches!(
+            self,
+            NodeError::RuntimeDir(RuntimeDirError::NotOwned { .. } | RuntimeDirError::ReadOnly { .. })
+        )
+    }
+}
+
 /// The iceoryx2 node of one frametree process, named `name` (which says what the process is,
 /// in node listings), in the checked runtime directory, with no signal handling of its own.
 ///
