@@ -4,7 +4,8 @@
 //!
 //! - `lookup/{frametree,transforms}/{1,5,20}`: the pose of the leaf at that depth in the root
 //!   (`frame_0`), at a stamp 5 ms after a stored one, so every link on the path interpolates;
-//!   the query stamps are spread over the whole history.
+//!   the query stamps are spread over the whole history. `lookup/frametree-walk` is the same
+//!   lookup in a buffer where the path cache is off (a side link was re-parented): the walk.
 //! - `insert/{frametree,transforms}`: steady state with pruning. One link already holds a full
 //!   window of 300 samples (both libraries keep `299 × 10 ms`); every iteration inserts the next,
 //!   newer sample, so the oldest is pruned. Building the transform to insert is part of the
@@ -55,17 +56,29 @@ fn lookup(c: &mut Criterion) {
         }
     }
 
+    // The same chain plus a side link whose history names two parents: no remembered path is
+    // followed in this buffer (see `client/src/buffer/paths.rs`), every lookup walks.
+    let walking = build_frametree(max_depth, SAMPLES, history);
+    for (k, parent) in [(0, frame(0)), (1, frame(1))] {
+        let side = StampedTransform::new(&parent, "side", Stamp::from_nanos(stamp_ns(k)), Se2::identity());
+        walking.insert(side).expect("side link");
+    }
+
     let mut group = c.benchmark_group("lookup");
     for depth in DEPTHS {
         let leaf = frame(depth);
-        group.bench_with_input(BenchmarkId::new("frametree", depth), &depth, |b, _| {
-            let mut q = 0usize;
-            b.iter(|| {
-                let t = Stamp::from_nanos(queries[q % QUERIES]);
-                q = q.wrapping_add(1);
-                black_box(buffer.lookup(black_box(&root), black_box(&leaf), At::Stamp(t)).unwrap())
+        for (name, buffer) in [("frametree", &buffer), ("frametree-walk", &walking)] {
+            let want = buffer.lookup(&root, &leaf, At::Stamp(Stamp::from_nanos(queries[0]))).unwrap();
+            assert!(want.transform.approx_eq(&expected(depth, index_of(queries[0])), 1e-9));
+            group.bench_with_input(BenchmarkId::new(name, depth), &depth, |b, _| {
+                let mut q = 0usize;
+                b.iter(|| {
+                    let t = Stamp::from_nanos(queries[q % QUERIES]);
+                    q = q.wrapping_add(1);
+                    black_box(buffer.lookup(black_box(&root), black_box(&leaf), At::Stamp(t)).unwrap())
+                });
             });
-        });
+        }
         group.bench_with_input(BenchmarkId::new("transforms", depth), &depth, |b, _| {
             let mut q = 0usize;
             b.iter(|| {

@@ -94,8 +94,16 @@ fn cos_sin(x: f64) -> (f64, f64) {
         -1.0 / 39_916_800.0,
         1.0 / 6_227_020_800.0,
     ];
+    let x2 = x * x;
+    if x.abs() <= 1.0 / 64.0 {
+        // The turn between two samples is mostly this small: four terms each (the first left
+        // out are below 1e-19).
+        let cos = (C[0] + C[1] * x2) + x2 * x2 * (C[2] + C[3] * x2);
+        let sin = x * ((S[0] + S[1] * x2) + x2 * x2 * (S[2] + S[3] * x2));
+        return (cos, sin);
+    }
     // Estrin's scheme: pairs of terms in parallel, joined by x^4 and x^8, for a short chain.
-    let (x2, x4) = (x * x, x * x * x * x);
+    let x4 = x2 * x2;
     let x8 = x4 * x4;
     let estrin =
         |k: &[f64; 7]| (k[0] + k[1] * x2) + x4 * (k[2] + k[3] * x2) + x8 * ((k[4] + k[5] * x2) + x4 * k[6]);

@@ -2,7 +2,7 @@
 //! in process: [`server`] (the one iceoryx2 thread), [`handler`] (pure request handling),
 //! [`streams`], [`stats`], [`persist`] (the state file), [`mirror`] (the tree in read-only shared memory), [`feed`] (odometry sources), [`svg`]
 //! (plots drawn without other programs), [`bench`](mod@bench) (the latency harness), [`child`] (child
-//! processes that never outlive us), [`planar`] (3-D transforms made planar), [`static_links`]
+//! processes that never outlive us), [`planar`] (3-D transforms made planar), [`realtime`] (SCHED_FIFO for the loop), [`static_links`]
 //! (sets of statics from a URDF or a TOML list), `ros2` (the ROS 2 bridge, cargo feature
 //! `ros2`), `web` (the live view in the browser and in Foxglove, cargo feature `web`; both on
 //! by default), and [`cli`] (the subcommands of the `frametree` binary).
@@ -17,6 +17,7 @@ pub mod logging;
 pub mod mirror;
 pub mod persist;
 pub mod planar;
+pub mod realtime;
 #[cfg(feature = "ros2")]
 pub mod ros2;
 pub mod server;

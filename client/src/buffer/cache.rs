@@ -185,6 +185,16 @@ pub(crate) struct LinkCells {
     len: AtomicU64,
     inserts: AtomicU64,
     pruned: AtomicU64,
+    /// The newest stamp at which the ring's parent may change (the newer sample of two
+    /// neighbours with different parents), biased so that zeroed memory means none
+    /// ([`biased`]): while the oldest sample held is older than it, the history may name two
+    /// parents (see [`Store::is_mixed_for_writer`]). Only the writer reads it.
+    mixed_until: AtomicU64,
+    /// The stamps of the oldest and the newest sample held (valid while `len > 0`): a lookup
+    /// finds where its stamp falls from these cells alone, without touching the ring's two
+    /// ends (two pages fewer per link after a pause).
+    oldest: AtomicI64,
+    newest: AtomicI64,
     static_sample: Slot,
 }
 
@@ -238,7 +248,13 @@ pub(crate) trait Store {
         let slots = self.slots();
         let cells = self.cells();
         let len = (cells.len.load(Ordering::Relaxed) as usize).min(slots.len());
-        View { slots, head: cells.head.load(Ordering::Relaxed) as usize, len }
+        View {
+            slots,
+            head: cells.head.load(Ordering::Relaxed) as usize,
+            len,
+            oldest: Stamp::from_nanos(cells.oldest.load(Ordering::Relaxed)),
+            newest: Stamp::from_nanos(cells.newest.load(Ordering::Relaxed)),
+        }
     }
 
     /// What the link holds at `t`: the sample there, the older sample across a change of
@@ -254,8 +270,8 @@ pub(crate) trait Store {
                 return Ok(None);
             }
             let after = view.first_after(t);
-            if after == 0 || (after == view.len && view.stamp(view.len - 1) != t) {
-                let (oldest, newest) = (view.stamp(0), view.stamp(view.len - 1));
+            if after == 0 || (after == view.len && view.newest != t) {
+                let (oldest, newest) = (view.oldest, view.newest);
                 let kind = if view.len == 1 {
                     Extrapolation::SingleSample
                 } else if after == 0 {
@@ -324,6 +340,7 @@ pub(crate) trait Store {
         write_slot(&cells.static_sample, stamp, parent, value);
         cells.head.store(0, Ordering::Relaxed);
         cells.len.store(0, Ordering::Relaxed);
+        cells.mixed_until.store(0, Ordering::Relaxed);
         self.install_ring(None);
         bump(&cells.inserts, 1);
         cells.end_write(seq);
@@ -338,6 +355,7 @@ pub(crate) trait Store {
         let seq = cells.begin_write();
         cells.head.store(0, Ordering::Relaxed);
         cells.len.store(0, Ordering::Relaxed);
+        cells.mixed_until.store(0, Ordering::Relaxed);
         self.install_ring(None);
         cells.end_write(seq);
         true
@@ -355,9 +373,22 @@ pub(crate) trait Store {
         cells.kind.store(KIND_DYNAMIC, Ordering::Relaxed);
         cells.head.store(0, Ordering::Relaxed);
         cells.len.store(0, Ordering::Relaxed);
+        cells.mixed_until.store(0, Ordering::Relaxed);
         self.install_ring(None);
         cells.end_write(seq);
         true
+    }
+
+    /// Whether the history may name more than one parent (conservative: it may say so of a
+    /// history that no longer does, never the reverse). While no link's does, the tree has the
+    /// same shape at every stamp, so a path found once holds at every stamp until a link on it
+    /// changes parent (which each step of a cached walk checks).
+    fn is_mixed_for_writer(&self, _w: &WriteToken) -> bool {
+        let cells = self.cells();
+        let view = self.view();
+        !cells.is_static()
+            && view.len > 1
+            && biased(view.stamp(0)) < cells.mixed_until.load(Ordering::Relaxed)
     }
 
     /// Stores a dynamic sample (the caller checked it is not too old), then prunes samples
@@ -372,10 +403,17 @@ pub(crate) trait Store {
         let cells = self.cells();
         let (stamp, parent, value) = sample;
         let was_static = cells.is_static();
-        let view = if was_static { View { slots: self.slots(), head: 0, len: 0 } } else { self.view() };
+        let view = if was_static {
+            View { slots: self.slots(), head: 0, len: 0, oldest: Stamp::ZERO, newest: Stamp::ZERO }
+        } else {
+            self.view()
+        };
         let pos = view.first_at_or_after(stamp);
         if pos < view.len && view.stamp(pos) == stamp {
             let seq = cells.begin_write();
+            let older = (pos > 0).then(|| view.raw(pos - 1));
+            let newer = (pos + 1 < view.len).then(|| view.raw(pos + 1));
+            mark_parent_changes(cells, (stamp, parent), older, newer);
             write_slot(view.slot(pos), stamp, parent, value);
             bump(&cells.inserts, 1);
             cells.end_write(seq);
@@ -401,6 +439,7 @@ pub(crate) trait Store {
         let seq = cells.begin_write();
         if was_static {
             cells.kind.store(KIND_DYNAMIC, Ordering::Relaxed);
+            cells.mixed_until.store(0, Ordering::Relaxed);
         }
         let (head, len) = match grown {
             Some(ring) => {
@@ -413,6 +452,9 @@ pub(crate) trait Store {
         let mask = slots.len() - 1;
         let at = |i: usize| &slots[(head + i) & mask];
         let pos = pos - evict;
+        let older = (pos > 0).then(|| raw(at(pos - 1)));
+        let newer = (pos < len).then(|| raw(at(pos)));
+        mark_parent_changes(cells, (stamp, parent), older, newer);
         for i in (pos..len).rev() {
             copy_slot(at(i), at(i + 1));
         }
@@ -429,6 +471,8 @@ pub(crate) trait Store {
         let dropped = (evict + first) as u64;
         cells.head.store((head & mask) as u64, Ordering::Relaxed);
         cells.len.store(len as u64, Ordering::Relaxed);
+        cells.oldest.store(at(first).stamp.load(Ordering::Relaxed), Ordering::Relaxed);
+        cells.newest.store(newest.as_nanos(), Ordering::Relaxed);
         bump(&cells.inserts, 1);
         bump(&cells.pruned, dropped);
         cells.end_write(seq);
@@ -589,6 +633,9 @@ pub(crate) struct View<'a> {
     slots: &'a [Slot],
     head: usize,
     len: usize,
+    /// The stamps at both ends (from the cells), valid while `len > 0`.
+    oldest: Stamp,
+    newest: Stamp,
 }
 
 impl View<'_> {
@@ -615,11 +662,13 @@ impl View<'_> {
         if len == 0 {
             return 0;
         }
-        let (oldest, newest) = (self.stamp(0), self.stamp(len - 1));
+        let (oldest, newest) = (self.oldest, self.newest);
         if t >= newest {
             return len;
         }
-        if t < oldest {
+        if t < oldest || len < 2 {
+            // (len < 2 with oldest <= t < newest only in a read racing a write, which the
+            // seqlock discards.)
             return 0;
         }
         // oldest <= t < newest, so len >= 2 and the guess lies in 0..len - 1.
@@ -689,6 +738,29 @@ pub(crate) fn retire<T>(old: epoch::Shared<'_, T>) {
         unsafe { guard.defer_destroy(old) };
         guard.flush();
     }
+}
+
+/// Records where a sample `(stamp, parent)` placed between `older` and `newer` makes the
+/// parent change (writer only).
+fn mark_parent_changes(
+    cells: &LinkCells,
+    (stamp, parent): (Stamp, u32),
+    older: Option<RawSample>,
+    newer: Option<RawSample>,
+) {
+    let mut until = cells.mixed_until.load(Ordering::Relaxed);
+    if older.is_some_and(|o| o.parent != parent) {
+        until = until.max(biased(stamp));
+    }
+    if let Some(n) = newer.filter(|n| n.parent != parent) {
+        until = until.max(biased(n.stamp));
+    }
+    cells.mixed_until.store(until, Ordering::Relaxed);
+}
+
+/// A stamp as an unsigned number of the same order, [`Stamp::MIN`] being 0.
+fn biased(stamp: Stamp) -> u64 {
+    (stamp.as_nanos() as u64) ^ (1 << 63)
 }
 
 /// `counter += n` for a counter only the writer changes (no read-modify-write needed).

@@ -8,7 +8,7 @@
 //! stamp (lookup), the newest stamps (latest common time), or visited frames (the chain).
 
 use std::cell::Cell;
-use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, OnceLock};
 
 use crossbeam_epoch::{Atomic, Guard};
@@ -48,7 +48,7 @@ impl Default for Table {
     }
 }
 
-fn hash(name: &str) -> usize {
+pub(crate) fn hash(name: &str) -> usize {
     use std::hash::{BuildHasher, BuildHasherDefault};
     BuildHasherDefault::<FxHasher>::default().hash_one(name) as usize
 }
@@ -131,12 +131,14 @@ pub(crate) struct Frames<'g> {
     current: &'g Atomic<Table>,
     guard: &'g Guard,
     table: Cell<&'g Table>,
+    /// How many links' histories may name two parents (the buffer's count).
+    mixed: &'g AtomicU64,
 }
 
 impl<'g> Frames<'g> {
-    /// The frames as published now.
-    pub(crate) fn load(current: &'g Atomic<Table>, guard: &'g Guard) -> Frames<'g> {
-        Frames { current, guard, table: Cell::new(load(current, guard)) }
+    /// The frames as published now, with the buffer's count of mixed histories.
+    pub(crate) fn load(current: &'g Atomic<Table>, mixed: &'g AtomicU64, guard: &'g Guard) -> Frames<'g> {
+        Frames { current, guard, table: Cell::new(load(current, guard)), mixed }
     }
 
     /// The table this view started from: what `id` and `iter` see.
@@ -192,6 +194,12 @@ pub(crate) trait Graph {
     fn max_steps(&self) -> usize {
         self.frame_count() + 1
     }
+
+    /// Whether no link's history names two parents now, so that the tree has one shape at
+    /// every stamp (what lets a remembered path stand in for the walk: see `paths.rs`).
+    fn uniform_history(&self) -> bool {
+        false
+    }
 }
 
 impl<'g> Graph for Frames<'g> {
@@ -216,6 +224,11 @@ impl<'g> Graph for Frames<'g> {
     fn link(&self, id: FrameId) -> Option<HeapLink<'g>> {
         // Ids from links are always covered; an identity query may carry no id at all.
         self.entry(id.0).map(|e| e.link.at(self.guard))
+    }
+
+    #[inline]
+    fn uniform_history(&self) -> bool {
+        self.mixed.load(Ordering::Acquire) == 0
     }
 }
 

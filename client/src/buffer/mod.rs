@@ -18,11 +18,13 @@
 
 pub(crate) mod cache;
 pub(crate) mod graph;
+pub(crate) mod paths;
 pub(crate) mod query;
 mod sink;
 
+use std::cell::RefCell;
 use std::sync::Mutex;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned};
@@ -109,6 +111,19 @@ pub struct Buffer {
     table: Atomic<Table>,
     writer: Mutex<()>,
     sink: Option<Box<dyn Sink>>,
+    /// Tells this buffer's remembered paths from another's in a thread's path cache.
+    id: u64,
+    /// How many links' histories may name two parents (while none does, lookups may follow
+    /// remembered paths; see `paths.rs`). Changed by the writer only.
+    mixed: AtomicU64,
+}
+
+/// Ids for buffers, so that one thread's path cache serves several.
+static NEXT_BUFFER_ID: AtomicU64 = AtomicU64::new(1);
+
+thread_local! {
+    /// The paths this thread's lookups found, for every buffer it asks.
+    static PATHS: RefCell<paths::Paths> = const { RefCell::new(paths::Paths::new()) };
 }
 
 impl Default for Buffer {
@@ -153,14 +168,25 @@ impl Buffer {
 
     /// An empty buffer with the given limits.
     pub fn with_config(config: BufferConfig) -> Buffer {
-        Buffer { config, table: Atomic::new(Table::default()), writer: Mutex::new(()), sink: None }
+        Buffer::made(config, None)
+    }
+
+    fn made(config: BufferConfig, sink: Option<Box<dyn Sink>>) -> Buffer {
+        Buffer {
+            config,
+            table: Atomic::new(Table::default()),
+            writer: Mutex::new(()),
+            sink,
+            id: NEXT_BUFFER_ID.fetch_add(1, Ordering::Relaxed),
+            mixed: AtomicU64::new(0),
+        }
     }
 
     /// An empty buffer that copies every change into `sink`; the count bound becomes the
     /// sink's, so that both hold the same samples.
     pub(crate) fn with_sink(config: BufferConfig, sink: Box<dyn Sink>) -> Buffer {
         let config = BufferConfig { max_samples_per_link: sink.max_samples(), ..config };
-        Buffer { config, table: Atomic::new(Table::default()), writer: Mutex::new(()), sink: Some(sink) }
+        Buffer::made(config, Some(sink))
     }
 
     /// The limits this buffer was made with.
@@ -175,7 +201,7 @@ impl Buffer {
     }
 
     fn view<'g>(&'g self, guard: &'g Guard) -> Frames<'g> {
-        Frames::load(&self.table, guard)
+        Frames::load(&self.table, &self.mixed, guard)
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, ()> {
@@ -262,10 +288,23 @@ impl Buffer {
 
     /// Applies `change` to the link of `child`, and to its mirror; what the buffer's own link
     /// answered.
+    /// Counts the link in or out of the mixed histories when the change makes it so.
     fn write<R>(&self, w: &WriteToken, child: FrameId, change: impl Fn(&dyn StoreDyn) -> R) -> R {
-        let result = change(&self.view(w.guard()).link(child));
+        let link = self.view(w.guard()).link(child);
+        let was_mixed = link.is_mixed(w);
+        let result = change(&link);
+        let is_mixed = link.is_mixed(w);
+        let mut mixed = self.mixed.load(Ordering::Relaxed);
+        if was_mixed != is_mixed {
+            mixed = if is_mixed { mixed + 1 } else { mixed - 1 };
+            // Stored only when it changes: readers load it on every lookup.
+            self.mixed.store(mixed, Ordering::Release);
+        }
         if let Some(sink) = &self.sink {
             change(&sink.link(child));
+            if was_mixed != is_mixed {
+                sink.set_mixed_links(mixed);
+            }
             sink.changed();
         }
         result
@@ -377,7 +416,21 @@ impl Buffer {
     /// path without data at the time (never extrapolated), or a loop in old history.
     pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
         let guard = epoch::pin();
-        query::lookup(&self.view(&guard), target, source, at)
+        self.with_paths(|paths| query::lookup(&self.view(&guard), (paths, self.id), target, source, at))
+    }
+
+    /// Runs `f` with this thread's path cache (a fresh one if the thread's is in use or gone).
+    #[inline]
+    fn with_paths<R>(&self, f: impl FnOnce(&mut paths::Paths) -> R) -> R {
+        let mut f = Some(f);
+        let cached = PATHS.try_with(|cell| match cell.try_borrow_mut() {
+            Ok(mut paths) => Some((f.take().expect("called once"))(&mut paths)),
+            Err(_) => None,
+        });
+        match cached {
+            Ok(Some(r)) => r,
+            _ => (f.take().expect("not called yet"))(&mut paths::Paths::new()),
+        }
     }
     /// tf2's time-travel lookup: the pose at `source_at` of `source`, in `target` as it was at
     /// `target_at`, assuming `fixed` does not move between the two times:
@@ -408,7 +461,17 @@ impl Buffer {
         fixed: &str,
     ) -> Result<StampedTransform, LookupError> {
         let guard = epoch::pin();
-        query::lookup_between(&self.view(&guard), target, target_at, source, source_at, fixed)
+        self.with_paths(|paths| {
+            query::lookup_between(
+                &self.view(&guard),
+                (paths, self.id),
+                target,
+                target_at,
+                source,
+                source_at,
+                fixed,
+            )
+        })
     }
 
     /// Whether [`Buffer::lookup`] would succeed now.
@@ -449,6 +512,7 @@ impl Buffer {
 
 /// A link as a trait object, so one closure changes the buffer's link and the mirror's.
 trait StoreDyn {
+    fn is_mixed(&self, w: &WriteToken) -> bool;
     fn set_static(&self, w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2);
     fn insert_dynamic(&self, w: &WriteToken, sample: (Stamp, u32, &Se2), window: Duration, max: usize);
     fn clear_dynamic(&self, w: &WriteToken) -> bool;
@@ -456,6 +520,10 @@ trait StoreDyn {
 }
 
 impl<S: Store> StoreDyn for S {
+    fn is_mixed(&self, w: &WriteToken) -> bool {
+        Store::is_mixed_for_writer(self, w)
+    }
+
     fn set_static(&self, w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2) {
         Store::set_static(self, w, parent, stamp, value);
     }

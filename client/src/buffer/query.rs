@@ -4,6 +4,7 @@
 
 use super::cache::{Missing, Newest, Store};
 use super::graph::{AtStamp, End, Graph, MissingAt, NewestStamps, Visits, WalkError, Walked, walk};
+use super::paths::{Path, Paths, walk_path};
 use crate::error::{Extrapolation, LookupError};
 use crate::frame::{self, FrameId, FrameName};
 use crate::se2::Se2;
@@ -14,15 +15,58 @@ use crate::time::{At, Stamp};
 /// pruned it between resolving and reading.
 const LATEST_RETRIES: u32 = 8;
 
-/// `target_from_source` at `at`, as [`Buffer::lookup`](crate::Buffer::lookup) documents it.
+/// `target_from_source` at `at`, as [`Buffer::lookup`](crate::Buffer::lookup) documents it:
+/// along the path `paths` remembers for the pair in `owner`'s graph when it still holds, else
+/// by the walk (remembering the path it found).
 #[inline]
 pub(crate) fn lookup<G: Graph>(
     frames: &G,
+    (paths, owner): (&mut Paths, u64),
     target: &str,
     source: &str,
     at: At,
 ) -> Result<StampedTransform, LookupError> {
+    if frames.uniform_history()
+        && let Some(path) = paths.get(owner, target, source)
+        && let Some(found) = lookup_on_path(frames, path, at)
+    {
+        return Ok(found);
+    }
     let (target_id, source_id) = resolve(frames, target, source)?;
+    let found = lookup_walking(frames, target_id, source_id, target, source, at)?;
+    if frames.uniform_history() {
+        paths.record(frames, owner, target_id, source_id);
+    }
+    Ok(found)
+}
+
+/// The lookup along a remembered path: `None` when the path no longer holds or a link on it
+/// has no data at the stamp (the walk then gives the answer or the error).
+#[inline]
+pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path, at: At) -> Option<StampedTransform> {
+    let stamp = match at {
+        At::Stamp(stamp) => stamp,
+        At::Latest => {
+            let walked = walk_path(frames, &mut NewestStamps, path)?;
+            let lct = walked.source_acc.min(walked.target_acc);
+            if lct == Stamp::MAX { Stamp::ZERO } else { lct }
+        }
+    };
+    let walked = walk_path(frames, &mut AtStamp { stamp }, path)?;
+    let transform = compose(&walked);
+    Some(StampedTransform { parent: path.target.clone(), child: path.source.clone(), stamp, transform })
+}
+
+/// The lookup by the walk, for resolved frames.
+#[inline]
+fn lookup_walking<G: Graph>(
+    frames: &G,
+    target_id: FrameId,
+    source_id: FrameId,
+    target: &str,
+    source: &str,
+    at: At,
+) -> Result<StampedTransform, LookupError> {
     let mut attempts = 0;
     loop {
         let stamp = resolve_at(frames, target_id, source_id, at)?;
@@ -51,14 +95,15 @@ pub(crate) fn lookup<G: Graph>(
 /// tf2's time-travel lookup, as [`Buffer::lookup_between`](crate::Buffer::lookup_between).
 pub(crate) fn lookup_between<G: Graph>(
     frames: &G,
+    (paths, owner): (&mut Paths, u64),
     target: &str,
     target_at: At,
     source: &str,
     source_at: At,
     fixed: &str,
 ) -> Result<StampedTransform, LookupError> {
-    let fixed_from_source = lookup(frames, fixed, source, source_at)?;
-    let target_from_fixed = lookup(frames, target, fixed, target_at)?;
+    let fixed_from_source = lookup(frames, (paths, owner), fixed, source, source_at)?;
+    let target_from_fixed = lookup(frames, (paths, owner), target, fixed, target_at)?;
     Ok(StampedTransform {
         parent: target_from_fixed.parent,
         child: fixed_from_source.child,
@@ -168,12 +213,18 @@ fn transform_at<G: Graph>(
 ) -> Result<Se2, LookupError> {
     let walked = walk(frames, &mut AtStamp { stamp }, target, source)
         .map_err(|e| walk_error(frames, e, target, source, stamp))?;
-    Ok(match walked.end {
+    Ok(compose(&walked))
+}
+
+/// `target_from_source` from what the walk accumulated on each side.
+#[inline]
+fn compose(walked: &Walked<Se2>) -> Se2 {
+    match walked.end {
         End::Identity => Se2::identity(),
         End::TargetIsAncestor => walked.source_acc,
         End::SourceIsAncestor => walked.target_acc.inverse(),
         End::Full => walked.target_acc.inv_mul(&walked.source_acc),
-    })
+    }
 }
 
 /// Turns a failed walk at `stamp` into the error the user sees. A link without data is

@@ -16,6 +16,8 @@ pub(crate) trait Sink: Send + Sync {
     fn add_frame(&self, id: FrameId, name: &str);
     /// The link of frame `id` (an id already added).
     fn link(&self, id: FrameId) -> FixedLink<'_>;
+    /// How many links' histories may name two parents, after a change (the buffer's count).
+    fn set_mixed_links(&self, count: u64);
     /// Called after each change: readers may count changes.
     fn changed(&self);
 }

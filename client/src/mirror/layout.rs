@@ -21,7 +21,7 @@ use crate::frame::{FrameName, MAX_FRAME_LEN};
 pub const MAGIC: u64 = u64::from_le_bytes(*b"FTMIRROR");
 
 /// The layout this build writes and reads; another version is refused with a clear error.
-pub const LAYOUT_VERSION: u64 = 1;
+pub const LAYOUT_VERSION: u64 = 2;
 
 // State 0: being set up (never seen by readers: the file is renamed into place once ready).
 /// A live daemon writes it.
@@ -56,6 +56,9 @@ pub(crate) struct Header {
     /// [`HEARTBEAT_PERIOD_NS`]: a reader that finds it fresh needs no syscall to know the
     /// daemon lives.
     pub(crate) heartbeat_ns: AtomicU64,
+    /// How many links' histories may name two parents (the daemon's buffer's count): while
+    /// none does, readers may follow remembered paths.
+    pub(crate) mixed_links: AtomicU64,
 }
 
 /// How often the daemon's mirror writes its heartbeat.

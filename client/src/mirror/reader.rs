@@ -23,6 +23,7 @@ use super::MirrorError;
 use super::layout::{Header, LAYOUT_VERSION, Layout, MAGIC, Region, STATE_SERVING, STATE_STOPPED};
 use crate::buffer::cache::FixedLink;
 use crate::buffer::graph::Graph;
+use crate::buffer::paths::Paths;
 use crate::buffer::query;
 use crate::error::LookupError;
 use crate::frame::{FrameId, FrameName};
@@ -58,6 +59,8 @@ pub struct MirrorReader {
     names: Vec<FrameName>,
     /// `CLOCK_MONOTONIC` (ns) before which a late heartbeat is not checked again.
     next_check_ns: i64,
+    /// The paths this reader's lookups found (this mirror's only).
+    paths: Paths,
 }
 
 impl std::fmt::Debug for MirrorReader {
@@ -141,6 +144,7 @@ impl MirrorReader {
             ids: FxHashMap::default(),
             names: Vec::new(),
             next_check_ns: 0,
+            paths: Paths::new(),
         };
         reader.check_now()?;
         Ok(reader)
@@ -208,12 +212,15 @@ impl MirrorReader {
 
     /// Runs `q` on the mirror as it is now.
     #[inline]
-    fn query<R>(&mut self, q: impl Fn(&View<'_>) -> Result<R, LookupError>) -> Result<R, ReadError> {
+    fn query<R>(
+        &mut self,
+        mut q: impl FnMut(&View<'_>, &mut Paths) -> Result<R, LookupError>,
+    ) -> Result<R, ReadError> {
         self.prepare()?;
         loop {
             let stalled = AtomicBool::new(false);
             let view = View { region: &self.region, ids: &self.ids, names: &self.names, stalled: &stalled };
-            let result = q(&view);
+            let result = q(&view, &mut self.paths);
             if !stalled.load(Ordering::Relaxed) {
                 return result.map_err(ReadError::Lookup);
             }
@@ -228,7 +235,7 @@ impl MirrorReader {
     /// [`ReadError`].
     #[inline]
     pub fn lookup(&mut self, target: &str, source: &str, at: At) -> Result<StampedTransform, ReadError> {
-        self.query(|g| query::lookup(g, target, source, at))
+        self.query(|g, paths| query::lookup(g, (paths, 0), target, source, at))
     }
 
     /// As [`Buffer::lookup_between`](crate::Buffer::lookup_between).
@@ -243,7 +250,9 @@ impl MirrorReader {
         source_at: At,
         fixed: &str,
     ) -> Result<StampedTransform, ReadError> {
-        self.query(|g| query::lookup_between(g, target, target_at, source, source_at, fixed))
+        self.query(|g, paths| {
+            query::lookup_between(g, (paths, 0), target, target_at, source, source_at, fixed)
+        })
     }
 
     /// As [`Buffer::latest_common_time`](crate::Buffer::latest_common_time).
@@ -251,7 +260,7 @@ impl MirrorReader {
     /// # Errors
     /// [`ReadError`].
     pub fn latest_common_time(&mut self, target: &str, source: &str) -> Result<Stamp, ReadError> {
-        self.query(|g| query::latest_common_time(g, target, source))
+        self.query(|g, _| query::latest_common_time(g, target, source))
     }
 
     /// As [`Buffer::chain`](crate::Buffer::chain).
@@ -259,7 +268,7 @@ impl MirrorReader {
     /// # Errors
     /// [`ReadError`].
     pub fn chain(&mut self, target: &str, source: &str, at: At) -> Result<Vec<String>, ReadError> {
-        self.query(|g| query::chain(g, target, source, at))
+        self.query(|g, _| query::chain(g, target, source, at))
     }
 
     /// As [`Buffer::frames`](crate::Buffer::frames).
@@ -267,7 +276,7 @@ impl MirrorReader {
     /// # Errors
     /// [`ReadError::Unavailable`].
     pub fn frames(&mut self) -> Result<Vec<String>, ReadError> {
-        self.query(|g| Ok(query::frames(g)))
+        self.query(|g, _| Ok(query::frames(g)))
     }
 }
 
@@ -311,5 +320,10 @@ impl Graph for View<'_> {
 
     fn max_steps(&self) -> usize {
         self.region.frames().max(self.names.len()) + 1
+    }
+
+    #[inline]
+    fn uniform_history(&self) -> bool {
+        self.region.header().mixed_links.load(Ordering::Acquire) == 0
     }
 }

@@ -130,6 +130,7 @@ impl MirrorWriter {
                 (&h.frames, 0),
                 (&h.changes, 0),
                 (&h.heartbeat_ns, monotonic_ns() as u64),
+                (&h.mixed_links, 0),
             ] {
                 cell.store(v, Ordering::Relaxed);
             }
@@ -204,6 +205,10 @@ impl Sink for MirrorWriter {
 
     fn link(&self, id: FrameId) -> FixedLink<'_> {
         self.region.link(id.index(), None)
+    }
+
+    fn set_mixed_links(&self, count: u64) {
+        self.region.header().mixed_links.store(count, Ordering::Release);
     }
 
     fn changed(&self) {

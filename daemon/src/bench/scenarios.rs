@@ -138,20 +138,21 @@ impl RawClient {
         let names = Names::new(root)?;
         let node = domain::node("frametree-bench-client").map_err(anyhow::Error::msg)?;
         let deadline = Instant::now() + Duration::from_secs(10);
-        let rpc = loop {
-            match node
+        // The server makes its request service, then its wake-up event: wait for both.
+        let (rpc, (wake, notifier)) = loop {
+            let rpc = node
                 .service_builder(&names.rpc())
                 .request_response::<Request, [Record]>()
                 .response_user_header::<Reply>()
                 .open()
-            {
-                Ok(rpc) => break rpc,
-                Err(e) if Instant::now() > deadline => anyhow::bail!("the raw server did not come up: {e:?}"),
+                .map_err(|e| anyhow::anyhow!("{e:?}"));
+            match rpc.and_then(|rpc| Ok((rpc, wake_notifier(&node, &names)?))) {
+                Ok(both) => break both,
+                Err(e) if Instant::now() > deadline => anyhow::bail!("the raw server did not come up: {e}"),
                 Err(_) => std::thread::sleep(Duration::from_millis(10)),
             }
         };
         let port = rpc.client_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        let (wake, notifier) = wake_notifier(&node, &names)?;
         let id = names::random_id();
         let mine = node
             .service_builder(&names.client_wake(id))
@@ -437,6 +438,17 @@ pub(super) fn publish_for(
     duration: Duration,
     tag: &str,
 ) -> anyhow::Result<Throughput> {
+    publish_at(daemon, publishers, duration, tag, None)
+}
+
+/// [`publish_for`] with the publishing threads at SCHED_FIFO `realtime` (if given).
+pub(super) fn publish_at(
+    daemon: &Daemon,
+    publishers: usize,
+    duration: Duration,
+    tag: &str,
+    realtime: Option<u8>,
+) -> anyhow::Result<Throughput> {
     let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
     let (before, _) = client.stats()?;
     let cpu_before = daemon.process.cpu_time().unwrap_or_default();
@@ -447,6 +459,9 @@ pub(super) fn publish_for(
             let (root, sent, duration, tag) =
                 (daemon.root.clone(), Arc::clone(&sent), duration, tag.to_owned());
             std::thread::spawn(move || -> anyhow::Result<()> {
+                if let Some(priority) = realtime {
+                    crate::realtime::make_current_thread_realtime(priority)?;
+                }
                 let mut publisher =
                     PublisherBuilder::new().service(&root).timeout(Duration::from_secs(5)).build()?;
                 let children: Vec<String> = (0..8).map(|c| format!("ingest_{tag}_{p}_{c}")).collect();

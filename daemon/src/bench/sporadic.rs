@@ -98,8 +98,13 @@ pub fn sporadic(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> any
 /// How many reader processes the `readers` scenario starts.
 pub const READERS: usize = 16;
 
+/// The SCHED_FIFO priority of the daemon and the publisher in the real-time round.
+pub const REALTIME_PRIORITY: u8 = 10;
+
 /// The daemon's ingest (one publisher) alone, then with [`READERS`] processes looking up on
-/// the mirror as fast as they can.
+/// the mirror as fast as they can: at their normal priority, at nice 19, and with the daemon
+/// and the publisher at SCHED_FIFO (as a robot's drivers run), each round against its own
+/// solo rate.
 ///
 /// # Errors
 /// A peer that does not start, or a failed send.
@@ -108,36 +113,66 @@ pub fn readers(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyh
     daemon.fill(opts.depth)?;
     step("readers: ingest alone");
     let solo = publish_for(&daemon, 1, opts.duration, "solo")?;
-    step(&format!("readers: ingest with {READERS} reader processes"));
-    let depth = opts.depth.to_string();
-    let peers: Vec<ChildProcess> = (0..READERS)
-        .map(|_| {
-            ChildProcess::spawn_self(&["bench-peer", "reader", "--service", &daemon.root, "--depth", &depth])
-        })
-        .collect::<Result<_, _>>()
+    report.throughputs.push(Throughput { name: SOLO.into(), ..solo });
+    for (round, nice) in [("", false), (NICED, true)] {
+        step(&format!("readers: ingest with {READERS} reader processes{round}"));
+        let peers = start_readers(&daemon, opts.depth, nice)?;
+        let loaded = publish_for(&daemon, 1, opts.duration, if nice { "niced" } else { "readers" })?;
+        drop(peers);
+        report.throughputs.push(Throughput { name: loaded_name(round), ..loaded });
+    }
+    drop(daemon);
+
+    // The real-time round needs the right to SCHED_FIFO; without it, it says so in the report.
+    let priority = REALTIME_PRIORITY.to_string();
+    let permitted = std::thread::spawn(|| crate::realtime::make_current_thread_realtime(REALTIME_PRIORITY))
+        .join()
+        .map_err(|_| anyhow::anyhow!("the real-time probe panicked"))?;
+    if let Err(e) = permitted {
+        step(&format!("readers: the real-time round is not measured: {e}"));
+        report.goals.push(super::Goal {
+            goal: format!("ingest with {READERS} reader processes{REALTIME} ≥ 90 % of alone"),
+            measured: format!("not measured: {e}"),
+            met: false,
+        });
+        return Ok(());
+    }
+    let daemon = Daemon::start("readers-rt", &["--realtime", &priority])?;
+    daemon.fill(opts.depth)?;
+    step("readers: ingest alone, daemon and publisher real-time");
+    let rt = Some(REALTIME_PRIORITY);
+    let solo = super::scenarios::publish_at(&daemon, 1, opts.duration, "solo_rt", rt)?;
+    report.throughputs.push(Throughput { name: format!("{SOLO}{REALTIME}"), ..solo });
+    step(&format!("readers: ingest with {READERS} reader processes{REALTIME}"));
+    let peers = start_readers(&daemon, opts.depth, false)?;
+    let loaded = super::scenarios::publish_at(&daemon, 1, opts.duration, "readers_rt", rt)?;
+    drop(peers);
+    report.throughputs.push(Throughput { name: loaded_name(REALTIME), ..loaded });
+    Ok(())
+}
+
+const SOLO: &str = "readers: ingest alone, 1 publisher";
+const NICED: &str = " at nice 19";
+const REALTIME: &str = ", daemon and publisher SCHED_FIFO";
+
+fn loaded_name(round: &str) -> String {
+    format!("readers: ingest with {READERS} reader processes{round}")
+}
+
+/// Starts [`READERS`] reader processes on `daemon`'s mirror and lets them get going.
+fn start_readers(daemon: &Daemon, depth: usize, nice: bool) -> anyhow::Result<Vec<ChildProcess>> {
+    let depth = depth.to_string();
+    let mut args = vec!["bench-peer", "reader", "--service", &daemon.root, "--depth", &depth];
+    if nice {
+        args.push("--nice");
+    }
+    let peers = (0..READERS)
+        .map(|_| ChildProcess::spawn_self(&args))
+        .collect::<Result<Vec<_>, _>>()
         .context("cannot start the reader processes")?;
     // Let them map the mirror and get going.
     std::thread::sleep(Duration::from_millis(300));
-    let loaded = publish_for(&daemon, 1, opts.duration, "readers")?;
-    drop(peers);
-    // The same readers at the lowest priority: what they cost the writer besides CPU time
-    // (on a host with fewer cores than readers, flat-out readers mostly take its CPU).
-    step(&format!("readers: ingest with {READERS} reader processes at nice 19"));
-    let peers: Vec<ChildProcess> = (0..READERS)
-        .map(|_| {
-            let args = ["bench-peer", "reader", "--service", &daemon.root, "--depth", &depth, "--nice"];
-            ChildProcess::spawn_self(&args)
-        })
-        .collect::<Result<_, _>>()
-        .context("cannot start the reader processes")?;
-    std::thread::sleep(Duration::from_millis(300));
-    let niced = publish_for(&daemon, 1, opts.duration, "niced")?;
-    drop(peers);
-    let name = |suffix: &str| format!("readers: ingest with {READERS} reader processes{suffix}");
-    report.throughputs.push(Throughput { name: "readers: ingest alone, 1 publisher".into(), ..solo });
-    report.throughputs.push(Throughput { name: name(""), ..loaded });
-    report.throughputs.push(Throughput { name: name(" at nice 19"), ..niced });
-    Ok(())
+    Ok(peers)
 }
 
 /// A reader process of the `readers` scenario: looks up the benchmark chain on the mirror of
@@ -208,9 +243,9 @@ pub fn judge(report: &Report, goals: &mut Vec<super::Goal>) {
         2.0,
     );
     let rate = |name: &str| report.throughputs.iter().find(|t| t.name == name).map(|t| t.per_second);
-    for suffix in ["", " at nice 19"] {
-        let name = format!("readers: ingest with {READERS} reader processes{suffix}");
-        if let (Some(alone), Some(loaded)) = (rate("readers: ingest alone, 1 publisher"), rate(&name)) {
+    for suffix in ["", NICED, REALTIME] {
+        let solo = if suffix == REALTIME { format!("{SOLO}{REALTIME}") } else { SOLO.to_owned() };
+        if let (Some(alone), Some(loaded)) = (rate(&solo), rate(&loaded_name(suffix))) {
             goals.push(super::Goal {
                 goal: format!("ingest with {READERS} reader processes{suffix} ≥ 90 % of alone"),
                 measured: format!("{:.0} % ({loaded:.0} / {alone:.0} updates/s)", 100.0 * loaded / alone),

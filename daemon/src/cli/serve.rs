@@ -66,6 +66,11 @@ pub struct ServeArgs {
     /// directory becomes 2770, the group's); they are then as trusted as the daemon's user.
     #[arg(long, requires = "group")]
     group_write: bool,
+    /// Serve at this SCHED_FIFO priority (1-99), so that busy processes on a host with few
+    /// cores cannot take the daemon's CPU (needs CAP_SYS_NICE or `ulimit -r`; under systemd,
+    /// CPUSchedulingPolicy=fifo does the same). Saving statics stays at normal priority.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
+    realtime: Option<u8>,
 }
 
 /// Runs the daemon until SIGINT or SIGTERM.
@@ -125,6 +130,12 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     if let (Some(set), Some(path)) = (statics, &args.statics) {
         load_statics(&server, &set).with_context(|| format!("--statics {}", path.display()))?;
         tracing::info!(count = set.links.len(), skipped_moving_joints = set.moving.len(), path = %path.display(), "static links loaded");
+    }
+    if let Some(priority) = args.realtime {
+        // After `Server::new`: the thread that saves statics was started there, at normal
+        // priority; only the serving loop (this thread) becomes real-time.
+        crate::realtime::make_current_thread_realtime(priority).context("--realtime")?;
+        tracing::info!(priority, "serving at SCHED_FIFO priority");
     }
     server.run(&stop)?;
     Ok(())
