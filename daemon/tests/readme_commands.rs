@@ -5,6 +5,7 @@
 
 mod common;
 
+use std::os::unix::process::CommandExt as _;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -82,11 +83,17 @@ fn the_walk_through_works_as_written_in_order() {
         let endless =
             (line.contains("echo") && !line.contains("--once")) || line.starts_with("frametree monitor");
         let out = if endless {
-            let child = sh(&format!("exec {line}"), &work.0, &env)
-                .stdout(Stdio::piped())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap();
+            let mut cmd = sh(&format!("exec {line}"), &work.0, &env);
+            // As a terminal's foreground job gets it: a test run in the background (`cmd &` in
+            // a script) inherits SIGINT ignored, and Ctrl-C must still end the command.
+            // SAFETY: signal(2) is async-signal-safe; nothing else runs before exec.
+            unsafe {
+                cmd.pre_exec(|| {
+                    libc::signal(libc::SIGINT, libc::SIG_DFL);
+                    Ok(())
+                })
+            };
+            let child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
             std::thread::sleep(Duration::from_millis(1500));
             // SAFETY: signalling our own child.
             unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
