@@ -416,7 +416,23 @@ impl Buffer {
     /// path without data at the time (never extrapolated), or a loop in old history.
     pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
         let guard = epoch::pin();
-        self.with_paths(|paths| query::lookup(&self.view(&guard), (paths, self.id), target, source, at))
+        let view = self.view(&guard);
+        // Only the stamp and the transform come out of the thread's cache (the names are the
+        // ones asked), so the answer is built once, in place.
+        let remembered = PATHS.try_with(|cell| {
+            let paths = cell.try_borrow().ok()?;
+            query::lookup_remembered(&view, &paths, self.id, target, source, at)
+        });
+        if let Ok(Some((stamp, transform))) = remembered {
+            return Ok(query::found(target, source, stamp, transform));
+        }
+        let (found, ids) = query::lookup_by_walk(&view, target, source, at)?;
+        let _ = PATHS.try_with(|cell| {
+            if let Ok(mut paths) = cell.try_borrow_mut() {
+                paths.record(&view, self.id, ids);
+            }
+        });
+        Ok(found)
     }
 
     /// Runs `f` with this thread's path cache (a fresh one if the thread's is in use or gone).

@@ -69,9 +69,10 @@ impl Paths {
     }
 
     /// Finds and remembers the path between two distinct known frames, as the walk over the
-    /// newest parents finds it (the shape at every stamp while the history is uniform).
-    pub(crate) fn record<G: Graph>(&mut self, frames: &G, owner: u64, target: FrameId, source: FrameId) {
-        if target == source {
+    /// newest parents finds it (the shape at every stamp while the history is uniform; nothing
+    /// is remembered while it is not).
+    pub(crate) fn record<G: Graph>(&mut self, frames: &G, owner: u64, (target, source): (FrameId, FrameId)) {
+        if target == source || !frames.uniform_history() {
             return;
         }
         let mut visits = Visits { inner: NewestStamps, source: vec![source], target: vec![target] };
@@ -215,10 +216,10 @@ mod tests {
                     if walked.is_ok() && target != source && view.uniform_history() {
                         answered += 1;
                     }
-                    if view.uniform_history()
-                        && let Some(path) = warm.get(7, &target, &source)
-                        && let Some(found) = query::lookup_on_path(&view, path, at)
+                    if let Some((stamp, transform)) =
+                        query::lookup_remembered(&view, &warm, 7, &target, &source, at)
                     {
+                        let found = query::found(&target, &source, stamp, transform);
                         assert_eq!(bits(&Ok(found)), bits(&walked), "{target} <- {source} at {at:?}");
                         followed += 1;
                     }

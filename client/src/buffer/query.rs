@@ -26,24 +26,42 @@ pub(crate) fn lookup<G: Graph>(
     source: &str,
     at: At,
 ) -> Result<StampedTransform, LookupError> {
-    if frames.uniform_history()
-        && let Some(path) = paths.get(owner, target, source)
-        && let Some(found) = lookup_on_path(frames, path, at)
-    {
-        return Ok(found);
+    if let Some((stamp, transform)) = lookup_remembered(frames, paths, owner, target, source, at) {
+        return Ok(found(target, source, stamp, transform));
     }
-    let (target_id, source_id) = resolve(frames, target, source)?;
-    let found = lookup_walking(frames, target_id, source_id, target, source, at)?;
-    if frames.uniform_history() {
-        paths.record(frames, owner, target_id, source_id);
-    }
+    let (found, ids) = lookup_by_walk(frames, target, source, at)?;
+    paths.record(frames, owner, ids);
     Ok(found)
 }
 
-/// The lookup along a remembered path: `None` when the path no longer holds or a link on it
-/// has no data at the stamp (the walk then gives the answer or the error).
+/// The answer of a lookup along a remembered path (whose names are the ones asked).
 #[inline]
-pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path, at: At) -> Option<StampedTransform> {
+pub(crate) fn found(target: &str, source: &str, stamp: Stamp, transform: Se2) -> StampedTransform {
+    StampedTransform { parent: FrameName::new(target), child: FrameName::new(source), stamp, transform }
+}
+
+/// The lookup along the path remembered for the pair: the stamp used and `target_from_source`,
+/// or `None` when no path is remembered, the history is not uniform, the path no longer holds
+/// or a link on it has no data at the stamp (the walk then gives the answer or the error).
+#[inline]
+pub(crate) fn lookup_remembered<G: Graph>(
+    frames: &G,
+    paths: &Paths,
+    owner: u64,
+    target: &str,
+    source: &str,
+    at: At,
+) -> Option<(Stamp, Se2)> {
+    if !frames.uniform_history() {
+        return None;
+    }
+    let path = paths.get(owner, target, source)?;
+    lookup_on_path(frames, path, at)
+}
+
+/// The lookup along `path`.
+#[inline]
+pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path, at: At) -> Option<(Stamp, Se2)> {
     let stamp = match at {
         At::Stamp(stamp) => stamp,
         At::Latest => {
@@ -53,8 +71,20 @@ pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path, at: At) -> Optio
         }
     };
     let walked = walk_path(frames, &mut AtStamp { stamp }, path)?;
-    let transform = compose(&walked);
-    Some(StampedTransform { parent: path.target.clone(), child: path.source.clone(), stamp, transform })
+    Some((stamp, compose(&walked)))
+}
+
+/// The lookup by the walk, with the two frames' ids (for remembering the path).
+#[inline]
+pub(crate) fn lookup_by_walk<G: Graph>(
+    frames: &G,
+    target: &str,
+    source: &str,
+    at: At,
+) -> Result<(StampedTransform, (FrameId, FrameId)), LookupError> {
+    let (target_id, source_id) = resolve(frames, target, source)?;
+    let found = lookup_walking(frames, target_id, source_id, target, source, at)?;
+    Ok((found, (target_id, source_id)))
 }
 
 /// The lookup by the walk, for resolved frames.
