@@ -15,6 +15,8 @@
 //! accumulator steps in the same order. With the path known up front, the reads of the next
 //! link no longer wait for the parent id read from this one, and the CPU overlaps them.
 
+use std::cell::Cell;
+
 use smallvec::SmallVec;
 
 use super::graph::{Accumulator, End, Graph, NewestStamps, Side, Visits, Walked, hash, walk};
@@ -36,6 +38,10 @@ pub(crate) struct Path {
     source_side: SmallVec<[FrameId; 8]>,
     /// The same on the target side.
     target_side: SmallVec<[FrameId; 8]>,
+    /// Followed since another pair last wanted its slot: such a path is spared once (a pair
+    /// asked all the time keeps its slot; two pairs sharing one slot do not evict each other
+    /// on every lookup, each paying a walk to remember its path).
+    used: Cell<bool>,
 }
 
 /// Remembered paths, one per slot.
@@ -63,9 +69,11 @@ impl Paths {
     /// The path remembered for `(target, source)` in `owner`'s graph.
     #[inline]
     pub(crate) fn get(&self, owner: u64, target: &str, source: &str) -> Option<&Path> {
-        self.slots[slot_of(owner, target, source)]
+        let path = self.slots[slot_of(owner, target, source)]
             .as_ref()
-            .filter(|p| p.owner == owner && p.target.as_str() == target && p.source.as_str() == source)
+            .filter(|p| p.owner == owner && p.target.as_str() == target && p.source.as_str() == source)?;
+        path.used.set(true);
+        Some(path)
     }
 
     /// Finds and remembers the path between two distinct known frames, as the walk over the
@@ -75,20 +83,26 @@ impl Paths {
         if target == source || !frames.uniform_history() {
             return;
         }
+        let (target_name, source_name) = (frames.name(target.0), frames.name(source.0));
+        let slot = slot_of(owner, target_name.as_str(), source_name.as_str());
+        if let Some(other) = &self.slots[slot]
+            && other.used.replace(false)
+        {
+            return;
+        }
         let mut visits = Visits { inner: NewestStamps, source: vec![source], target: vec![target] };
         let Ok(walked) = walk(frames, &mut visits, target, source) else { return };
         let down = visits.target.iter().position(|f| *f == walked.ancestor).unwrap_or(visits.target.len());
-        let path = Path {
+        self.slots[slot] = Some(Path {
             owner,
-            target: frames.name(target.0),
-            source: frames.name(source.0),
+            target: target_name,
+            source: source_name,
             end: walked.end,
             ancestor: walked.ancestor,
             source_side: visits.source[..walked.source_steps].iter().copied().collect(),
             target_side: visits.target[..down].iter().copied().collect(),
-        };
-        let slot = slot_of(owner, path.target.as_str(), path.source.as_str());
-        self.slots[slot] = Some(path);
+            used: Cell::new(true),
+        });
     }
 }
 
@@ -232,12 +246,45 @@ mod tests {
         eprintln!(
             "{followed} of {answered} answered lookups followed a remembered path ({compared} compared)"
         );
-        // The test means something only if paths were followed often: most lookups of a pair
-        // asked before that succeed while histories are uniform.
+        // The test means something only if paths were followed often: a good part of the
+        // lookups that succeed while histories are uniform (56 pairs share 64 slots here).
         assert!(
-            followed > answered / 2,
+            followed > answered / 3,
             "only {followed} of {answered} answered lookups (of {compared}) followed a remembered path"
         );
+    }
+
+    #[test]
+    fn two_pairs_of_one_slot_do_not_evict_each_other_on_every_lookup() {
+        let buffer = Buffer::new();
+        for i in 1..200 {
+            let (parent, child) = (format!("f{}", i - 1), format!("f{i}"));
+            buffer
+                .insert_static(StampedTransform::new(&parent, &child, Stamp::ZERO, Se2::identity()))
+                .unwrap();
+        }
+        // Two pairs that share a slot.
+        let pairs: Vec<(String, String)> = (1..200).map(|i| ("f0".to_owned(), format!("f{i}"))).collect();
+        let slot = |p: &(String, String)| slot_of(1, &p.0, &p.1);
+        let a = &pairs[0];
+        let b = pairs[1..].iter().find(|p| slot(p) == slot(a)).expect("two pairs of one slot among 199");
+        let guard = crossbeam_epoch::pin();
+        let view = buffer.view(&guard);
+        let mut paths = Paths::new();
+        let ask = |paths: &mut Paths, (t, s): &(String, String)| {
+            query::lookup(&view, (paths, 1), t, s, At::Latest).unwrap();
+        };
+        ask(&mut paths, a);
+        // `a` is asked (a hit, through `get`) between every two lookups of `b`: it keeps the
+        // slot, and `b` walks.
+        for _ in 0..5 {
+            ask(&mut paths, b);
+            assert!(paths.get(1, &a.0, &a.1).is_some(), "a kept its slot");
+        }
+        // Once `a` is no longer asked, `b` takes the slot on its second miss.
+        ask(&mut paths, b);
+        ask(&mut paths, b);
+        assert!(paths.get(1, &b.0, &b.1).is_some() && paths.get(1, &a.0, &a.1).is_none());
     }
 
     #[test]
