@@ -6,7 +6,7 @@
 //! also adds new frames (which republishes the frame table) and wraps and grows the rings.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::thread;
 use std::time::Duration;
 
@@ -167,24 +167,34 @@ fn readers_follow_links_to_frames_added_after_they_started() {
     buffer.insert_static(StampedTransform::new("root", "p_0", Stamp::ZERO, Se2::new(0.0, 0.0, 0.0))).unwrap();
     buffer.insert(StampedTransform::new("p_0", "moving", Stamp::ZERO, Se2::new(1.0, 0.0, 0.0))).unwrap();
     let done = Arc::new(AtomicBool::new(false));
+    // Readers that have looked up once: the writer starts only when both run (on a loaded
+    // machine it could otherwise finish before a reader thread was ever scheduled).
+    let started = Arc::new(AtomicUsize::new(0));
     let readers: Vec<_> = (0..2)
         .map(|_| {
-            let (buffer, done) = (Arc::clone(&buffer), Arc::clone(&done));
+            let (buffer, done, started) = (Arc::clone(&buffer), Arc::clone(&done), Arc::clone(&started));
             thread::spawn(move || {
                 let mut n = 0u64;
-                while !done.load(Ordering::Relaxed) {
+                while n == 0 || !done.load(Ordering::Relaxed) {
                     let r = buffer.lookup("root", "moving", At::Latest).expect("always connected");
                     // p_k sits at (k, 0) and moving at (1, 0) in it, stamped k ns
                     let k = r.stamp.as_nanos() as f64;
                     assert!(r.transform.approx_eq(&Se2::new(k + 1.0, 0.0, 0.0), 1e-9), "{r:?}");
                     let chain = buffer.chain("root", "moving", At::Latest).expect("chain");
                     assert_eq!(chain.len(), 3);
+                    if n == 0 {
+                        started.fetch_add(1, Ordering::Relaxed);
+                    }
                     n += 1;
                 }
                 n
             })
         })
         .collect();
+    // (A reader that panicked before its first lookup ends the wait: its join reports it.)
+    while started.load(Ordering::Relaxed) < 2 && !readers.iter().any(|r| r.is_finished()) {
+        thread::yield_now();
+    }
     for k in 1..3_000i64 {
         let parent = format!("p_{k}");
         let t = Stamp::from_nanos(k);

@@ -75,7 +75,7 @@ pub fn validate(id: &str) -> Result<(), FrameIdError> {
         return Err(FrameIdError::LeadingSlash);
     }
     // Fast path: printable ASCII other than space is always fine.
-    if id.bytes().all(|b| b.is_ascii_graphic()) {
+    if all_ascii_graphic(id.as_bytes()) {
         return Ok(());
     }
     for (at, c) in id.char_indices() {
@@ -87,6 +87,28 @@ pub fn validate(id: &str) -> Result<(), FrameIdError> {
         }
     }
     Ok(())
+}
+
+/// Whether every byte is printable ASCII other than space (`0x21..=0x7e`), eight bytes at a
+/// time: a name is checked on every insert and every walked lookup, and byte by byte this was
+/// the largest part of an insert's own work.
+#[inline]
+fn all_ascii_graphic(bytes: &[u8]) -> bool {
+    const ONES: u64 = u64::from_ne_bytes([0x01; 8]);
+    const HIGH: u64 = u64::from_ne_bytes([0x80; 8]);
+    // Some byte is below 0x21 (subtracting 0x21 sets its high bit), or above 0x7e (adding 1
+    // sets it, and bytes of 0x80 and up have it already); exact for every byte value.
+    let bad = |w: u64| (w.wrapping_sub(ONES * 0x21) & !w | (w.wrapping_add(ONES) | w)) & HIGH != 0;
+    let word = |i: usize| u64::from_ne_bytes(bytes[i..i + 8].try_into().expect("8 bytes"));
+    let half = |i: usize| u64::from(u32::from_ne_bytes(bytes[i..i + 4].try_into().expect("4 bytes")));
+    let n = bytes.len();
+    // Overlapping words cover the ends (the test is per byte, so a byte seen twice is fine).
+    match n {
+        8.. => (0..n / 8).all(|k| !bad(word(8 * k))) && !bad(word(n - 8)),
+        4.. => !bad(half(0) | half(n - 4) << 32),
+        // Shifted in below bytes of a padding that passes.
+        _ => !bad(bytes.iter().fold(u64::from_ne_bytes([b'a'; 8]), |w, &b| w << 8 | u64::from(b))),
+    }
 }
 
 /// A frame name held inline (up to [`MAX_FRAME_LEN`] bytes) so that copying it never
@@ -144,6 +166,34 @@ impl FrameName {
     }
 }
 
+/// Whether two names are equal, compared in 8-byte words (no call into `memcmp` for a few
+/// bytes; the path cache compares two names on every lookup, the frame table one per name
+/// found).
+#[inline]
+pub(crate) fn same_name(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    let n = a.len();
+    if n != b.len() {
+        return false;
+    }
+    let word = |s: &[u8], i: usize| u64::from_ne_bytes(s[i..i + 8].try_into().expect("8 bytes"));
+    if n < 8 {
+        let half = |s: &[u8], i: usize| u32::from_ne_bytes(s[i..i + 4].try_into().expect("4 bytes"));
+        return match n {
+            4.. => half(a, 0) == half(b, 0) && half(a, n - 4) == half(b, n - 4),
+            _ => a.iter().zip(b).all(|(x, y)| x == y),
+        };
+    }
+    let mut i = 0;
+    while i + 8 <= n {
+        if word(a, i) != word(b, i) {
+            return false;
+        }
+        i += 8;
+    }
+    word(a, n - 8) == word(b, n - 8)
+}
+
 impl Deref for FrameName {
     type Target = str;
     fn deref(&self) -> &str {
@@ -183,7 +233,7 @@ impl From<FrameName> for String {
 
 impl PartialEq for FrameName {
     fn eq(&self, other: &FrameName) -> bool {
-        self.as_str() == other.as_str()
+        same_name(self.as_str(), other.as_str())
     }
 }
 
@@ -264,6 +314,50 @@ impl FrameId {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every length a name can have inline, and a difference at every position of it.
+    #[test]
+    fn names_of_every_length_are_kept_and_compared_whole() {
+        let base: String = (0..MAX_FRAME_LEN).map(|i| char::from(b'a' + (i % 26) as u8)).collect();
+        for n in 1..=MAX_FRAME_LEN {
+            let name = &base[..n];
+            let built = FrameName::new(name);
+            assert_eq!(built.as_str(), name, "length {n}");
+            if let Repr::Inline { bytes, .. } = &built.0 {
+                assert!(bytes[n..].iter().all(|&b| b == 0), "length {n}: the rest stays zeroed");
+            } else {
+                panic!("length {n} is stored inline");
+            }
+            assert!(same_name(name, name));
+            assert!(!same_name(name, &base[..n - 1]), "length {n} against {}", n - 1);
+            for at in 0..n {
+                let mut other = name.as_bytes().to_vec();
+                other[at] = b'Z';
+                let other = std::str::from_utf8(&other).unwrap();
+                assert!(!same_name(name, other), "length {n}, differing at {at}");
+                assert!(!same_name(other, name), "length {n}, differing at {at}");
+            }
+        }
+    }
+
+    /// The word-at-a-time check agrees with `u8::is_ascii_graphic` for every byte value at
+    /// every position of every length.
+    #[test]
+    fn the_fast_check_agrees_with_the_byte_by_byte_one() {
+        for len in 1..=20 {
+            for at in 0..len {
+                for b in 0..=255u8 {
+                    let mut bytes = vec![b'k'; len];
+                    bytes[at] = b;
+                    assert_eq!(
+                        all_ascii_graphic(&bytes),
+                        b.is_ascii_graphic(),
+                        "byte {b:#04x} at {at} of {len}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn control_and_unicode_whitespace_are_refused() {

@@ -672,9 +672,12 @@ impl View<'_> {
             return 0;
         }
         // oldest <= t < newest, so len >= 2 and the guess lies in 0..len - 1.
-        let span = newest.nanos_since(oldest) as f64;
-        let guess = ((t.nanos_since(oldest) as f64 / span) * (len - 1) as f64) as usize;
-        let guess = guess.min(len - 2);
+        // Wrapping differences: only a history spanning centuries overflows them, and then the
+        // guess is merely wrong (clamped, and searched from).
+        let span = newest.as_nanos().wrapping_sub(oldest.as_nanos()) as f64;
+        let into = t.as_nanos().wrapping_sub(oldest.as_nanos()) as f64;
+        let guess = ((into / span) * (len - 1) as f64) as i64;
+        let guess = guess.clamp(0, len as i64 - 2) as usize;
         // Evenly spaced stamps: the guess is right, and the two loads go out together.
         let (at, next) = (self.stamp(guess), self.stamp(guess + 1));
         if at <= t && t < next {

@@ -16,7 +16,7 @@ use rustc_hash::FxHasher;
 use smallvec::SmallVec;
 
 use super::cache::{HeapLink, Link, Missing, Newest, Store};
-use crate::frame::{FrameId, FrameName};
+use crate::frame::{FrameId, FrameName, same_name};
 use crate::se2::Se2;
 use crate::time::Stamp;
 
@@ -70,7 +70,7 @@ impl Table {
                 0 => return None,
                 v => {
                     let entry = self.entries[(v - 1) as usize].get()?;
-                    if entry.name.as_str() == name {
+                    if same_name(entry.name.as_str(), name) {
                         return Some(FrameId(v - 1));
                     }
                 }

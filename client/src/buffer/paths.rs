@@ -20,7 +20,7 @@ use std::cell::Cell;
 use smallvec::SmallVec;
 
 use super::graph::{Accumulator, End, Graph, NewestStamps, Side, Visits, Walked, hash, walk};
-use crate::frame::{FrameId, FrameName};
+use crate::frame::{FrameId, FrameName, same_name};
 
 /// How many pairs one cache remembers (a power of two; direct-mapped by the pair's hash).
 const SLOTS: usize = 64;
@@ -47,6 +47,9 @@ pub(crate) struct Path {
 /// Remembered paths, one per slot.
 pub(crate) struct Paths {
     slots: [Option<Path>; SLOTS],
+    /// The slot of the path followed last, tried before hashing the names: a node that looks
+    /// up one pair in its loop skips the hash.
+    last: Cell<usize>,
 }
 
 impl Default for Paths {
@@ -63,15 +66,25 @@ fn slot_of(owner: u64, target: &str, source: &str) -> usize {
 impl Paths {
     /// An empty cache.
     pub(crate) const fn new() -> Paths {
-        Paths { slots: [const { None }; SLOTS] }
+        Paths { slots: [const { None }; SLOTS], last: Cell::new(0) }
     }
 
     /// The path remembered for `(target, source)` in `owner`'s graph.
     #[inline]
     pub(crate) fn get(&self, owner: u64, target: &str, source: &str) -> Option<&Path> {
-        let path = self.slots[slot_of(owner, target, source)]
-            .as_ref()
-            .filter(|p| p.owner == owner && p.target.as_str() == target && p.source.as_str() == source)?;
+        let is = |p: &&Path| {
+            p.owner == owner && same_name(p.target.as_str(), target) && same_name(p.source.as_str(), source)
+        };
+        let last = self.last.get() % SLOTS;
+        let path = match self.slots[last].as_ref().filter(is) {
+            Some(path) => path,
+            None => {
+                let slot = slot_of(owner, target, source);
+                let path = self.slots[slot].as_ref().filter(is)?;
+                self.last.set(slot);
+                path
+            }
+        };
         path.used.set(true);
         Some(path)
     }
