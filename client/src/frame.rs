@@ -90,8 +90,8 @@ pub fn validate(id: &str) -> Result<(), FrameIdError> {
 }
 
 /// Whether every byte is printable ASCII other than space (`0x21..=0x7e`), eight bytes at a
-/// time: a name is checked on every insert and every walked lookup, and byte by byte this was
-/// the largest part of an insert's own work.
+/// time: a name is checked on every insert and every walked lookup, and byte by byte the
+/// check of the two names was about a tenth of an insert (120 of its 1,143 instructions).
 #[inline]
 fn all_ascii_graphic(bytes: &[u8]) -> bool {
     const ONES: u64 = u64::from_ne_bytes([0x01; 8]);
