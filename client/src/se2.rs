@@ -79,10 +79,6 @@ fn normalize(a: f64) -> f64 {
 /// `sin_cos` beyond.
 #[inline]
 fn cos_sin(x: f64) -> (f64, f64) {
-    if x.abs() > 0.25 {
-        let (s, c) = x.sin_cos();
-        return (c, s);
-    }
     const C: [f64; 7] =
         [1.0, -1.0 / 2.0, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40_320.0, -1.0 / 3_628_800.0, 1.0 / 479_001_600.0];
     const S: [f64; 7] = [
@@ -96,11 +92,15 @@ fn cos_sin(x: f64) -> (f64, f64) {
     ];
     let x2 = x * x;
     if x.abs() <= 1.0 / 64.0 {
-        // The turn between two samples is mostly this small: four terms each (the first left
-        // out are below 1e-19).
+        // The turn between two samples is mostly this small (so it is tested first): four
+        // terms each (the first left out are below 1e-19).
         let cos = (C[0] + C[1] * x2) + x2 * x2 * (C[2] + C[3] * x2);
         let sin = x * ((S[0] + S[1] * x2) + x2 * x2 * (S[2] + S[3] * x2));
         return (cos, sin);
+    }
+    if x.abs() > 0.25 {
+        let (s, c) = x.sin_cos();
+        return (c, s);
     }
     // Estrin's scheme: pairs of terms in parallel, joined by x^4 and x^8, for a short chain.
     let x4 = x2 * x2;

@@ -291,8 +291,15 @@ pub(crate) trait Store {
                 return Ok(Some((older.parent, older.value())));
             }
             // A racing write can make the span anything; the seqlock discards the result then.
-            let span = newer.stamp.nanos_since(older.stamp) as f64;
-            let ratio = t.nanos_since(older.stamp) as f64 / span;
+            // older <= t < newer: while the span fits an i64, so does the time into it, and the
+            // wrapping differences are the exact ones (the saturating ones cost more).
+            let span = newer.stamp.as_nanos().wrapping_sub(older.stamp.as_nanos());
+            let into = t.as_nanos().wrapping_sub(older.stamp.as_nanos());
+            let ratio = if span > 0 {
+                into as f64 / span as f64
+            } else {
+                t.nanos_since(older.stamp) as f64 / newer.stamp.nanos_since(older.stamp) as f64
+            };
             Ok(Some((older.parent, older.value().interpolate(&newer.value(), ratio))))
         })
     }
@@ -676,7 +683,8 @@ impl View<'_> {
         // guess is merely wrong (clamped, and searched from).
         let span = newest.as_nanos().wrapping_sub(oldest.as_nanos()) as f64;
         let into = t.as_nanos().wrapping_sub(oldest.as_nanos()) as f64;
-        let guess = ((into / span) * (len - 1) as f64) as i64;
+        // (Through i64: a usize converts to f64 in several instructions, an i64 in one.)
+        let guess = ((into / span) * (len as i64 - 1) as f64) as i64;
         let guess = guess.clamp(0, len as i64 - 2) as usize;
         // Evenly spaced stamps: the guess is right, and the two loads go out together.
         let (at, next) = (self.stamp(guess), self.stamp(guess + 1));
