@@ -484,3 +484,29 @@ fn out_of_order_history_loops_are_reported_not_followed_forever() {
     }
     assert!(b.lookup("root", "a", at(3.0)).is_ok());
 }
+
+/// The widest span a link can hold (the window is at most `i64::MAX` ns, about 292 years):
+/// stamps between its two samples interpolate exactly, and an older sample is pruned.
+#[test]
+fn the_widest_span_a_link_holds_interpolates_exactly() {
+    let config = BufferConfig { cache_duration: Duration::MAX, ..Default::default() };
+    let buffer = Buffer::with_config(config);
+    let far = 4_600_000_000_000_000_000i64; // about 146 years either side of 0
+    for (stamp, x) in [(-far, 0.0), (far, 10.0)] {
+        let t = StampedTransform::new("odom", "base", Stamp::from_nanos(stamp), Se2::new(x, 0.0, 0.0));
+        buffer.insert(t).unwrap();
+    }
+    for (stamp, x) in [(0, 5.0), (far / 2, 7.5), (-far / 2, 2.5)] {
+        let found = buffer.lookup("odom", "base", At::Stamp(Stamp::from_nanos(stamp))).unwrap();
+        assert!(found.transform.approx_eq(&Se2::new(x, 0.0, 0.0), 1e-9), "at {stamp}: {found:?}");
+    }
+    // A sample more than i64::MAX ns before the newest is refused, and the two stay.
+    let beyond = StampedTransform::new(
+        "odom",
+        "base",
+        Stamp::from_nanos(-far - 100_000_000_000_000_000),
+        Se2::identity(),
+    );
+    assert!(matches!(buffer.insert(beyond), Err(InsertError::TooOld { .. })));
+    assert_eq!(buffer.links()[0].samples, 2);
+}

@@ -292,13 +292,15 @@ pub(crate) trait Store {
             }
             // A racing write can make the span anything; the seqlock discards the result then.
             // older <= t < newer: while the span fits an i64, so does the time into it, and the
-            // wrapping differences are the exact ones (the saturating ones cost more).
-            let span = newer.stamp.as_nanos().wrapping_sub(older.stamp.as_nanos());
-            let into = t.as_nanos().wrapping_sub(older.stamp.as_nanos());
+            // wrapping differences are the exact ones. The window (at most i64::MAX ns) keeps
+            // every span of a link within an i64, so the i128 branch serves only a read racing
+            // a write (discarded by the seqlock) and stays exact should that ever change.
+            let (o, n, t) = (older.stamp.as_nanos(), newer.stamp.as_nanos(), t.as_nanos());
+            let span = n.wrapping_sub(o);
             let ratio = if span > 0 {
-                into as f64 / span as f64
+                t.wrapping_sub(o) as f64 / span as f64
             } else {
-                t.nanos_since(older.stamp) as f64 / newer.stamp.nanos_since(older.stamp) as f64
+                (i128::from(t) - i128::from(o)) as f64 / (i128::from(n) - i128::from(o)) as f64
             };
             Ok(Some((older.parent, older.value().interpolate(&newer.value(), ratio))))
         })
@@ -679,8 +681,9 @@ impl View<'_> {
             return 0;
         }
         // oldest <= t < newest, so len >= 2 and the guess lies in 0..len - 1.
-        // Wrapping differences: only a history spanning centuries overflows them, and then the
-        // guess is merely wrong (clamped, and searched from).
+        // Wrapping differences: the window keeps a link's span within an i64, so only a read
+        // racing a write can overflow them, and then the guess is merely wrong (clamped, and
+        // searched from; the seqlock discards the read).
         let span = newest.as_nanos().wrapping_sub(oldest.as_nanos()) as f64;
         let into = t.as_nanos().wrapping_sub(oldest.as_nanos()) as f64;
         // (Through i64: a usize converts to f64 in several instructions, an i64 in one.)
