@@ -99,8 +99,7 @@ fn cos_sin(x: f64) -> (f64, f64) {
         return (cos, sin);
     }
     if x.abs() > 0.25 {
-        let (s, c) = x.sin_cos();
-        return (c, s);
+        return library_cos_sin(x);
     }
     // Estrin's scheme: pairs of terms in parallel, joined by x^4 and x^8, for a short chain.
     let x4 = x2 * x2;
@@ -108,6 +107,15 @@ fn cos_sin(x: f64) -> (f64, f64) {
     let estrin =
         |k: &[f64; 7]| (k[0] + k[1] * x2) + x4 * (k[2] + k[3] * x2) + x8 * ((k[4] + k[5] * x2) + x4 * k[6]);
     (estrin(&C), x * estrin(&S))
+}
+
+/// `(cos x, sin x)` from the library, out of the way of the polynomials' callers: a call
+/// there clobbers every floating-point register, and their loops spill less without it.
+#[cold]
+#[inline(never)]
+fn library_cos_sin(x: f64) -> (f64, f64) {
+    let (s, c) = x.sin_cos();
+    (c, s)
 }
 
 impl Se2 {
@@ -294,10 +302,16 @@ impl Se2 {
     /// assert!(a.interpolate(&b, 0.0).approx_eq(&a, 1e-15));
     /// assert!(a.interpolate(&b, 1.0).approx_eq(&b, 1e-12));
     /// ```
-    #[inline]
+    #[inline(always)]
     pub fn interpolate(&self, other: &Se2, s: f64) -> Se2 {
-        let translation = self.translation().lerp(&other.translation(), s);
-        let turn = s * wrap(other.theta - self.theta);
+        self.interpolate_to([other.x(), other.y(), other.theta], s)
+    }
+
+    /// [`Se2::interpolate`] towards the motion `[x, y, θ]` (θ in (-π, π]): all it reads of it.
+    #[inline(always)]
+    pub(crate) fn interpolate_to(&self, [x, y, theta]: [f64; 3], s: f64) -> Se2 {
+        let translation = self.translation().lerp(&Vector2::new(x, y), s);
+        let turn = s * wrap(theta - self.theta);
         let (c, si) = cos_sin(turn);
         let rotation = self.iso.rotation * UnitComplex::new_unchecked(nalgebra::Complex::new(c, si));
         Se2 { iso: Isometry2::from_parts(translation.into(), rotation), theta: wrap(self.theta + turn) }

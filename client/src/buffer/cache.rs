@@ -266,6 +266,21 @@ pub(crate) trait Store {
                 let s = cells.static_raw();
                 return Ok(Some((s.parent, s.value())));
             }
+            // The common case first, in a straight line: `t` inside the history, before its
+            // newest sample. (What the general case below would answer for it, step for step.)
+            if view.len >= 2 && view.oldest <= t && t < view.newest {
+                let guess = view.guess(t);
+                let (mut older, mut newer) = (view.slot(guess), view.slot(guess + 1));
+                let (mut o, mut n) = (stamp_of(older), stamp_of(newer));
+                // Evenly spaced stamps: the guess is right, and its two samples are the ones
+                // around `t`.
+                if !(o <= t && t < n) {
+                    let after = view.search_near(guess, o, t);
+                    (older, newer) = (view.slot(after - 1), view.slot(after));
+                    (o, n) = (stamp_of(older), stamp_of(newer));
+                }
+                return Ok(Some(at_or_between((older, o), (newer, n), t)));
+            }
             if view.len == 0 {
                 return Ok(None);
             }
@@ -286,23 +301,7 @@ pub(crate) trait Store {
             if older.stamp == t || after == view.len {
                 return Ok(Some((older.parent, older.value())));
             }
-            let newer = view.raw(after);
-            if older.parent != newer.parent {
-                return Ok(Some((older.parent, older.value())));
-            }
-            // A racing write can make the span anything; the seqlock discards the result then.
-            // older <= t < newer: while the span fits an i64, so does the time into it, and the
-            // wrapping differences are the exact ones. The window (at most i64::MAX ns) keeps
-            // every span of a link within an i64, so the i128 branch serves only a read racing
-            // a write (discarded by the seqlock) and stays exact should that ever change.
-            let (o, n, t) = (older.stamp.as_nanos(), newer.stamp.as_nanos(), t.as_nanos());
-            let span = n.wrapping_sub(o);
-            let ratio = if span > 0 {
-                t.wrapping_sub(o) as f64 / span as f64
-            } else {
-                (i128::from(t) - i128::from(o)) as f64 / (i128::from(n) - i128::from(o)) as f64
-            };
-            Ok(Some((older.parent, older.value().interpolate(&newer.value(), ratio))))
+            Ok(Some(between(older, (view.slot(after), view.stamp(after)), t)))
         })
     }
 
@@ -661,39 +660,66 @@ impl View<'_> {
     }
 
     /// The index of the first sample newer than `t` (all before it are at or before `t`).
-    ///
-    /// Publishers mostly send at a steady rate, so the index is first guessed from where `t`
-    /// falls between the oldest and the newest stamp; a binary search over the few samples
-    /// around the guess (or over all, when the guess is off) finishes it.
     #[inline(always)]
     fn first_after(&self, t: Stamp) -> usize {
-        let len = self.len;
-        if len == 0 {
+        if self.len == 0 {
             return 0;
         }
-        let (oldest, newest) = (self.oldest, self.newest);
-        if t >= newest {
-            return len;
+        if t >= self.newest {
+            return self.len;
         }
-        if t < oldest || len < 2 {
+        if t < self.oldest || self.len < 2 {
             // (len < 2 with oldest <= t < newest only in a read racing a write, which the
             // seqlock discards.)
             return 0;
         }
-        // oldest <= t < newest, so len >= 2 and the guess lies in 0..len - 1.
+        self.first_after_inside(t)
+    }
+
+    /// [`View::first_after`] for `oldest <= t < newest` with at least two samples: an index
+    /// in `1..len`. (A function of its own: merged into its caller, the lookup took 11
+    /// instructions more, as measured.)
+    #[inline(always)]
+    fn first_after_inside(&self, t: Stamp) -> usize {
+        let guess = self.guess(t);
+        let at = self.stamp(guess);
+        if at <= t && t < self.stamp(guess + 1) {
+            return guess + 1;
+        }
+        self.search_near(guess, at, t)
+    }
+
+    /// Where `t` (with `oldest <= t < newest`, and at least two samples) would fall if the
+    /// stamps were evenly spaced: an index in `0..=len - 2`, the sample at or before `t`.
+    /// Publishers mostly send at a steady rate, so this is mostly right; [`View::search_near`]
+    /// finishes it when it is not.
+    #[inline(always)]
+    fn guess(&self, t: Stamp) -> usize {
+        let len = self.len;
+        let (oldest, newest) = (self.oldest, self.newest);
         // Wrapping differences: the window keeps a link's span within an i64, so only a read
         // racing a write can overflow them, and then the guess is merely wrong (clamped, and
         // searched from; the seqlock discards the read).
         let span = newest.as_nanos().wrapping_sub(oldest.as_nanos()) as f64;
         let into = t.as_nanos().wrapping_sub(oldest.as_nanos()) as f64;
         // (Through i64: a usize converts to f64 in several instructions, an i64 in one.)
-        let guess = ((into / span) * (len as i64 - 1) as f64) as i64;
-        let guess = guess.clamp(0, len as i64 - 2) as usize;
-        // Evenly spaced stamps: the guess is right, and the two loads go out together.
-        let (at, next) = (self.stamp(guess), self.stamp(guess + 1));
-        if at <= t && t < next {
-            return guess + 1;
-        }
+        let guess = (into / span) * (len as i64 - 1) as f64;
+        // Clamped to 0..=len - 2 as a float (a NaN, which only a racing read can make, goes to
+        // 0), so that the conversion needs no checks of its own.
+        let guess = if guess > 0.0 { guess } else { 0.0 };
+        let last = (len as i64 - 2) as f64;
+        let guess = if guess < last { guess } else { last };
+        // SAFETY: `guess` is a number in 0..=len - 2 (not NaN), so it fits in an i64.
+        unsafe { guess.to_int_unchecked::<i64>() as usize }
+    }
+
+    /// The index of the first sample newer than `t` (in `1..len`, clamped there should a
+    /// racing write break the premise), when the `guess`ed sample (stamped `at`) and the next
+    /// do not hold `t` between them: a binary search over the few samples beyond the guess, or
+    /// over all of one side when the stamps are far from even.
+    #[inline(always)]
+    fn search_near(&self, guess: usize, at: Stamp, t: Stamp) -> usize {
+        let len = self.len;
         let (mut lo, mut hi) = if at <= t { (guess + 1, len) } else { (0, guess) };
         // Nearly even: the answer is a few samples away.
         let (a, b) =
@@ -705,7 +731,7 @@ impl View<'_> {
             let mid = lo + (hi - lo) / 2;
             if self.stamp(mid) <= t { lo = mid + 1 } else { hi = mid }
         }
-        lo
+        lo.clamp(1, len - 1)
     }
 
     /// The index of the first sample at or after `t`.
@@ -721,6 +747,50 @@ impl View<'_> {
         }
         lo
     }
+}
+
+/// The link's value at `t` between `older` and the sample in `newer` (`older <= t < newer`),
+/// with its parent: the older sample when the parent changes in between, else the
+/// interpolation of the two. Of the newer sample only its stamp, parent, translation and angle
+/// are read (its cosine and sine are not needed).
+#[inline(always)]
+fn between(older: RawSample, (newer, n): (&Slot, Stamp), t: Stamp) -> (u32, Se2) {
+    let newer_parent = newer.parent.load(Ordering::Relaxed);
+    if older.parent != newer_parent {
+        return (older.parent, older.value());
+    }
+    let n = n.as_nanos();
+    let [x, y, _, _, theta] = &newer.value.0;
+    let newer_value = [x, y, theta].map(|v| f64::from_bits(v.load(Ordering::Relaxed)));
+    // A racing write can make the span anything; the seqlock discards the result then.
+    // older <= t < newer: while the span fits an i64, so does the time into it, and the
+    // wrapping differences are the exact ones. The window (at most i64::MAX ns) keeps every
+    // span of a link within an i64, so the i128 branch serves only a read racing a write
+    // (discarded by the seqlock) and stays exact should that ever change.
+    let (o, t) = (older.stamp.as_nanos(), t.as_nanos());
+    let span = n.wrapping_sub(o);
+    let ratio = if span > 0 {
+        t.wrapping_sub(o) as f64 / span as f64
+    } else {
+        (i128::from(t) - i128::from(o)) as f64 / (i128::from(n) - i128::from(o)) as f64
+    };
+    (older.parent, older.value().interpolate_to(newer_value, ratio))
+}
+
+/// What a link holds at `t` from the two samples around it (`older <= t < newer`, their
+/// stamps already read): the older one when it is at `t`, else [`between`] the two.
+#[inline(always)]
+fn at_or_between((older, o): (&Slot, Stamp), newer: (&Slot, Stamp), t: Stamp) -> (u32, Se2) {
+    let older =
+        RawSample { stamp: o, parent: older.parent.load(Ordering::Relaxed), bits: older.value.load() };
+    if o == t {
+        return (older.parent, older.value());
+    }
+    between(older, newer, t)
+}
+
+fn stamp_of(slot: &Slot) -> Stamp {
+    Stamp::from_nanos(slot.stamp.load(Ordering::Relaxed))
 }
 
 fn raw(slot: &Slot) -> RawSample {

@@ -416,7 +416,7 @@ impl Accumulator for AtStamp {
         Se2::identity()
     }
 
-    #[inline]
+    #[inline(always)]
     fn step<L: Store>(
         &mut self,
         _: Side,

@@ -417,14 +417,12 @@ impl Buffer {
     pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
         let guard = epoch::pin();
         let view = self.view(&guard);
-        // Only the stamp and the transform come out of the thread's cache (the names are the
-        // ones asked), so the answer is built once, in place.
         let remembered = PATHS.try_with(|cell| {
             let paths = cell.try_borrow().ok()?;
             query::lookup_remembered(&view, &paths, self.id, target, source, at)
         });
-        if let Ok(Some((stamp, transform))) = remembered {
-            return Ok(query::found(target, source, stamp, transform));
+        if let Ok(Some(found)) = remembered {
+            return Ok(found);
         }
         let (found, ids) = query::lookup_by_walk(&view, target, source, at)?;
         let _ = PATHS.try_with(|cell| {

@@ -33,15 +33,30 @@ pub(crate) struct Path {
     pub(crate) source: FrameName,
     end: End,
     ancestor: FrameId,
-    /// The frames whose links the source side crosses, from the source up (the ancestor
-    /// excluded).
-    source_side: SmallVec<[FrameId; 8]>,
+    /// The links the source side crosses, from the source up: each child frame with the
+    /// parent its link must lead to (the last one's is the ancestor).
+    source_side: SmallVec<[Step; 8]>,
     /// The same on the target side.
-    target_side: SmallVec<[FrameId; 8]>,
+    target_side: SmallVec<[Step; 8]>,
     /// Followed since another pair last wanted its slot: such a path is spared once (a pair
     /// asked all the time keeps its slot; two pairs sharing one slot do not evict each other
     /// on every lookup, each paying a walk to remember its path).
     used: Cell<bool>,
+}
+
+/// One link of a remembered path: its child frame, and the parent it leads to.
+#[derive(Clone, Copy)]
+struct Step {
+    frame: FrameId,
+    parent: FrameId,
+}
+
+/// The steps through the first `n` frames of a side's visits (each frame's parent being the
+/// next one visited, the last one's the ancestor).
+fn steps(visits: &[FrameId], n: usize, ancestor: FrameId) -> SmallVec<[Step; 8]> {
+    (0..n)
+        .map(|i| Step { frame: visits[i], parent: visits.get(i + 1).copied().unwrap_or(ancestor) })
+        .collect()
 }
 
 /// Remembered paths, one per slot.
@@ -112,8 +127,8 @@ impl Paths {
             source: source_name,
             end: walked.end,
             ancestor: walked.ancestor,
-            source_side: visits.source[..walked.source_steps].iter().copied().collect(),
-            target_side: visits.target[..down].iter().copied().collect(),
+            source_side: steps(&visits.source, walked.source_steps, walked.ancestor),
+            target_side: steps(&visits.target, down, walked.ancestor),
             used: Cell::new(true),
         });
     }
@@ -127,17 +142,9 @@ pub(crate) fn walk_path<G: Graph, A: Accumulator>(
     acc: &mut A,
     path: &Path,
 ) -> Option<Walked<A::Acc>> {
-    let start = acc.start();
-    let mut side = |side: Side, frames_on: &[FrameId]| -> Option<A::Acc> {
-        let mut value = start;
-        for (i, &frame) in frames_on.iter().enumerate() {
-            let next = frames_on.get(i + 1).copied().unwrap_or(path.ancestor);
-            match acc.step(side, frame, &frames.link(frame)?, value) {
-                Ok(Some((parent, up))) if parent == next => value = up,
-                _ => return None,
-            }
-        }
-        Some(value)
+    let mut side = |side: Side, steps: &[Step]| match steps.is_empty() {
+        true => Some(acc.start()),
+        false => follow(frames, acc, side, steps),
     };
     let source_acc = side(Side::Source, &path.source_side)?;
     let target_acc = side(Side::Target, &path.target_side)?;
@@ -148,6 +155,20 @@ pub(crate) fn walk_path<G: Graph, A: Accumulator>(
         target_acc,
         source_steps: path.source_side.len(),
     })
+}
+
+/// One side of a remembered path: the accumulator's steps through its links, each of which
+/// must lead to the parent remembered.
+#[inline(never)]
+fn follow<G: Graph, A: Accumulator>(frames: &G, acc: &mut A, side: Side, steps: &[Step]) -> Option<A::Acc> {
+    let mut value = acc.start();
+    for &Step { frame, parent: next } in steps {
+        match acc.step(side, frame, &frames.link(frame)?, value) {
+            Ok(Some((parent, up))) if parent == next => value = up,
+            _ => return None,
+        }
+    }
+    Some(value)
 }
 
 #[cfg(test)]
@@ -243,10 +264,7 @@ mod tests {
                     if walked.is_ok() && target != source && view.uniform_history() {
                         answered += 1;
                     }
-                    if let Some((stamp, transform)) =
-                        query::lookup_remembered(&view, &warm, 7, &target, &source, at)
-                    {
-                        let found = query::found(&target, &source, stamp, transform);
+                    if let Some(found) = query::lookup_remembered(&view, &warm, 7, &target, &source, at) {
                         assert_eq!(bits(&Ok(found)), bits(&walked), "{target} <- {source} at {at:?}");
                         followed += 1;
                     }

@@ -26,23 +26,17 @@ pub(crate) fn lookup<G: Graph>(
     source: &str,
     at: At,
 ) -> Result<StampedTransform, LookupError> {
-    if let Some((stamp, transform)) = lookup_remembered(frames, paths, owner, target, source, at) {
-        return Ok(found(target, source, stamp, transform));
+    if let Some(found) = lookup_remembered(frames, paths, owner, target, source, at) {
+        return Ok(found);
     }
     let (found, ids) = lookup_by_walk(frames, target, source, at)?;
     paths.record(frames, owner, ids);
     Ok(found)
 }
 
-/// The answer of a lookup along a remembered path (whose names are the ones asked).
-#[inline]
-pub(crate) fn found(target: &str, source: &str, stamp: Stamp, transform: Se2) -> StampedTransform {
-    StampedTransform { parent: FrameName::new(target), child: FrameName::new(source), stamp, transform }
-}
-
-/// The lookup along the path remembered for the pair: the stamp used and `target_from_source`,
-/// or `None` when no path is remembered, the history is not uniform, the path no longer holds
-/// or a link on it has no data at the stamp (the walk then gives the answer or the error).
+/// The lookup along the path remembered for the pair, or `None` when no path is remembered,
+/// the history is not uniform, the path no longer holds or a link on it has no data at the
+/// stamp (the walk then gives the answer or the error).
 #[inline]
 pub(crate) fn lookup_remembered<G: Graph>(
     frames: &G,
@@ -51,12 +45,14 @@ pub(crate) fn lookup_remembered<G: Graph>(
     target: &str,
     source: &str,
     at: At,
-) -> Option<(Stamp, Se2)> {
+) -> Option<StampedTransform> {
     if !frames.uniform_history() {
         return None;
     }
     let path = paths.get(owner, target, source)?;
-    lookup_on_path(frames, path, at)
+    let (stamp, transform) = lookup_on_path(frames, path, at)?;
+    // The path's names are the ones asked (`get` compared them): copies of a fixed size.
+    Some(StampedTransform { parent: path.target.clone(), child: path.source.clone(), stamp, transform })
 }
 
 /// The lookup along `path`.
