@@ -13,6 +13,16 @@
 //! `frametree-walk` (lookups with the path cache off) and `transforms`; operations: `lookup`
 //! (at a depth from 1 to 20) and `insert` (steady state with pruning; the depth is ignored).
 //! Without valgrind the example prints the time per operation, as noisy as any timing.
+//!
+//! `ratio DEPTH ROUNDS` instead times the two libraries' lookups against each other in
+//! alternating batches (frametree then `transforms`, then the other way round, `ROUNDS`
+//! times) and prints the median of the rounds' ratios. Two adjacent batches are about a
+//! millisecond apart, so the machine's slow drifts, which move the times of one criterion run
+//! against the next by up to 1.7×, fall on both libraries alike.
+//!
+//! ```text
+//! cargo run --release --example buffer_instructions -- ratio 5 3000
+//! ```
 
 #[path = "../benches/common/mod.rs"]
 mod common;
@@ -22,7 +32,7 @@ use std::time::{Duration, Instant};
 
 use common::{
     SAMPLES, build_frametree, build_transforms, expected, frame, index_of, link_pose, query_stamps, stamp_ns,
-    tf_time, window, yaw_quaternion,
+    tf_time, tf_to_se2, window, yaw_quaternion,
 };
 use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
 use transforms::Registry;
@@ -76,10 +86,77 @@ fn run_insert_transforms(registry: &mut Registry, poses: &[(f64, f64, f64)], fro
     }
 }
 
+/// Lookups per timed batch of the `ratio` mode.
+const BATCH: usize = 1024;
+
+/// The `ratio` mode: see the header.
+fn ratio(depth: usize, rounds: usize) {
+    let buffer = build_frametree(depth, SAMPLES, Duration::from_secs(10));
+    let registry = build_transforms(depth, SAMPLES, Duration::from_secs(10));
+    let queries = query_stamps(QUERIES);
+    let (root, leaf) = (frame(0), frame(depth));
+    for &q in &queries {
+        let want = expected(depth, index_of(q));
+        let ft = buffer.lookup(&root, &leaf, At::Stamp(Stamp::from_nanos(q))).expect("lookup");
+        let tf = registry.get_transform(&root, &leaf, tf_time(q)).expect("lookup");
+        assert!(ft.transform.approx_eq(&want, 1e-9), "frametree: {ft:?} != {want:?}");
+        assert!(tf_to_se2(&tf).approx_eq(&want, 1e-9), "transforms: {tf:?} != {want:?}");
+    }
+    let time_frametree = || {
+        let start = Instant::now();
+        black_box(run_lookup_frametree(&buffer, (&root, &leaf), &queries, BATCH));
+        start.elapsed().as_secs_f64()
+    };
+    let time_transforms = || {
+        let start = Instant::now();
+        black_box(run_lookup_transforms(&registry, (&root, &leaf), &queries, BATCH));
+        start.elapsed().as_secs_f64()
+    };
+    for _ in 0..WARM_UP / 10 {
+        time_frametree();
+        time_transforms();
+    }
+    let (mut ft, mut tf, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for round in 0..rounds {
+        // Each library goes first in every other round, so neither always follows the other.
+        let (f, t) = if round % 2 == 0 {
+            let f = time_frametree();
+            (f, time_transforms())
+        } else {
+            let t = time_transforms();
+            (time_frametree(), t)
+        };
+        ft.push(f);
+        tf.push(t);
+        ratios.push(t / f);
+    }
+    let quantile = |v: &mut Vec<f64>, q: f64| {
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * q).round() as usize]
+    };
+    let per = |v: &mut Vec<f64>| quantile(v, 0.5) / BATCH as f64 * 1e9;
+    println!(
+        "lookup depth {depth}, {rounds} rounds of {BATCH}: frametree {:.1} ns, transforms {:.1} ns (medians); \
+         transforms / frametree in one round: median {:.2}x, 10th percentile {:.2}x, 90th {:.2}x",
+        per(&mut ft),
+        per(&mut tf),
+        quantile(&mut ratios, 0.5),
+        quantile(&mut ratios, 0.1),
+        quantile(&mut ratios, 0.9),
+    );
+}
+
 fn main() {
-    let usage = "usage: buffer_instructions lookup|insert frametree|frametree-walk|transforms DEPTH COUNT";
+    let usage = "usage: buffer_instructions lookup|insert frametree|frametree-walk|transforms DEPTH COUNT, or ratio DEPTH ROUNDS";
     let mut args = std::env::args().skip(1);
-    let (operation, library) = (args.next().expect(usage), args.next().expect(usage));
+    let operation = args.next().expect(usage);
+    if operation == "ratio" {
+        let depth: usize = args.next().and_then(|a| a.parse().ok()).expect(usage);
+        let rounds: usize = args.next().and_then(|a| a.parse().ok()).expect(usage);
+        assert!((1..=20).contains(&depth) && rounds > 0, "{usage}: DEPTH from 1 to 20, ROUNDS at least 1");
+        return ratio(depth, rounds);
+    }
+    let library = args.next().expect(usage);
     let depth: usize = args.next().and_then(|a| a.parse().ok()).expect(usage);
     let n: usize = args.next().and_then(|a| a.parse().ok()).expect(usage);
     assert!((1..=20).contains(&depth), "{usage}: DEPTH from 1 to 20");

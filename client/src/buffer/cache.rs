@@ -266,8 +266,8 @@ pub(crate) trait Store {
                 let s = cells.static_raw();
                 return Ok(Some((s.parent, s.value())));
             }
-            // The common case first, in a straight line: `t` inside the history, before its
-            // newest sample. (What the general case below would answer for it, step for step.)
+            // `t` inside the history, before its newest sample: the sample at `t`, or the two
+            // around it.
             if view.len >= 2 && view.oldest <= t && t < view.newest {
                 let guess = view.guess(t);
                 let (mut older, mut newer) = (view.slot(guess), view.slot(guess + 1));
@@ -281,27 +281,7 @@ pub(crate) trait Store {
                 }
                 return Ok(Some(at_or_between((older, o), (newer, n), t)));
             }
-            if view.len == 0 {
-                return Ok(None);
-            }
-            let after = view.first_after(t);
-            if after == 0 || (after == view.len && view.newest != t) {
-                let (oldest, newest) = (view.oldest, view.newest);
-                let kind = if view.len == 1 {
-                    Extrapolation::SingleSample
-                } else if after == 0 {
-                    Extrapolation::Past
-                } else {
-                    Extrapolation::Future
-                };
-                let parent = view.slot(view.len - 1).parent.load(Ordering::Relaxed);
-                return Err(Missing { kind, oldest, newest, parent });
-            }
-            let older = view.raw(after - 1);
-            if older.stamp == t || after == view.len {
-                return Ok(Some((older.parent, older.value())));
-            }
-            Ok(Some(between(older, (view.slot(after), view.stamp(after)), t)))
+            view.edge(t)
         })
     }
 
@@ -469,10 +449,10 @@ pub(crate) trait Store {
         write_slot(at(pos), stamp, parent, value);
         let len = len + 1;
         // Prune by age: keep the samples at or after newest − window.
-        let newest = Stamp::from_nanos(at(len - 1).stamp.load(Ordering::Relaxed));
+        let newest = stamp_of(at(len - 1));
         let limit = newest.saturating_sub(window);
         let mut first = 0;
-        while len - first > 1 && Stamp::from_nanos(at(first).stamp.load(Ordering::Relaxed)) < limit {
+        while len - first > 1 && stamp_of(at(first)) < limit {
             first += 1;
         }
         let (head, len) = (head + first, len - first);
@@ -652,41 +632,33 @@ impl View<'_> {
     }
 
     fn stamp(&self, i: usize) -> Stamp {
-        Stamp::from_nanos(self.slot(i).stamp.load(Ordering::Relaxed))
+        stamp_of(self.slot(i))
     }
 
     fn raw(&self, i: usize) -> RawSample {
         raw(self.slot(i))
     }
 
-    /// The index of the first sample newer than `t` (all before it are at or before `t`).
+    /// What the dynamic ring holds at a `t` outside `oldest..newest` (or with fewer than two
+    /// samples): nothing (a root), the newest sample at its own stamp, or no data.
     #[inline(always)]
-    fn first_after(&self, t: Stamp) -> usize {
+    fn edge(&self, t: Stamp) -> Sampled {
         if self.len == 0 {
-            return 0;
+            return Ok(None);
         }
-        if t >= self.newest {
-            return self.len;
+        if t == self.newest {
+            let newest = self.raw(self.len - 1);
+            return Ok(Some((newest.parent, newest.value())));
         }
-        if t < self.oldest || self.len < 2 {
-            // (len < 2 with oldest <= t < newest only in a read racing a write, which the
-            // seqlock discards.)
-            return 0;
-        }
-        self.first_after_inside(t)
-    }
-
-    /// [`View::first_after`] for `oldest <= t < newest` with at least two samples: an index
-    /// in `1..len`. (A function of its own: merged into its caller, the lookup took 11
-    /// instructions more, as measured.)
-    #[inline(always)]
-    fn first_after_inside(&self, t: Stamp) -> usize {
-        let guess = self.guess(t);
-        let at = self.stamp(guess);
-        if at <= t && t < self.stamp(guess + 1) {
-            return guess + 1;
-        }
-        self.search_near(guess, at, t)
+        let kind = if self.len == 1 {
+            Extrapolation::SingleSample
+        } else if t > self.newest {
+            Extrapolation::Future
+        } else {
+            Extrapolation::Past
+        };
+        let parent = self.slot(self.len - 1).parent.load(Ordering::Relaxed);
+        Err(Missing { kind, oldest: self.oldest, newest: self.newest, parent })
     }
 
     /// Where `t` (with `oldest <= t < newest`, and at least two samples) would fall if the
@@ -794,11 +766,7 @@ fn stamp_of(slot: &Slot) -> Stamp {
 }
 
 fn raw(slot: &Slot) -> RawSample {
-    RawSample {
-        stamp: Stamp::from_nanos(slot.stamp.load(Ordering::Relaxed)),
-        parent: slot.parent.load(Ordering::Relaxed),
-        bits: slot.value.load(),
-    }
+    RawSample { stamp: stamp_of(slot), parent: slot.parent.load(Ordering::Relaxed), bits: slot.value.load() }
 }
 
 fn write_slot(slot: &Slot, stamp: Stamp, parent: u32, value: &Se2) {
