@@ -16,9 +16,9 @@
 //!
 //! `ratio DEPTH ROUNDS` instead times the two libraries' lookups against each other in
 //! alternating batches (frametree then `transforms`, then the other way round, `ROUNDS`
-//! times) and prints the median of the rounds' ratios. Two adjacent batches are about a
-//! millisecond apart, so the machine's slow drifts, which move the times of one criterion run
-//! against the next by up to 1.7×, fall on both libraries alike.
+//! times) and prints the median of the rounds' ratios. Each batch starts less than 2 ms after
+//! the one before, so the machine's slow drifts, which moved one library's criterion times by
+//! up to 1.7× from run to run, fall on both libraries alike.
 //!
 //! ```text
 //! cargo run --release --example buffer_instructions -- ratio 5 3000
