@@ -18,15 +18,19 @@
 //! sample) and its ring of [`Slot`]s are reached through [`Store`], and every read and write
 //! (the seqlock, the search, interpolation, pruning) is written once over it. Two stores exist:
 //! [`HeapLink`], the in-process buffer's, whose ring is replaced when it grows (doubling, up to
-//! the count bound; the old storage is freed through `crossbeam-epoch` once no reader can still
+//! the count bound; the outgrown one is freed through `crossbeam-epoch` once no reader can still
 //! hold it), and [`FixedLink`], a link laid out inline in a mapped region (the shared-memory
-//! mirror) with a ring as large as the count bound, which never moves. The daemon applies each
+//! mirror) with a ring as large as the count bound, which never moves. A heap ring only grows:
+//! a cleared link keeps its ring for the samples to come. That is what lets a reader load the
+//! ring's pointer and capacity as two words (see [`Link`]): one indirection fewer per link than
+//! a pointer to a header holding both. The daemon applies each
 //! accepted change to both with the same code, so the two hold the same samples bit for bit.
 
-use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU32, AtomicU64, Ordering, fence};
+use crossbeam_epoch::Guard;
+use std::sync::atomic::{
+    AtomicBool, AtomicI64, AtomicPtr, AtomicU32, AtomicU64, AtomicUsize, Ordering, fence,
+};
 use std::time::Duration;
-
-use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned};
 
 use crate::error::Extrapolation;
 use crate::se2::Se2;
@@ -43,11 +47,11 @@ impl WriteToken {
 
     /// The guard writers load shared pointers with: none. Only writers ever retire a table or
     /// a ring, and they hold the lock this token proves, so nothing a writer loads can be
-    /// freed while it uses it; the pin (a full fence) is saved on every insert. Retiring
-    /// pins ([`retire`]).
+    /// freed while it uses it; the pin is saved on every insert. Retiring pins (through
+    /// `reader::with`).
     pub(crate) fn guard(&self) -> &'static Guard {
         // SAFETY: see above: under the writer lock no loaded pointer can be retired by anyone.
-        unsafe { epoch::unprotected() }
+        unsafe { crossbeam_epoch::unprotected() }
     }
 }
 
@@ -100,11 +104,6 @@ pub(crate) struct Slot {
     stamp: AtomicI64,
     parent: AtomicU32,
     value: AtomicSe2,
-}
-
-/// The ring's storage; its capacity is a power of two so that indices wrap with a mask.
-struct Ring {
-    slots: Box<[Slot]>,
 }
 
 fn new_ring(cap: usize) -> Box<[Slot]> {
@@ -207,9 +206,9 @@ pub(crate) trait Store {
     fn slots(&self) -> &[Slot];
     /// The most samples this storage can hold (a fixed ring cannot grow).
     fn max_capacity(&self) -> usize;
-    /// Replaces the ring (writer only, inside a write): `None` drops it. A fixed ring keeps its
-    /// storage and ignores this (its capacity covers the count bound, so it never grows).
-    fn install_ring(&self, ring: Option<Box<[Slot]>>);
+    /// Replaces the ring with a larger one (writer only, inside a write). A fixed ring keeps
+    /// its storage and ignores this (its capacity covers the count bound, so it never grows).
+    fn grow_ring(&self, ring: Box<[Slot]>);
     /// Whether a reader that found a write in progress `spins` times in a row gives up (and
     /// takes a possibly torn value, flagged): only where the writer is another process that
     /// may have died in the middle of a write.
@@ -220,22 +219,22 @@ pub(crate) trait Store {
 
     /// Runs `read` until it saw a state no writer touched meanwhile.
     #[inline(always)]
-    fn read<R>(&self, read: impl Fn(&LinkCells, View<'_>) -> R) -> R {
+    fn read<R: Read>(&self, read: R) -> R::Out {
         let cells = self.cells();
         let mut spins = 0;
         loop {
             let before = cells.seq.load(Ordering::Acquire);
-            if before & 1 == 1 {
+            let writing = before & 1 == 1;
+            if writing {
                 spins += 1;
-                if self.gives_up(spins) {
-                    return read(cells, self.view());
+                if !self.gives_up(spins) {
+                    std::hint::spin_loop();
+                    continue;
                 }
-                std::hint::spin_loop();
-                continue;
             }
-            let result = read(cells, self.view());
+            let result = read.read(cells, &self.view());
             fence(Ordering::Acquire);
-            if cells.seq.load(Ordering::Relaxed) == before {
+            if writing || cells.seq.load(Ordering::Relaxed) == before {
                 return result;
             }
         }
@@ -261,42 +260,21 @@ pub(crate) trait Store {
     /// parent, or the interpolation of the two around it.
     #[inline(always)]
     fn sample_at(&self, t: Stamp) -> Sampled {
-        self.read(|cells, view| {
-            if cells.is_static() {
-                let s = cells.static_raw();
-                return Ok(Some((s.parent, s.value())));
-            }
-            // `t` inside the history, before its newest sample: the sample at `t`, or the two
-            // around it.
-            if view.len >= 2 && view.oldest <= t && t < view.newest {
-                let guess = view.guess(t);
-                let (mut older, mut newer) = (view.slot(guess), view.slot(guess + 1));
-                let (mut o, mut n) = (stamp_of(older), stamp_of(newer));
-                // Evenly spaced stamps: the guess is right, and its two samples are the ones
-                // around `t`.
-                if !(o <= t && t < n) {
-                    let after = view.search_near(guess, o, t);
-                    (older, newer) = (view.slot(after - 1), view.slot(after));
-                    (o, n) = (stamp_of(older), stamp_of(newer));
-                }
-                return Ok(Some(at_or_between((older, o), (newer, n), t)));
-            }
-            view.edge(t)
-        })
+        self.read(SampleAt(t))
     }
 
     /// The newest state of the link.
     #[inline]
     fn newest(&self) -> Newest {
-        self.read(|cells, view| cells.newest_in(&view))
+        self.read(|cells: &LinkCells, view: &View<'_>| cells.newest_in(view))
     }
 
     /// A consistent summary for statistics.
     fn summary(&self) -> Summary {
-        self.read(|cells, view| {
+        self.read(|cells: &LinkCells, view: &View<'_>| {
             let is_static = cells.is_static();
             Summary {
-                newest: cells.newest_in(&view),
+                newest: cells.newest_in(view),
                 samples: if is_static { 1 } else { view.len },
                 oldest: (!is_static && view.len > 0).then(|| view.stamp(0)),
                 static_stamp: cells.static_raw().stamp,
@@ -329,7 +307,6 @@ pub(crate) trait Store {
         cells.head.store(0, Ordering::Relaxed);
         cells.len.store(0, Ordering::Relaxed);
         cells.mixed_until.store(0, Ordering::Relaxed);
-        self.install_ring(None);
         bump(&cells.inserts, 1);
         cells.end_write(seq);
     }
@@ -344,7 +321,6 @@ pub(crate) trait Store {
         cells.head.store(0, Ordering::Relaxed);
         cells.len.store(0, Ordering::Relaxed);
         cells.mixed_until.store(0, Ordering::Relaxed);
-        self.install_ring(None);
         cells.end_write(seq);
         true
     }
@@ -362,7 +338,6 @@ pub(crate) trait Store {
         cells.head.store(0, Ordering::Relaxed);
         cells.len.store(0, Ordering::Relaxed);
         cells.mixed_until.store(0, Ordering::Relaxed);
-        self.install_ring(None);
         cells.end_write(seq);
         true
     }
@@ -431,7 +406,7 @@ pub(crate) trait Store {
         }
         let (head, len) = match grown {
             Some(ring) => {
-                self.install_ring(Some(ring));
+                self.grow_ring(ring);
                 (0, view.len - evict)
             }
             None => (view.head + evict, view.len - evict),
@@ -500,36 +475,58 @@ impl LinkCells {
 }
 
 /// One link of the in-process buffer: its cells, and a ring on the heap that grows.
-#[derive(Default)]
 pub(crate) struct Link {
     cells: LinkCells,
-    ring: Atomic<Ring>,
+    /// The ring's first slot and its capacity (a power of two; 0, with a dangling pointer,
+    /// before the first sample). The writer stores the pointer, then the capacity; a reader
+    /// loads the capacity, then the pointer, so the ring it gets holds at least that many
+    /// slots: rings only grow, and an outgrown one is freed only once no reader can hold it.
+    ring: AtomicPtr<Slot>,
+    capacity: AtomicUsize,
+}
+
+impl Default for Link {
+    fn default() -> Link {
+        Link {
+            cells: LinkCells::default(),
+            ring: AtomicPtr::new(std::ptr::NonNull::dangling().as_ptr()),
+            capacity: AtomicUsize::new(0),
+        }
+    }
+}
+
+/// Frees the ring that starts at `first` and holds `capacity` slots (a `Box<[Slot]>` leaked by
+/// [`HeapLink::grow_ring`]).
+///
+/// # Safety
+/// No one may use the ring any more, nor free it again.
+unsafe fn free_ring(first: *mut Slot, capacity: usize) {
+    if capacity > 0 {
+        // SAFETY: the caller's promise; `first` and `capacity` are the leaked box's.
+        drop(unsafe { Box::from_raw(std::ptr::slice_from_raw_parts_mut(first, capacity)) });
+    }
 }
 
 impl Drop for Link {
     fn drop(&mut self) {
         // SAFETY: `&mut self` means no reader or writer holds the link any more.
-        unsafe {
-            let ring = self.ring.load(Ordering::Relaxed, epoch::unprotected());
-            if !ring.is_null() {
-                drop(ring.into_owned());
-            }
-        }
+        unsafe { free_ring(*self.ring.get_mut(), *self.capacity.get_mut()) }
     }
 }
 
 impl Link {
-    /// The link as a [`Store`], its ring loaded under `guard`.
+    /// The link as a [`Store`], its ring read under `guard`.
     #[inline(always)]
     pub(crate) fn at<'g>(&'g self, guard: &'g Guard) -> HeapLink<'g> {
-        HeapLink { link: self, guard }
+        HeapLink { link: self, _guard: guard }
     }
 }
 
-/// A heap link with the guard its ring is loaded under.
+/// A heap link with the guard its ring is read under.
 pub(crate) struct HeapLink<'g> {
     link: &'g Link,
-    guard: &'g Guard,
+    /// Held, so that a ring loaded through this link is not freed meanwhile.
+    _guard: &'g Guard,
 }
 
 impl Store for HeapLink<'_> {
@@ -540,22 +537,34 @@ impl Store for HeapLink<'_> {
 
     #[inline(always)]
     fn slots(&self) -> &[Slot] {
-        // SAFETY: rings are only freed through `defer_destroy` after being unlinked, and the
-        // caller holds `guard`, so a ring loaded now stays alive while the guard lives.
-        let ring = unsafe { self.link.ring.load(Ordering::Acquire, self.guard).as_ref() };
-        ring.map_or(&[], |r| &r.slots)
+        let capacity = self.link.capacity.load(Ordering::Acquire);
+        let first = self.link.ring.load(Ordering::Acquire);
+        // SAFETY: the ring at `first` holds at least `capacity` slots (a ring is published
+        // before its capacity, and rings only grow), and an outgrown ring is freed through the
+        // epoch, so not while the guard this link holds lives. With no ring yet, `first` is
+        // dangling and `capacity` 0.
+        unsafe { std::slice::from_raw_parts(first, capacity) }
     }
 
     fn max_capacity(&self) -> usize {
         usize::MAX
     }
 
-    fn install_ring(&self, ring: Option<Box<[Slot]>>) {
-        let old = match ring {
-            Some(slots) => self.link.ring.swap(Owned::new(Ring { slots }), Ordering::AcqRel, self.guard),
-            None => self.link.ring.swap(epoch::Shared::null(), Ordering::AcqRel, self.guard),
-        };
-        retire(old);
+    fn grow_ring(&self, ring: Box<[Slot]>) {
+        let link = self.link;
+        let (old, old_capacity) = (link.ring.load(Ordering::Relaxed), link.capacity.load(Ordering::Relaxed));
+        let capacity = ring.len();
+        link.ring.store(Box::into_raw(ring).cast::<Slot>(), Ordering::Release);
+        link.capacity.store(capacity, Ordering::Release);
+        if old_capacity > 0 {
+            super::reader::with(|guard, _| {
+                // SAFETY: the old ring is unlinked; readers that loaded it hold a guard, and the
+                // epoch frees it only once all of those are gone (on whichever thread: its
+                // slots are atomics).
+                unsafe { guard.defer_unchecked(move || free_ring(old, old_capacity)) };
+                guard.flush();
+            });
+        }
     }
 }
 
@@ -600,7 +609,7 @@ impl Store for FixedLink<'_> {
         self.slots.len()
     }
 
-    fn install_ring(&self, _: Option<Box<[Slot]>>) {}
+    fn grow_ring(&self, _: Box<[Slot]>) {}
 
     fn gives_up(&self, spins: u32) -> bool {
         let Some(stalled) = self.stalled else { return false };
@@ -661,21 +670,18 @@ impl View<'_> {
         Err(Missing { kind, oldest: self.oldest, newest: self.newest, parent })
     }
 
-    /// Where `t` (with `oldest <= t < newest`, and at least two samples) would fall if the
+    /// Where `t` (`into` the history, with `oldest <= t < newest`, and at least two samples) would fall if the
     /// stamps were evenly spaced: an index in `0..=len - 2`, the sample at or before `t`.
     /// Publishers mostly send at a steady rate, so this is mostly right; [`View::search_near`]
     /// finishes it when it is not.
     #[inline(always)]
-    fn guess(&self, t: Stamp) -> usize {
+    fn guess(&self, into: i64, span: i64) -> usize {
         let len = self.len;
-        let (oldest, newest) = (self.oldest, self.newest);
-        // Wrapping differences: the window keeps a link's span within an i64, so only a read
-        // racing a write can overflow them, and then the guess is merely wrong (clamped, and
-        // searched from; the seqlock discards the read).
-        let span = newest.as_nanos().wrapping_sub(oldest.as_nanos()) as f64;
-        let into = t.as_nanos().wrapping_sub(oldest.as_nanos()) as f64;
-        // (Through i64: a usize converts to f64 in several instructions, an i64 in one.)
-        let guess = (into / span) * (len as i64 - 1) as f64;
+        // `into` and `span` are `t - oldest` and `newest - oldest`, wrapping: the window keeps
+        // a link's span within an i64, so only a read racing a write can overflow them, and
+        // then the guess is merely wrong (clamped, and searched from; the seqlock discards the
+        // read). (Through i64: a usize converts to f64 in several instructions, an i64 in one.)
+        let guess = (into as f64 / span as f64) * (len as i64 - 1) as f64;
         // Clamped to 0..=len - 2 as a float (a NaN, which only a racing read can make, goes to
         // 0), so that the conversion needs no checks of its own.
         let guess = if guess > 0.0 { guess } else { 0.0 };
@@ -718,6 +724,57 @@ impl View<'_> {
             if self.stamp(mid) < t { lo = mid + 1 } else { hi = mid }
         }
         lo
+    }
+}
+
+/// What [`Store::read`] runs on a consistent state of a link: a closure, or (where it must be
+/// inlined: LLVM does not always inline a closure into its caller's loop, measured on the
+/// lookup's) a type whose `read` is `#[inline(always)]`.
+pub(crate) trait Read {
+    type Out;
+    fn read(&self, cells: &LinkCells, view: &View<'_>) -> Self::Out;
+}
+
+impl<F: Fn(&LinkCells, &View<'_>) -> T, T> Read for F {
+    type Out = T;
+    #[inline(always)]
+    fn read(&self, cells: &LinkCells, view: &View<'_>) -> T {
+        self(cells, view)
+    }
+}
+
+/// The read of [`Store::sample_at`]: what the link holds at a stamp.
+struct SampleAt(Stamp);
+
+impl Read for SampleAt {
+    type Out = Sampled;
+    #[inline(always)]
+    fn read(&self, cells: &LinkCells, view: &View<'_>) -> Sampled {
+        let t = self.0;
+        if cells.is_static() {
+            let s = cells.static_raw();
+            return Ok(Some((s.parent, s.value())));
+        }
+        // `t` inside the history, before its newest sample: the sample at `t`, or the two
+        // around it. (`oldest <= t < newest` as one unsigned comparison of the wrapping
+        // differences, exact since `oldest <= newest`; a racing read that breaks that is
+        // discarded.)
+        let into = t.as_nanos().wrapping_sub(view.oldest.as_nanos());
+        let span = view.newest.as_nanos().wrapping_sub(view.oldest.as_nanos());
+        if view.len >= 2 && (into as u64) < (span as u64) {
+            let guess = view.guess(into, span);
+            let (mut older, mut newer) = (view.slot(guess), view.slot(guess + 1));
+            let (mut o, mut n) = (stamp_of(older), stamp_of(newer));
+            // Evenly spaced stamps: the guess is right, and its two samples are the ones
+            // around `t`.
+            if !(o <= t && t < n) {
+                let after = view.search_near(guess, o, t);
+                (older, newer) = (view.slot(after - 1), view.slot(after));
+                (o, n) = (stamp_of(older), stamp_of(newer));
+            }
+            return Ok(Some(at_or_between((older, o), (newer, n), t)));
+        }
+        view.edge(t)
     }
 }
 
@@ -779,17 +836,6 @@ fn copy_slot(from: &Slot, to: &Slot) {
     to.stamp.store(from.stamp.load(Ordering::Relaxed), Ordering::Relaxed);
     to.parent.store(from.parent.load(Ordering::Relaxed), Ordering::Relaxed);
     to.value.store(from.value.load());
-}
-
-/// Frees what was just unlinked (a ring, a table) once no reader can hold it any more.
-pub(crate) fn retire<T>(old: epoch::Shared<'_, T>) {
-    if !old.is_null() {
-        let guard = epoch::pin();
-        // SAFETY: `old` was just unlinked; readers that loaded it hold a guard, and the epoch
-        // scheme frees it only after all of those are gone.
-        unsafe { guard.defer_destroy(old) };
-        guard.flush();
-    }
 }
 
 /// Records where a sample `(stamp, parent)` placed between `older` and `newer` makes the

@@ -8,6 +8,7 @@
 //! stamp (lookup), the newest stamps (latest common time), or visited frames (the chain).
 
 use std::cell::Cell;
+use std::ptr::NonNull;
 use std::sync::atomic::{AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, OnceLock};
 
@@ -37,10 +38,14 @@ pub(crate) struct Table {
 }
 
 /// One frame: its name and its link.
-struct Entry {
+pub(crate) struct Entry {
     name: FrameName,
     link: Link,
 }
+
+/// Where a frame's entry is, kept by a remembered path (see [`Graph::hint`]).
+#[derive(Clone, Copy)]
+pub(crate) struct EntryRef(NonNull<Entry>);
 
 impl Default for Table {
     fn default() -> Table {
@@ -190,6 +195,18 @@ pub(crate) trait Graph {
     /// The link whose child is `id`, or `None` for an id this graph does not know.
     fn link(&self, id: FrameId) -> Option<Self::Link<'_>>;
 
+    /// What a remembered path keeps of a link to reach it again without finding it by id
+    /// (`()` for a graph whose lookup by id is the fastest way).
+    type Hint: Copy;
+    /// The hint to the link whose child is `id` (a frame this graph knows).
+    fn hint(&self, id: FrameId) -> Self::Hint;
+    /// The link whose child is `id`, through `hint`.
+    ///
+    /// # Safety
+    /// `hint` is what [`Graph::hint`] gave for `id` in a view of this same graph (the same
+    /// buffer, or the same mirror).
+    unsafe fn hinted_link(&self, id: FrameId, hint: Self::Hint) -> Option<Self::Link<'_>>;
+
     /// The most steps a walk can take without repeating a frame.
     fn max_steps(&self) -> usize {
         self.frame_count() + 1
@@ -224,6 +241,21 @@ impl<'g> Graph for Frames<'g> {
     fn link(&self, id: FrameId) -> Option<HeapLink<'g>> {
         // Ids from links are always covered; an identity query may carry no id at all.
         self.entry(id.0).map(|e| e.link.at(self.guard))
+    }
+
+    type Hint = EntryRef;
+
+    fn hint(&self, id: FrameId) -> EntryRef {
+        EntryRef(NonNull::from(self.entry(id.0).expect("ids come from this tree")))
+    }
+
+    #[inline(always)]
+    unsafe fn hinted_link(&self, _: FrameId, hint: EntryRef) -> Option<HeapLink<'g>> {
+        // SAFETY: `hint` points at an entry of this buffer (the caller's promise), and an entry
+        // lives as long as its buffer: tables only grow, each sharing every entry of the one
+        // it replaces, so the table published now holds it.
+        let entry: &'g Entry = unsafe { hint.0.as_ref() };
+        Some(entry.link.at(self.guard))
     }
 
     #[inline]

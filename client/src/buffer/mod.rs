@@ -6,9 +6,9 @@
 //!
 //! # Concurrency
 //! Every method takes `&self`, and the buffer is `Send + Sync`: share it in an `Arc`. Readers
-//! take no lock: each link is a seqlock (see `cache.rs`) and the frame table is published
-//! through `crossbeam-epoch`, so readers never block each other nor a writer, and never see a
-//! torn sample. Writers are serialised by one lock that readers never touch.
+//! take no lock: each link is a seqlock (see `cache.rs`), and the frame table and the rings are
+//! freed through `crossbeam-epoch` (each thread's guard is kept pinned between reads: see
+//! `reader.rs`), so readers never block each other nor a writer, and never see a torn sample. Writers are serialised by one lock that readers never touch.
 //!
 //! # A second home
 //! A buffer made with a [`Sink`] (the daemon's, through `mirror::MirrorWriter`) applies every
@@ -20,9 +20,9 @@ pub(crate) mod cache;
 pub(crate) mod graph;
 pub(crate) mod paths;
 pub(crate) mod query;
+pub(crate) mod reader;
 mod sink;
 
-use std::cell::RefCell;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -121,11 +121,6 @@ pub struct Buffer {
 /// Ids for buffers, so that one thread's path cache serves several.
 static NEXT_BUFFER_ID: AtomicU64 = AtomicU64::new(1);
 
-thread_local! {
-    /// The paths this thread's lookups found, for every buffer it asks.
-    static PATHS: RefCell<paths::Paths> = const { RefCell::new(paths::Paths::new()) };
-}
-
 impl Default for Buffer {
     fn default() -> Buffer {
         Buffer::new()
@@ -146,10 +141,10 @@ impl Drop for Buffer {
 
 impl std::fmt::Debug for Buffer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let guard = epoch::pin();
+        let frames = reader::with(|guard, _| self.view(guard).snapshot().len());
         f.debug_struct("Buffer")
             .field("config", &self.config)
-            .field("frames", &self.view(&guard).snapshot().len())
+            .field("frames", &frames)
             .field("mirrored", &self.sink.is_some())
             .finish()
     }
@@ -311,10 +306,18 @@ impl Buffer {
     }
 
     /// The id of `name`, adding it to the table (in place, or in a larger table) if it is new.
+    #[inline]
     fn intern(&self, w: &WriteToken, name: &str, known: Option<FrameId>) -> FrameId {
-        if let Some(id) = known {
-            return id;
+        match known {
+            Some(id) => id,
+            None => self.add_frame(w, name),
         }
+    }
+
+    /// Adds the new frame `name` to the table; its id.
+    #[cold]
+    #[inline(never)]
+    fn add_frame(&self, w: &WriteToken, name: &str) -> FrameId {
         if let Some(sink) = &self.sink {
             // Named in the mirror before any link there can name it.
             let id = FrameId(graph::load(&self.table, w.guard()).len() as u32);
@@ -323,13 +326,20 @@ impl Buffer {
         let (grown, id) = graph::load(&self.table, w.guard()).add(name);
         if let Some(next) = grown {
             let old = self.table.swap(Owned::new(next), Ordering::AcqRel, w.guard());
-            cache::retire(old);
+            reader::with(|guard, _| {
+                // SAFETY: `old` was just unlinked; readers that loaded it hold a guard, and the
+                // epoch frees it only once all of those are gone.
+                unsafe { guard.defer_destroy(old) };
+                guard.flush();
+            });
         }
         id
     }
 
     /// Drops every dynamic sample; static links stay. Frames stay known, so a lookup through a
-    /// cleared link reports the frames as not connected rather than unknown.
+    /// cleared link reports the frames as not connected rather than unknown. Each link keeps the
+    /// memory of its ring for the samples to come (rings only grow; they are freed with the
+    /// buffer).
     pub fn clear(&self) {
         self.for_each_link(|w, link| link.clear_dynamic(w));
     }
@@ -370,19 +380,21 @@ impl Buffer {
 
     /// The frames in the tree now (those with a link, or the parent of one), sorted.
     pub fn frames(&self) -> Vec<String> {
-        let guard = epoch::pin();
-        query::frames(&self.view(&guard))
+        reader::with(|guard, _| query::frames(&self.view(guard)))
     }
 
     /// Every link with data, sorted by child frame.
     pub fn links(&self) -> Vec<LinkInfo> {
-        let guard = epoch::pin();
-        let frames = self.view(&guard);
+        reader::with(|guard, _| self.links_under(guard))
+    }
+
+    fn links_under(&self, guard: &Guard) -> Vec<LinkInfo> {
+        let frames = self.view(guard);
         let mut links: Vec<LinkInfo> = frames
             .snapshot()
             .iter()
             .filter_map(|(_, child, link)| {
-                let summary = link.at(&guard).summary();
+                let summary = link.at(guard).summary();
                 let (kind, parent, newest) = match summary.newest {
                     Newest::Root => return None,
                     Newest::Static { parent } => (LinkKind::Static, parent, summary.static_stamp),
@@ -415,37 +427,17 @@ impl Buffer {
     /// [`LookupError`]: an invalid or unknown frame, frames in different trees, a link on the
     /// path without data at the time (never extrapolated), or a loop in old history.
     pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
-        let guard = epoch::pin();
-        let view = self.view(&guard);
-        let remembered = PATHS.try_with(|cell| {
-            let paths = cell.try_borrow().ok()?;
-            query::lookup_remembered(&view, &paths, self.id, target, source, at)
-        });
-        if let Ok(Some(found)) = remembered {
-            return Ok(found);
-        }
-        let (found, ids) = query::lookup_by_walk(&view, target, source, at)?;
-        let _ = PATHS.try_with(|cell| {
-            if let Ok(mut paths) = cell.try_borrow_mut() {
-                paths.record(&view, self.id, ids);
+        reader::with(|guard, paths| {
+            let view = self.view(guard);
+            if let Some(found) = query::lookup_remembered(&view, paths, self.id, target, source, at) {
+                return Ok(found);
             }
-        });
-        Ok(found)
+            let (found, ids) = query::lookup_by_walk(&view, target, source, at)?;
+            paths.record(&view, self.id, ids);
+            Ok(found)
+        })
     }
 
-    /// Runs `f` with this thread's path cache (a fresh one if the thread's is in use or gone).
-    #[inline]
-    fn with_paths<R>(&self, f: impl FnOnce(&mut paths::Paths) -> R) -> R {
-        let mut f = Some(f);
-        let cached = PATHS.try_with(|cell| match cell.try_borrow_mut() {
-            Ok(mut paths) => Some((f.take().expect("called once"))(&mut paths)),
-            Err(_) => None,
-        });
-        match cached {
-            Ok(Some(r)) => r,
-            _ => (f.take().expect("not called yet"))(&mut paths::Paths::new()),
-        }
-    }
     /// tf2's time-travel lookup: the pose at `source_at` of `source`, in `target` as it was at
     /// `target_at`, assuming `fixed` does not move between the two times:
     /// `target_from_fixed(target_at) * fixed_from_source(source_at)`. The result carries the
@@ -474,10 +466,9 @@ impl Buffer {
         source_at: At,
         fixed: &str,
     ) -> Result<StampedTransform, LookupError> {
-        let guard = epoch::pin();
-        self.with_paths(|paths| {
+        reader::with(|guard, paths| {
             query::lookup_between(
-                &self.view(&guard),
+                &self.view(guard),
                 (paths, self.id),
                 target,
                 target_at,
@@ -499,8 +490,7 @@ impl Buffer {
     /// # Errors
     /// An invalid or unknown frame, or frames not connected.
     pub fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, LookupError> {
-        let guard = epoch::pin();
-        query::latest_common_time(&self.view(&guard), target, source)
+        reader::with(|guard, _| query::latest_common_time(&self.view(guard), target, source))
     }
 
     /// The frames the lookup from `source` to `target` at `at` passes through, from `source`
@@ -519,8 +509,7 @@ impl Buffer {
     /// # Errors
     /// As [`Buffer::lookup`].
     pub fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, LookupError> {
-        let guard = epoch::pin();
-        query::chain(&self.view(&guard), target, source, at)
+        reader::with(|guard, _| query::chain(&self.view(guard), target, source, at))
     }
 }
 

@@ -13,7 +13,11 @@
 //!
 //! So a cached answer is the walk's answer bit for bit: the same links, read by the same
 //! accumulator steps in the same order. With the path known up front, the reads of the next
-//! link no longer wait for the parent id read from this one, and the CPU overlaps them.
+//! link no longer wait for the parent id read from this one, and the CPU overlaps them; and
+//! each step keeps the graph's hint to its link ([`Graph::hint`]: for the buffer, where the
+//! frame's entry is), so that following a path finds no link through the frame table. A
+//! hint is only valid in the graph it came from: a path is followed only there (the owner
+//! check of [`Paths::get`]).
 
 use std::cell::Cell;
 
@@ -25,8 +29,9 @@ use crate::frame::{FrameId, FrameName, same_name};
 /// How many pairs one cache remembers (a power of two; direct-mapped by the pair's hash).
 const SLOTS: usize = 64;
 
-/// The frames of one pair's path, as the walk found them.
-pub(crate) struct Path {
+/// The frames of one pair's path, as the walk found them, with the graph's hints to their
+/// links (`H`: [`Graph::Hint`]).
+pub(crate) struct Path<H> {
     /// Which graph the path was found in (a buffer's id; a mirror reader's cache has one).
     owner: u64,
     pub(crate) target: FrameName,
@@ -35,40 +40,52 @@ pub(crate) struct Path {
     ancestor: FrameId,
     /// The links the source side crosses, from the source up: each child frame with the
     /// parent its link must lead to (the last one's is the ancestor).
-    source_side: SmallVec<[Step; 8]>,
+    source_side: SmallVec<[Step<H>; 8]>,
     /// The same on the target side.
-    target_side: SmallVec<[Step; 8]>,
+    target_side: SmallVec<[Step<H>; 8]>,
     /// Followed since another pair last wanted its slot: such a path is spared once (a pair
     /// asked all the time keeps its slot; two pairs sharing one slot do not evict each other
     /// on every lookup, each paying a walk to remember its path).
     used: Cell<bool>,
 }
 
-/// One link of a remembered path: its child frame, and the parent it leads to.
+/// One link of a remembered path: its child frame, the graph's hint to its link, and the parent
+/// it leads to.
 #[derive(Clone, Copy)]
-struct Step {
+struct Step<H> {
     frame: FrameId,
+    link: H,
     parent: FrameId,
 }
 
 /// The steps through the first `n` frames of a side's visits (each frame's parent being the
 /// next one visited, the last one's the ancestor).
-fn steps(visits: &[FrameId], n: usize, ancestor: FrameId) -> SmallVec<[Step; 8]> {
+fn steps<G: Graph>(
+    frames: &G,
+    visits: &[FrameId],
+    n: usize,
+    ancestor: FrameId,
+) -> SmallVec<[Step<G::Hint>; 8]> {
     (0..n)
-        .map(|i| Step { frame: visits[i], parent: visits.get(i + 1).copied().unwrap_or(ancestor) })
+        .map(|i| Step {
+            frame: visits[i],
+            link: frames.hint(visits[i]),
+            parent: visits.get(i + 1).copied().unwrap_or(ancestor),
+        })
         .collect()
 }
 
-/// Remembered paths, one per slot.
-pub(crate) struct Paths {
-    slots: [Option<Path>; SLOTS],
+/// Remembered paths, one per slot, each for the graph its `owner` names: a path is followed
+/// only in the graph it was found in (what makes its hints safe to follow).
+pub(crate) struct Paths<H> {
+    slots: [Option<Path<H>>; SLOTS],
     /// The slot of the path followed last, tried before hashing the names: a node that looks
     /// up one pair in its loop skips the hash.
     last: Cell<usize>,
 }
 
-impl Default for Paths {
-    fn default() -> Paths {
+impl<H: Copy> Default for Paths<H> {
+    fn default() -> Paths<H> {
         Paths::new()
     }
 }
@@ -78,16 +95,16 @@ fn slot_of(owner: u64, target: &str, source: &str) -> usize {
     h.wrapping_mul(0x9e37_79b9_7f4a_7c15_u64 as usize) >> (usize::BITS - SLOTS.trailing_zeros())
 }
 
-impl Paths {
+impl<H: Copy> Paths<H> {
     /// An empty cache.
-    pub(crate) const fn new() -> Paths {
+    pub(crate) const fn new() -> Paths<H> {
         Paths { slots: [const { None }; SLOTS], last: Cell::new(0) }
     }
 
     /// The path remembered for `(target, source)` in `owner`'s graph.
     #[inline]
-    pub(crate) fn get(&self, owner: u64, target: &str, source: &str) -> Option<&Path> {
-        let is = |p: &&Path| {
+    pub(crate) fn get(&self, owner: u64, target: &str, source: &str) -> Option<&Path<H>> {
+        let is = |p: &&Path<H>| {
             p.owner == owner && same_name(p.target.as_str(), target) && same_name(p.source.as_str(), source)
         };
         let last = self.last.get() % SLOTS;
@@ -107,7 +124,12 @@ impl Paths {
     /// Finds and remembers the path between two distinct known frames, as the walk over the
     /// newest parents finds it (the shape at every stamp while the history is uniform; nothing
     /// is remembered while it is not).
-    pub(crate) fn record<G: Graph>(&mut self, frames: &G, owner: u64, (target, source): (FrameId, FrameId)) {
+    pub(crate) fn record<G: Graph<Hint = H>>(
+        &mut self,
+        frames: &G,
+        owner: u64,
+        (target, source): (FrameId, FrameId),
+    ) {
         if target == source || !frames.uniform_history() {
             return;
         }
@@ -127,8 +149,8 @@ impl Paths {
             source: source_name,
             end: walked.end,
             ancestor: walked.ancestor,
-            source_side: steps(&visits.source, walked.source_steps, walked.ancestor),
-            target_side: steps(&visits.target, down, walked.ancestor),
+            source_side: steps(frames, &visits.source, walked.source_steps, walked.ancestor),
+            target_side: steps(frames, &visits.target, down, walked.ancestor),
             used: Cell::new(true),
         });
     }
@@ -140,9 +162,9 @@ impl Paths {
 pub(crate) fn walk_path<G: Graph, A: Accumulator>(
     frames: &G,
     acc: &mut A,
-    path: &Path,
+    path: &Path<G::Hint>,
 ) -> Option<Walked<A::Acc>> {
-    let mut side = |side: Side, steps: &[Step]| match steps.is_empty() {
+    let mut side = |side: Side, steps: &[Step<G::Hint>]| match steps.is_empty() {
         true => Some(acc.start()),
         false => follow(frames, acc, side, steps),
     };
@@ -160,10 +182,18 @@ pub(crate) fn walk_path<G: Graph, A: Accumulator>(
 /// One side of a remembered path: the accumulator's steps through its links, each of which
 /// must lead to the parent remembered.
 #[inline(never)]
-fn follow<G: Graph, A: Accumulator>(frames: &G, acc: &mut A, side: Side, steps: &[Step]) -> Option<A::Acc> {
+fn follow<G: Graph, A: Accumulator>(
+    frames: &G,
+    acc: &mut A,
+    side: Side,
+    steps: &[Step<G::Hint>],
+) -> Option<A::Acc> {
     let mut value = acc.start();
-    for &Step { frame, parent: next } in steps {
-        match acc.step(side, frame, &frames.link(frame)?, value) {
+    for &Step { frame, link, parent: next } in steps {
+        // SAFETY: `link` is the hint `frames.hint(frame)` gave when the path was recorded, in
+        // the graph of the path's owner, which is this one: `Paths::get` checked the owner.
+        let link = unsafe { frames.hinted_link(frame, link) }?;
+        match acc.step(side, frame, &link, value) {
             Ok(Some((parent, up))) if parent == next => value = up,
             _ => return None,
         }
@@ -302,7 +332,7 @@ mod tests {
         let guard = crossbeam_epoch::pin();
         let view = buffer.view(&guard);
         let mut paths = Paths::new();
-        let ask = |paths: &mut Paths, (t, s): &(String, String)| {
+        let ask = |paths: &mut Paths<_>, (t, s): &(String, String)| {
             query::lookup(&view, (paths, 1), t, s, At::Latest).unwrap();
         };
         ask(&mut paths, a);

@@ -21,7 +21,7 @@ const LATEST_RETRIES: u32 = 8;
 #[inline]
 pub(crate) fn lookup<G: Graph>(
     frames: &G,
-    (paths, owner): (&mut Paths, u64),
+    (paths, owner): (&mut Paths<G::Hint>, u64),
     target: &str,
     source: &str,
     at: At,
@@ -40,7 +40,7 @@ pub(crate) fn lookup<G: Graph>(
 #[inline]
 pub(crate) fn lookup_remembered<G: Graph>(
     frames: &G,
-    paths: &Paths,
+    paths: &Paths<G::Hint>,
     owner: u64,
     target: &str,
     source: &str,
@@ -57,7 +57,7 @@ pub(crate) fn lookup_remembered<G: Graph>(
 
 /// The lookup along `path`.
 #[inline]
-pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path, at: At) -> Option<(Stamp, Se2)> {
+pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path<G::Hint>, at: At) -> Option<(Stamp, Se2)> {
     let stamp = match at {
         At::Stamp(stamp) => stamp,
         At::Latest => {
@@ -121,7 +121,7 @@ fn lookup_walking<G: Graph>(
 /// tf2's time-travel lookup, as [`Buffer::lookup_between`](crate::Buffer::lookup_between).
 pub(crate) fn lookup_between<G: Graph>(
     frames: &G,
-    (paths, owner): (&mut Paths, u64),
+    (paths, owner): (&mut Paths<G::Hint>, u64),
     target: &str,
     target_at: At,
     source: &str,

@@ -60,7 +60,7 @@ pub struct MirrorReader {
     /// `CLOCK_MONOTONIC` (ns) before which a late heartbeat is not checked again.
     next_check_ns: i64,
     /// The paths this reader's lookups found (this mirror's only).
-    paths: Paths,
+    paths: Paths<()>,
 }
 
 impl std::fmt::Debug for MirrorReader {
@@ -214,7 +214,7 @@ impl MirrorReader {
     #[inline]
     fn query<R>(
         &mut self,
-        mut q: impl FnMut(&View<'_>, &mut Paths) -> Result<R, LookupError>,
+        mut q: impl FnMut(&View<'_>, &mut Paths<()>) -> Result<R, LookupError>,
     ) -> Result<R, ReadError> {
         self.prepare()?;
         loop {
@@ -316,6 +316,15 @@ impl Graph for View<'_> {
     fn link(&self, id: FrameId) -> Option<FixedLink<'_>> {
         (id.index() < self.region.layout().max_frames)
             .then(|| self.region.link(id.index(), Some(self.stalled)))
+    }
+
+    type Hint = ();
+
+    fn hint(&self, _: FrameId) {}
+
+    #[inline(always)]
+    unsafe fn hinted_link(&self, id: FrameId, (): ()) -> Option<FixedLink<'_>> {
+        self.link(id)
     }
 
     fn max_steps(&self) -> usize {
