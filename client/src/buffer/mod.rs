@@ -6,9 +6,10 @@
 //!
 //! # Concurrency
 //! Every method takes `&self`, and the buffer is `Send + Sync`: share it in an `Arc`. Readers
-//! take no lock: each link is a seqlock (see `cache.rs`), and the frame table and the rings are
-//! freed through `crossbeam-epoch` (each thread's guard is kept pinned between reads: see
-//! `reader.rs`), so readers never block each other nor a writer, and never see a torn sample. Writers are serialised by one lock that readers never touch.
+//! take no lock: each link is a seqlock (see `cache.rs`), and an outgrown frame table or ring
+//! is freed through `crossbeam-epoch` (a read pins through its thread's handle: see
+//! `reader.rs`), so readers never block each other nor a writer, and never see a torn sample.
+//! Writers are serialised by one lock that readers never touch.
 //!
 //! # A second home
 //! A buffer made with a [`Sink`] (the daemon's, through `mirror::MirrorWriter`) applies every
