@@ -91,3 +91,43 @@ fn a_hundred_thousand_new_frames_while_lookups_keep_answering() {
     assert!(deep.transform.approx_eq(&Se2::new(0.0, 18.0, 0.0), 1e-9), "{}", deep.transform);
     assert_eq!(b.frames().len(), n + 3);
 }
+
+/// A cleared, removed or static-made link keeps its ring (rings only grow): the samples that
+/// come after it, fewer than the ring holds or many more, start from an empty history and are
+/// all found again, interpolated, with no trace of the old ones.
+#[test]
+fn a_link_refilled_after_a_clear_answers_from_its_new_samples_only() {
+    let b = Buffer::new();
+    let fill = |from: i64, n: i64, offset: f64| {
+        for k in from..from + n {
+            let value = Se2::new(k as f64 + offset, 0.0, 0.0);
+            b.insert(StampedTransform::new("odom", "base", Stamp::from_nanos(k * 1_000), value)).unwrap();
+        }
+    };
+    let check = |from: i64, n: i64, offset: f64| {
+        let at = |t: i64| b.lookup("odom", "base", At::Stamp(Stamp::from_nanos(t)));
+        for k in from..from + n - 1 {
+            let mid = at(k * 1_000 + 500).unwrap().transform.x();
+            assert!((mid - (k as f64 + 0.5 + offset)).abs() < 1e-12, "at {k}.5: {mid}");
+        }
+        assert!(at(from * 1_000 - 1).is_err(), "nothing older than the refill");
+        assert_eq!(b.links()[0].samples, n as usize);
+    };
+    fill(0, 100, 0.0); // a ring of 128
+    for (round, change) in ["clear", "remove", "static"].into_iter().enumerate() {
+        match change {
+            "clear" => assert!(b.clear_link("base")),
+            "remove" => assert!(b.remove_link("base")),
+            _ => {
+                b.insert_static(StampedTransform::new("odom", "base", Stamp::ZERO, Se2::identity())).unwrap()
+            }
+        }
+        let from = 1_000 * (round as i64 + 1);
+        let offset = 0.25 * (round as f64 + 1.0);
+        // Fewer samples than the kept ring holds, then past it (the ring grows from there).
+        fill(from, 10, offset);
+        check(from, 10, offset);
+        fill(from + 10, 290, offset);
+        check(from, 300, offset);
+    }
+}

@@ -23,8 +23,8 @@
 //! mirror) with a ring as large as the count bound, which never moves. A heap ring only grows:
 //! a cleared link keeps its ring for the samples to come. That is what lets a reader load the
 //! ring's pointer and capacity as two words (see [`Link`]): one indirection fewer per link than
-//! a pointer to a header holding both. The daemon applies each
-//! accepted change to both with the same code, so the two hold the same samples bit for bit.
+//! a pointer to a header holding both. The daemon applies each accepted change to both stores
+//! with the same code, so the two hold the same samples bit for bit.
 
 use crossbeam_epoch::Guard;
 use std::sync::atomic::{
@@ -670,10 +670,10 @@ impl View<'_> {
         Err(Missing { kind, oldest: self.oldest, newest: self.newest, parent })
     }
 
-    /// Where `t` (`into` the history, with `oldest <= t < newest`, and at least two samples) would fall if the
-    /// stamps were evenly spaced: an index in `0..=len - 2`, the sample at or before `t`.
-    /// Publishers mostly send at a steady rate, so this is mostly right; [`View::search_near`]
-    /// finishes it when it is not.
+    /// Where `t` would fall if the stamps were evenly spaced, from `into = t - oldest` and
+    /// `span = newest - oldest` (with `oldest <= t < newest`, and at least two samples): an
+    /// index in `0..=len - 2`, the sample at or before `t`. Publishers mostly send at a steady
+    /// rate, so this is mostly right; [`View::search_near`] finishes it when it is not.
     #[inline(always)]
     fn guess(&self, into: i64, span: i64) -> usize {
         let len = self.len;
