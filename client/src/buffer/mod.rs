@@ -428,15 +428,7 @@ impl Buffer {
     /// [`LookupError`]: an invalid or unknown frame, frames in different trees, a link on the
     /// path without data at the time (never extrapolated), or a loop in old history.
     pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
-        reader::with(|guard, paths| {
-            let view = self.view(guard);
-            if let Some(found) = query::lookup_remembered(&view, paths, self.id, target, source, at) {
-                return Ok(found);
-            }
-            let (found, ids) = query::lookup_by_walk(&view, target, source, at)?;
-            paths.record(&view, self.id, ids);
-            Ok(found)
-        })
+        reader::with(|guard, paths| query::lookup(&self.view(guard), (paths, self.id), target, source, at))
     }
 
     /// tf2's time-travel lookup: the pose at `source_at` of `source`, in `target` as it was at

@@ -72,7 +72,7 @@ pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path<G::Hint>, at: At)
 
 /// The lookup by the walk, with the two frames' ids (for remembering the path).
 #[inline]
-pub(crate) fn lookup_by_walk<G: Graph>(
+fn lookup_by_walk<G: Graph>(
     frames: &G,
     target: &str,
     source: &str,
