@@ -64,6 +64,7 @@ impl std::error::Error for FrameIdError {}
 /// assert_eq!(validate("base link"), Err(FrameIdError::Whitespace { at: 4 }));
 /// assert_eq!(validate(&"x".repeat(64)), Err(FrameIdError::TooLong { len: 64 }));
 /// ```
+#[inline]
 pub fn validate(id: &str) -> Result<(), FrameIdError> {
     if id.is_empty() {
         return Err(FrameIdError::Empty);
@@ -78,6 +79,13 @@ pub fn validate(id: &str) -> Result<(), FrameIdError> {
     if all_ascii_graphic(id.as_bytes()) {
         return Ok(());
     }
+    validate_chars(id)
+}
+
+/// [`validate`]'s check of each character, for names with a byte outside printable ASCII
+/// (out of line: the check of the usual names stays small where it is inlined).
+#[inline(never)]
+fn validate_chars(id: &str) -> Result<(), FrameIdError> {
     for (at, c) in id.char_indices() {
         if c.is_control() {
             return Err(FrameIdError::Control { at });
@@ -151,6 +159,7 @@ impl FrameName {
     }
 
     /// The name as a string slice.
+    #[inline]
     pub fn as_str(&self) -> &str {
         match &self.0 {
             Repr::Inline { len, bytes } => {

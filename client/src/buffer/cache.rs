@@ -356,6 +356,7 @@ pub(crate) trait Store {
 
     /// Stores a dynamic sample (the caller checked it is not too old), then prunes samples
     /// older than newest − `window` and beyond `max_samples`.
+    #[inline]
     fn insert_dynamic(
         &self,
         _w: &WriteToken,

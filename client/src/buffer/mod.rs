@@ -524,6 +524,7 @@ impl<S: Store> StoreDyn for S {
         Store::set_static(self, w, parent, stamp, value);
     }
 
+    #[inline]
     fn insert_dynamic(&self, w: &WriteToken, sample: (Stamp, u32, &Se2), window: Duration, max: usize) {
         Store::insert_dynamic(self, w, sample, window, max);
     }

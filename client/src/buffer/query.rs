@@ -70,8 +70,10 @@ pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path<G::Hint>, at: At)
     Some((stamp, compose(&walked)))
 }
 
-/// The lookup by the walk, with the two frames' ids (for remembering the path).
-#[inline]
+/// The lookup by the walk, with the two frames' ids (for remembering the path). Out of line:
+/// a pair's lookups mostly follow its remembered path, and a lookup after a pause (on cold
+/// caches and TLBs) pays for every code page it crosses.
+#[inline(never)]
 fn lookup_by_walk<G: Graph>(
     frames: &G,
     target: &str,

@@ -442,30 +442,55 @@ impl Client {
 
     /// Runs `read` on the daemon's mirror, opening it first if needed; a mirror whose daemon
     /// is gone is dropped, and the current one (a restarted daemon's) tried at once.
+    ///
+    /// The read on an open mirror is the only part inlined into the caller: a lookup after a
+    /// pause runs on cold caches and TLBs, and each code page it crosses costs (BENCHMARKS.md,
+    /// "sporadic").
     #[inline]
     fn on_mirror<R>(
         &self,
         read: impl Fn(&mut MirrorReader) -> Result<R, ReadError>,
     ) -> Result<R, ClientError> {
         let mut slot = self.inner.mirror.borrow_mut();
-        for fresh in [false, true] {
-            if slot.is_none() {
-                let path = self.inner.names.mirror_path();
-                *slot = Some(MirrorReader::open(&path).map_err(|e| self.mirror_error(e))?);
+        let Some(reader) = slot.as_mut() else { return self.on_new_mirror(&mut slot, &read, 2) };
+        match read(reader) {
+            Ok(r) => Ok(r),
+            Err(ReadError::Lookup(e)) => Err(ClientError::Lookup(e)),
+            Err(ReadError::Unavailable(e)) => {
+                *slot = None;
+                match e.is_unavailable() {
+                    true => self.on_new_mirror(&mut slot, &read, 1),
+                    false => Err(self.mirror_error(e)),
+                }
             }
-            let reader = slot.as_mut().expect("opened above");
+        }
+    }
+
+    /// [`Client::on_mirror`] on mirrors opened now, in up to `attempts` tries (none was open,
+    /// or its daemon is gone): one whose daemon is gone too is dropped and the next tried.
+    #[cold]
+    #[inline(never)]
+    fn on_new_mirror<R>(
+        &self,
+        slot: &mut Option<MirrorReader>,
+        read: &dyn Fn(&mut MirrorReader) -> Result<R, ReadError>,
+        attempts: u32,
+    ) -> Result<R, ClientError> {
+        for attempt in 1..=attempts {
+            let path = self.inner.names.mirror_path();
+            let reader = slot.insert(MirrorReader::open(&path).map_err(|e| self.mirror_error(e))?);
             match read(reader) {
                 Ok(r) => return Ok(r),
                 Err(ReadError::Lookup(e)) => return Err(ClientError::Lookup(e)),
                 Err(ReadError::Unavailable(e)) => {
                     *slot = None;
-                    if fresh || !e.is_unavailable() {
+                    if attempt == attempts || !e.is_unavailable() {
                         return Err(self.mirror_error(e));
                     }
                 }
             }
         }
-        unreachable!("the second attempt returns")
+        unreachable!("the last attempt returns")
     }
 
     fn mirror_error(&self, e: MirrorError) -> ClientError {
@@ -756,6 +781,7 @@ pub struct LinkStats {
 }
 
 /// The same checks `Buffer::lookup` makes first, so bad ids never cost a round trip.
+#[inline]
 fn validate_lookup(frames: &[&str]) -> Result<(), LookupError> {
     for frame in frames {
         frame::validate(frame)

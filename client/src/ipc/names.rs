@@ -196,6 +196,7 @@ pub fn random_id() -> u64 {
 
 /// `CLOCK_MONOTONIC` now, in nanoseconds: one clock for every process on the host, so that
 /// stamps taken in two processes can be subtracted.
+#[inline]
 pub fn monotonic_ns() -> i64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.

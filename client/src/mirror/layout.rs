@@ -194,6 +194,7 @@ impl Region {
     }
 
     /// Frames published now.
+    #[inline]
     pub(crate) fn frames(&self) -> usize {
         (self.header().frames.load(Ordering::Acquire) as usize).min(self.layout.max_frames)
     }
