@@ -194,6 +194,10 @@ pub(crate) struct LinkCells {
     /// ends (two pages fewer per link after a pause).
     oldest: AtomicI64,
     newest: AtomicI64,
+    /// `(len - 1) / (newest - oldest)` as `f64` bits (valid while `len >= 2`): samples per
+    /// nanosecond, if they were evenly spaced. A lookup's index guess multiplies by it, so the
+    /// division is the writer's, once per insert, and not on each read's critical path.
+    per_ns: AtomicU64,
     static_sample: Slot,
 }
 
@@ -253,6 +257,7 @@ pub(crate) trait Store {
             len,
             oldest: Stamp::from_nanos(cells.oldest.load(Ordering::Relaxed)),
             newest: Stamp::from_nanos(cells.newest.load(Ordering::Relaxed)),
+            per_ns: f64::from_bits(cells.per_ns.load(Ordering::Relaxed)),
         }
     }
 
@@ -368,7 +373,14 @@ pub(crate) trait Store {
         let (stamp, parent, value) = sample;
         let was_static = cells.is_static();
         let view = if was_static {
-            View { slots: self.slots(), head: 0, len: 0, oldest: Stamp::ZERO, newest: Stamp::ZERO }
+            View {
+                slots: self.slots(),
+                head: 0,
+                len: 0,
+                oldest: Stamp::ZERO,
+                newest: Stamp::ZERO,
+                per_ns: 0.0,
+            }
         } else {
             self.view()
         };
@@ -435,8 +447,10 @@ pub(crate) trait Store {
         let dropped = (evict + first) as u64;
         cells.head.store((head & mask) as u64, Ordering::Relaxed);
         cells.len.store(len as u64, Ordering::Relaxed);
-        cells.oldest.store(at(first).stamp.load(Ordering::Relaxed), Ordering::Relaxed);
+        let oldest = at(first).stamp.load(Ordering::Relaxed);
+        cells.oldest.store(oldest, Ordering::Relaxed);
         cells.newest.store(newest.as_nanos(), Ordering::Relaxed);
+        cells.per_ns.store(per_ns(len, newest.as_nanos().wrapping_sub(oldest)).to_bits(), Ordering::Relaxed);
         bump(&cells.inserts, 1);
         bump(&cells.pruned, dropped);
         cells.end_write(seq);
@@ -634,6 +648,8 @@ pub(crate) struct View<'a> {
     /// The stamps at both ends (from the cells), valid while `len > 0`.
     oldest: Stamp,
     newest: Stamp,
+    /// The cells' `per_ns`, valid while `len >= 2`.
+    per_ns: f64,
 }
 
 impl View<'_> {
@@ -671,18 +687,18 @@ impl View<'_> {
         Err(Missing { kind, oldest: self.oldest, newest: self.newest, parent })
     }
 
-    /// Where `t` would fall if the stamps were evenly spaced, from `into = t - oldest` and
-    /// `span = newest - oldest` (with `oldest <= t < newest`, and at least two samples): an
-    /// index in `0..=len - 2`, the sample at or before `t`. Publishers mostly send at a steady
-    /// rate, so this is mostly right; [`View::search_near`] finishes it when it is not.
+    /// Where `t` would fall if the stamps were evenly spaced, from `into = t - oldest` (with
+    /// `oldest <= t < newest`, and at least two samples): an index in `0..=len - 2`, the sample
+    /// at or before `t`. Publishers mostly send at a steady rate, so this is mostly right;
+    /// [`View::search_near`] finishes it when it is not.
     #[inline(always)]
-    fn guess(&self, into: i64, span: i64) -> usize {
+    fn guess(&self, into: i64) -> usize {
         let len = self.len;
-        // `into` and `span` are `t - oldest` and `newest - oldest`, wrapping: the window keeps
-        // a link's span within an i64, so only a read racing a write can overflow them, and
+        // `into` is `t - oldest`, wrapping: the window keeps a link's span within an i64, so
+        // only a read racing a write can overflow it (or find a `per_ns` of another state), and
         // then the guess is merely wrong (clamped, and searched from; the seqlock discards the
         // read). (Through i64: a usize converts to f64 in several instructions, an i64 in one.)
-        let guess = (into as f64 / span as f64) * (len as i64 - 1) as f64;
+        let guess = into as f64 * self.per_ns;
         // Clamped to 0..=len - 2 as a float (a NaN, which only a racing read can make, goes to
         // 0), so that the conversion needs no checks of its own.
         let guess = if guess > 0.0 { guess } else { 0.0 };
@@ -763,7 +779,7 @@ impl Read for SampleAt {
         let into = t.as_nanos().wrapping_sub(view.oldest.as_nanos());
         let span = view.newest.as_nanos().wrapping_sub(view.oldest.as_nanos());
         if view.len >= 2 && (into as u64) < (span as u64) {
-            let guess = view.guess(into, span);
+            let guess = view.guess(into);
             let (mut older, mut newer) = (view.slot(guess), view.slot(guess + 1));
             let (mut o, mut n) = (stamp_of(older), stamp_of(newer));
             // Evenly spaced stamps: the guess is right, and its two samples are the ones
@@ -857,6 +873,15 @@ fn mark_parent_changes(
     cells.mixed_until.store(until, Ordering::Relaxed);
 }
 
+/// `(len - 1) / span`: samples per nanosecond of a ring of `len` samples over `span` ns if they
+/// were evenly spaced (0 when there is no span to guess within).
+fn per_ns(len: usize, span: i64) -> f64 {
+    match len >= 2 && span > 0 {
+        true => (len - 1) as f64 / span as f64,
+        false => 0.0,
+    }
+}
+
 /// A stamp as an unsigned number of the same order, [`Stamp::MIN`] being 0.
 fn biased(stamp: Stamp) -> u64 {
     (stamp.as_nanos() as u64) ^ (1 << 63)
@@ -865,4 +890,36 @@ fn biased(stamp: Stamp) -> u64 {
 /// `counter += n` for a counter only the writer changes (no read-modify-write needed).
 fn bump(counter: &AtomicU64, n: u64) {
     counter.store(counter.load(Ordering::Relaxed) + n, Ordering::Relaxed);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// In an evenly spaced history the index guess is the sample before `t`, with no search,
+    /// everywhere between two samples (at a sample's own stamp it may be the one before,
+    /// which the caller's check sends to the search); `per_ns` follows every insert.
+    #[test]
+    fn the_index_guess_of_evenly_spaced_samples_is_the_sample_before_t() {
+        let (link, guard, w) = (Link::default(), crossbeam_epoch::pin(), WriteToken::new_under_lock());
+        let store = link.at(&guard);
+        let insert = |k: i64| {
+            let sample = (Stamp::from_nanos(1_000 + 10_000 * k), 1, &Se2::identity());
+            store.insert_dynamic(&w, sample, Duration::from_secs(1), 1_000);
+        };
+        insert(0);
+        assert_eq!(store.view().per_ns, 0.0, "one sample: nothing to guess within");
+        for k in 1..100 {
+            insert(k);
+            assert_eq!(store.view().per_ns, k as f64 / (10_000 * k) as f64);
+        }
+        let view = store.view();
+        assert_eq!(view.len, 100);
+        for k in 0..99 {
+            for off in [1, 2, 5_000, 9_998, 9_999] {
+                assert_eq!(view.guess(10_000 * k + off), k as usize, "k = {k}, off = {off}");
+            }
+            assert!((k.max(1) - 1..=k).contains(&(view.guess(10_000 * k) as i64)), "k = {k}");
+        }
+    }
 }

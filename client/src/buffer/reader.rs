@@ -45,5 +45,13 @@ pub(crate) fn with<R>(f: impl FnOnce(&Guard, &mut Paths) -> R) -> R {
         let guard = reader.handle.pin();
         return f(&guard, &mut reader.paths);
     }
+    without_reader(f)
+}
+
+/// [`with`] for a thread whose state is in use or gone. Out of line: its empty path cache
+/// (27 KiB) would otherwise make every read's stack frame that large, probed page by page.
+#[cold]
+#[inline(never)]
+fn without_reader<R>(f: impl FnOnce(&Guard, &mut Paths) -> R) -> R {
     f(&crossbeam_epoch::pin(), &mut Paths::new())
 }

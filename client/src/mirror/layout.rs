@@ -3,7 +3,7 @@
 //! ```text
 //! 0                 Header (atomics; 4 KiB reserved)
 //! names_offset      max_frames × NameCell (64 bytes: length, then up to 63 bytes of UTF-8)
-//! cells_offset      max_frames × LinkCells, 128-byte stride (the cells of a path's links
+//! cells_offset      max_frames × LinkCells, 192-byte stride (the cells of a path's links
 //!                   sit on few pages: a lookup after a pause takes few TLB misses)
 //! rings_offset      max_frames × ring (ring_capacity × Slot), 64-byte aligned stride
 //! ```
@@ -21,7 +21,7 @@ use crate::frame::{FrameName, MAX_FRAME_LEN};
 pub const MAGIC: u64 = u64::from_le_bytes(*b"FTMIRROR");
 
 /// The layout this build writes and reads; another version is refused with a clear error.
-pub const LAYOUT_VERSION: u64 = 2;
+pub const LAYOUT_VERSION: u64 = 3;
 
 // State 0: being set up (never seen by readers: the file is renamed into place once ready).
 /// A live daemon writes it.
@@ -31,7 +31,7 @@ pub const STATE_STOPPED: u64 = 2;
 
 const HEADER_BYTES: usize = 4096;
 const NAME_BYTES: usize = MAX_FRAME_LEN + 1;
-const CELLS_STRIDE: usize = 128;
+const CELLS_STRIDE: usize = 192;
 const RING_ALIGN: usize = 64;
 
 const _: () = assert!(size_of::<LinkCells>() <= CELLS_STRIDE);
