@@ -454,15 +454,11 @@ impl Client {
         let mut slot = self.inner.mirror.borrow_mut();
         let Some(reader) = slot.as_mut() else { return self.on_new_mirror(&mut slot, &read, 2) };
         match read(reader) {
-            Ok(r) => Ok(r),
-            Err(ReadError::Lookup(e)) => Err(ClientError::Lookup(e)),
-            Err(ReadError::Unavailable(e)) => {
+            Err(ReadError::Unavailable(e)) if e.is_unavailable() => {
                 *slot = None;
-                match e.is_unavailable() {
-                    true => self.on_new_mirror(&mut slot, &read, 1),
-                    false => Err(self.mirror_error(e)),
-                }
+                self.on_new_mirror(&mut slot, &read, 1)
             }
+            other => self.mirror_answer(&mut slot, other),
         }
     }
 
@@ -474,23 +470,34 @@ impl Client {
         &self,
         slot: &mut Option<MirrorReader>,
         read: &dyn Fn(&mut MirrorReader) -> Result<R, ReadError>,
-        attempts: u32,
+        mut attempts: u32,
     ) -> Result<R, ClientError> {
-        for attempt in 1..=attempts {
+        loop {
             let path = self.inner.names.mirror_path();
             let reader = slot.insert(MirrorReader::open(&path).map_err(|e| self.mirror_error(e))?);
+            attempts = attempts.saturating_sub(1);
             match read(reader) {
-                Ok(r) => return Ok(r),
-                Err(ReadError::Lookup(e)) => return Err(ClientError::Lookup(e)),
-                Err(ReadError::Unavailable(e)) => {
-                    *slot = None;
-                    if attempt == attempts || !e.is_unavailable() {
-                        return Err(self.mirror_error(e));
-                    }
-                }
+                Err(ReadError::Unavailable(e)) if e.is_unavailable() && attempts > 0 => *slot = None,
+                other => return self.mirror_answer(slot, other),
             }
         }
-        unreachable!("the last attempt returns")
+    }
+
+    /// A read of the mirror as the client answers it; a mirror that cannot be read is dropped.
+    #[inline]
+    fn mirror_answer<R>(
+        &self,
+        slot: &mut Option<MirrorReader>,
+        read: Result<R, ReadError>,
+    ) -> Result<R, ClientError> {
+        match read {
+            Ok(r) => Ok(r),
+            Err(ReadError::Lookup(e)) => Err(ClientError::Lookup(e)),
+            Err(ReadError::Unavailable(e)) => {
+                *slot = None;
+                Err(self.mirror_error(e))
+            }
+        }
     }
 
     fn mirror_error(&self, e: MirrorError) -> ClientError {
