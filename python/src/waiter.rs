@@ -94,7 +94,11 @@ impl Waiter {
         Ok(())
     }
 
-    /// Waits on the caller's thread with the GIL released, looking at signals every 50 ms.
+    /// Waits on the caller's thread with the GIL released, looking at signals (Ctrl-C) before
+    /// the first slice of 50 ms and after every slice. Python keeps a signal pending until it is
+    /// checked, so one that arrives while the call runs (detached or not) is seen at the next
+    /// check; nothing between two checks runs Python code that could take it (see
+    /// [`drop_attached`]).
     pub fn wait_blocking(
         &self,
         py: Python<'_>,
@@ -110,21 +114,21 @@ impl Waiter {
         let give_up = Instant::now() + timeout + GIVE_UP_MARGIN;
         let mut rx = rx;
         loop {
+            if let Err(interrupted) = py.check_signals() {
+                cancel.notify_one();
+                return Err(interrupted);
+            }
             let slice = give_up.saturating_duration_since(Instant::now()).min(SIGNAL_CHECK_EVERY);
             let (received, back) = py.detach(move || (rx.recv_timeout(slice), rx));
             rx = back;
             match received {
                 Ok(outcome) => return outcome.map(PyStampedTransform).map_err(|e| errors::client(py, &e)),
-                Err(std_mpsc::RecvTimeoutError::Timeout) => {
-                    if let Err(interrupted) = py.check_signals() {
-                        cancel.notify_one();
-                        return Err(interrupted);
-                    }
-                    if Instant::now() >= give_up {
-                        cancel.notify_one();
-                        return Err(errors::client(py, &self.gave_up(target, source, timeout)));
-                    }
+                Err(std_mpsc::RecvTimeoutError::Timeout) if Instant::now() >= give_up => {
+                    py.check_signals().inspect_err(|_| cancel.notify_one())?;
+                    cancel.notify_one();
+                    return Err(errors::client(py, &self.gave_up(target, source, timeout)));
                 }
+                Err(std_mpsc::RecvTimeoutError::Timeout) => {}
                 Err(std_mpsc::RecvTimeoutError::Disconnected) => {
                     return Err(pyo3::exceptions::PyRuntimeError::new_err("the waiter thread stopped"));
                 }
@@ -198,11 +202,14 @@ fn run(settings: &Settings, mut jobs: mpsc::UnboundedReceiver<Job>) {
                     }
                     Err(e) => Some(Err(e.clone())),
                 };
-                if let Some(mut outcome) = outcome {
-                    if let Err(ClientError::NotAvailable { after, .. }) = &mut outcome {
-                        *after = job.timeout;
+                match outcome {
+                    Some(mut outcome) => {
+                        if let Err(ClientError::NotAvailable { after, .. }) = &mut outcome {
+                            *after = job.timeout;
+                        }
+                        deliver(job.reply, outcome);
                     }
-                    deliver(job.reply, outcome);
+                    None => drop_attached(job.reply),
                 }
             });
             while running.try_join_next().is_some() {}
@@ -230,6 +237,18 @@ fn deliver(reply: Reply, outcome: Outcome) {
                 }
             });
         }
+    }
+}
+
+/// Drops a reply nobody waits for any more with this thread attached, so that its Python
+/// objects (an asyncio loop and future) are released here and now. Dropped detached, pyo3 would
+/// defer their release to the next thread that attaches, which may be a blocking wait between
+/// two signal checks: a finalizer run there could take a pending Ctrl-C and lose it.
+fn drop_attached(reply: Reply) {
+    match reply {
+        Reply::Blocking(_) => {}
+        // `None` when the interpreter is shutting down: nothing runs finalizers any more.
+        Reply::Async { .. } => drop(Python::try_attach(move |_py| drop(reply))),
     }
 }
 

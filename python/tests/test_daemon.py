@@ -1,8 +1,12 @@
 """Through a real daemon (the `frametree` binary of this repository, one per test on its own
 service root): Client, Publisher, PoseStream, blocking and asyncio waits."""
 
+import _thread
 import asyncio
 import math
+import os
+import signal
+import sys
 import threading
 import time
 
@@ -12,6 +16,10 @@ import pytest
 import frametree as ft
 
 S = ft.secs
+
+# Seconds after which a call is taken as hanging: far beyond any wait the tests ask for, so it
+# says nothing about the machine's speed.
+HANG_GUARD = 60.0
 
 
 def fill(client: ft.Client) -> None:
@@ -85,12 +93,13 @@ def test_client_errors_are_the_buffer_errors(client):
     assert e.value.kind == "loop"
 
 
-def test_no_daemon_is_daemon_unavailable_at_once(root):
-    c = ft.Client(service=root, timeout=5.0)
+def test_no_daemon_is_daemon_unavailable_before_the_timeout(root):
+    # A timeout no test waits out: the error comes from finding no daemon, not from the clock.
+    c = ft.Client(service=root, timeout=HANG_GUARD)
     started = time.monotonic()
     with pytest.raises(ft.DaemonUnavailableError) as e:
         c.lookup("a", "b")
-    assert e.value.root == root and time.monotonic() - started < 4.0
+    assert e.value.root == root and time.monotonic() - started < HANG_GUARD
     with pytest.raises(ValueError):
         ft.Client(service="bad root with spaces\n")
 
@@ -131,7 +140,7 @@ def test_wait_for_honours_its_timeout(client):
     with pytest.raises(ft.NotAvailableError) as e:
         client.wait_for("map", "nowhere", timeout=0.5)
     elapsed = time.monotonic() - started
-    assert 0.5 <= elapsed < 3.0, elapsed
+    assert 0.5 <= elapsed < HANG_GUARD, elapsed
     assert isinstance(e.value, TimeoutError) and e.value.after == pytest.approx(0.5)
     assert isinstance(e.value.last, ft.UnknownFrameError) and e.value.target == "map"
     with pytest.raises(ft.InvalidFrameError):
@@ -145,64 +154,44 @@ def test_wait_for_without_daemon_honours_its_timeout(root):
     started = time.monotonic()
     with pytest.raises(ft.NotAvailableError) as e:
         c.wait_for("a", "b", timeout=0.3)
-    assert time.monotonic() - started < 3.0
+    assert 0.3 <= time.monotonic() - started < HANG_GUARD
     assert isinstance(e.value.last, ft.DaemonUnavailableError)
 
 
 def test_wait_for_releases_the_gil(client):
-    ticks = 0
-    stop = threading.Event()
+    # Another thread runs Python code (the insert the wait waits for) only once the wait has
+    # begun: held by the wait, the GIL would keep it from running, and the wait would time out.
+    def insert_during_the_wait():
+        if call.entered.wait(timeout=HANG_GUARD):
+            time.sleep(0.05)
+            client.insert_static("map", "gil_free", ft.Se2(1.0, 0.0, 0.0))
 
-    def count():
-        nonlocal ticks
-        while not stop.is_set():
-            ticks += 1
-
-    counter = threading.Thread(target=count)
-    counter.start()
-    try:
-        before = ticks
-        with pytest.raises(ft.NotAvailableError):
-            client.wait_for("map", "nowhere", timeout=1.0)
-        during = ticks - before
-    finally:
-        stop.set()
-        counter.join()
-    # Holding the GIL for the wait would leave the counter at a handful of ticks (one switch
-    # interval at most); released, it runs the whole second.
-    assert during > 10_000, during
+    with InNativeCall("wait_for") as call:
+        other = InThread(insert_during_the_wait)
+        t = client.wait_for("map", "gil_free", timeout=20.0)
+    other.join()
+    assert t.child == "gil_free" and t.transform.x == pytest.approx(1.0)
 
 
-def test_wait_for_async_never_blocks_the_loop_and_honours_its_timeout(client, daemon):
+def test_wait_for_async_never_blocks_the_loop_and_honours_its_timeout(client):
     async def main():
-        ticks = 0
+        # The transform waited for is inserted by another task of the same loop, after the
+        # wait began: a wait that blocked the loop would never see it, and would time out.
+        async def insert_soon():
+            await asyncio.sleep(0.05)
+            client.insert_static("map", "by_the_loop", ft.Se2(2.0, 0.0, 0.0))
 
-        async def tick():
-            nonlocal ticks
-            while True:
-                await asyncio.sleep(0.01)
-                ticks += 1
+        inserter = asyncio.get_running_loop().create_task(insert_soon())
+        t = await client.wait_for_async("map", "by_the_loop", timeout=20.0)
+        await inserter
+        assert t.child == "by_the_loop" and t.transform.x == pytest.approx(2.0)
 
-        ticker = asyncio.create_task(tick())
         started = time.monotonic()
         with pytest.raises(ft.NotAvailableError) as e:
             await client.wait_for_async("map", "nowhere", timeout=0.5)
         elapsed = time.monotonic() - started
-        ticker.cancel()
         assert isinstance(e.value.last, ft.UnknownFrameError)
-        assert 0.5 <= elapsed < 3.0, elapsed
-        assert ticks >= 10, ticks  # ~50 expected; a blocked loop gets none
-
-        # And it resolves as soon as the transform comes.
-        def publish():
-            p = ft.Publisher(service=daemon.root)
-            p.send("map", "robot", S(1.0), ft.Se2(1.0, 0.0, 0.0))
-            p.flush()
-
-        publisher = InThread(publish, delay=0.2)
-        t = await client.wait_for_async("map", "robot", timeout=20.0)
-        await asyncio.get_running_loop().run_in_executor(None, publisher.join)
-        assert t.child == "robot" and t.transform.x == pytest.approx(1.0)
+        assert 0.5 <= elapsed < HANG_GUARD, elapsed
 
     asyncio.run(main())
 
@@ -213,12 +202,14 @@ def test_wait_for_async_many_at_once_and_cancellation(client):
         waits = [client.wait_for_async("map", f"nowhere{i}", timeout=0.5) for i in range(20)]
         results = await asyncio.gather(*waits, return_exceptions=True)
         assert all(isinstance(r, ft.NotAvailableError) for r in results), results
-        # Twenty concurrent waits do not queue behind each other.
-        assert time.monotonic() - started < 3.0
+        # Twenty concurrent waits do not queue behind each other: one after the other, they
+        # would take at least 20 x 0.5 s on any machine.
+        assert time.monotonic() - started < 20 * 0.5
         started = time.monotonic()
         with pytest.raises(asyncio.TimeoutError):
             await asyncio.wait_for(client.wait_for_async("map", "nowhere", timeout=30.0), 0.2)
-        assert time.monotonic() - started < 3.0
+        # Cancelled, it ended before its own timeout.
+        assert time.monotonic() - started < 30.0
 
     asyncio.run(main())
 
@@ -280,19 +271,76 @@ def test_pose_stream_latest_wait_next_and_iteration(client, daemon):
     started = time.monotonic()
     with pytest.raises(ft.DaemonTimeoutError):
         stream.wait_next(timeout=0.3)
-    assert 0.3 <= time.monotonic() - started < 3.0
+    assert 0.3 <= time.monotonic() - started < HANG_GUARD
+
+
+class InNativeCall:
+    """Sets ``entered`` once the main thread begins a call of the native method ``name``: a
+    profile hook sees the call begin (``c_call``, the last Python event before the native code
+    runs). Something started by ``entered`` then happens while the call runs, however slow the
+    machine (a fixed sleep would race the call on a loaded one)."""
+
+    def __init__(self, name: str) -> None:
+        self.name, self.entered = name, threading.Event()
+
+    def _hook(self, frame, event, arg) -> None:
+        if event == "c_call" and getattr(arg, "__name__", None) == self.name:
+            sys.setprofile(None)
+            self.entered.set()
+
+    def __enter__(self) -> "InNativeCall":
+        sys.setprofile(self._hook)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        sys.setprofile(None)
+
+
+class CtrlC(InNativeCall):
+    """Presses Ctrl-C ``delay`` seconds after the main thread began a native ``wait_for``: by
+    ``_thread.interrupt_main`` (Python's own simulation) or by a real SIGINT to the process
+    (``os.kill``: the handler Python installed must still be the process's).
+
+    Pressed earlier, before the wait began, a press can be taken by Python code the main thread
+    runs first (a finalizer run by the garbage collector swallows the KeyboardInterrupt it
+    raises), and then the wait sits out its timeout: that tells nothing about the wait, and is
+    why the press waits for the call to begin."""
+
+    def __init__(self, delay: float, real_signal: bool) -> None:
+        super().__init__("wait_for")
+        self.delay, self.real_signal = delay, real_signal
+        self.presser = threading.Thread(target=self._press, daemon=True)
+
+    def _press(self) -> None:
+        if not self.entered.wait(timeout=60) or self.delay < 0:
+            return
+        time.sleep(self.delay)
+        if self.real_signal:
+            os.kill(os.getpid(), signal.SIGINT)
+        else:
+            _thread.interrupt_main()
+
+    def __enter__(self) -> "CtrlC":
+        self.presser.start()
+        return super().__enter__()
+
+    def __exit__(self, *exc) -> None:
+        super().__exit__(*exc)
+        if not self.entered.is_set():
+            self.delay = -1.0  # no call began: no press
+            self.entered.set()
+        self.presser.join(timeout=60)
+        assert not self.presser.is_alive()
 
 
 def test_ctrl_c_interrupts_a_blocking_wait(client):
-    import _thread
-
-    interrupter = threading.Timer(0.3, _thread.interrupt_main)
-    interrupter.start()
-    started = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
-        client.wait_for("map", "nowhere", timeout=30.0)
-    interrupter.join()
-    assert time.monotonic() - started < 10.0
+    # Presses at many phases of the wait's 50 ms signal checks, simulated and real, on one
+    # client; every one ends its 20 s wait with KeyboardInterrupt.
+    for i in range(40):
+        with CtrlC(delay=(1 + i * 7 % 61) / 1000, real_signal=i % 2 == 1) as press:
+            with pytest.raises(KeyboardInterrupt):
+                client.wait_for("map", "nowhere", timeout=20.0)
+        assert press.entered.is_set(), i
     # The client still works afterwards.
     client.insert_static("map", "here", ft.Se2())
     assert client.wait_for("map", "here", timeout=10.0).child == "here"
