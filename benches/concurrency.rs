@@ -28,6 +28,8 @@
 //! processes took CPU is repeated (up to 5 times, then kept and flagged). Note the machine
 //! this was written on has 2 cores: with 2 readers the writer shares a core with a reader.
 //!
+//! The same checks run as a test, without pacing or timing: `tests/torn_reads.rs`.
+//!
 //! Run: `cargo bench --bench concurrency`; add `-- --quick` (or set
 //! `FRAMETREE_BENCH_QUICK=1`) for a short smoke run.
 

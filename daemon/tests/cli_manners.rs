@@ -6,9 +6,8 @@ mod common;
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::ExitStatusExt;
 use std::process::{Command, Stdio};
-use std::time::Duration;
 
-use common::{Daemon, client, eventually, run, unique_root};
+use common::{Daemon, HANG_GUARD, client, eventually, run, unique_root};
 use frametree::{Se2, Stamp, StampedTransform};
 
 #[test]
@@ -30,7 +29,7 @@ fn echo_into_a_closed_pipe_ends_quietly() {
         lines.read_line(&mut first).expect("a first line");
         assert!(!first.trim().is_empty(), "{first:?}");
         drop(lines); // `head -1` is done: the pipe closes
-        let status = eventually(Duration::from_secs(10), || child.try_wait().expect("wait"))
+        let status = eventually(HANG_GUARD, || child.try_wait().expect("wait"))
             .expect("echo must end once nobody reads it");
         let stderr = std::io::read_to_string(child.stderr.take().expect("stderr")).expect("stderr");
         assert!(status.success() || status.signal() == Some(libc::SIGPIPE), "{status:?}: {stderr}");
@@ -86,12 +85,11 @@ fn serve_keeps_statics_in_the_users_state_directory_by_default() {
     let stop = |mut child: std::process::Child| {
         // SAFETY: kill(2) on our own child.
         unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-        eventually(Duration::from_secs(10), || child.try_wait().expect("wait"))
-            .expect("serve stops at SIGTERM");
+        eventually(HANG_GUARD, || child.try_wait().expect("wait")).expect("serve stops at SIGTERM");
     };
     let c = client(&root);
     let daemon = serve();
-    eventually(Duration::from_secs(10), || c.hello().ok()).expect("serve comes up");
+    eventually(HANG_GUARD, || c.hello().ok()).expect("serve comes up");
     c.insert_static(&StampedTransform::new("map", "odom", Stamp::now(), Se2::new(1.0, 2.0, 0.5)))
         .expect("stored");
     stop(daemon);
@@ -101,7 +99,7 @@ fn serve_keeps_statics_in_the_users_state_directory_by_default() {
     assert_eq!(std::os::unix::fs::PermissionsExt::mode(&mode) & 0o777, 0o700, "only the user reads it");
 
     let daemon = serve();
-    let back = eventually(Duration::from_secs(10), || c.lookup("map", "odom", frametree::At::Latest).ok());
+    let back = eventually(HANG_GUARD, || c.lookup("map", "odom", frametree::At::Latest).ok());
     stop(daemon);
     assert!(
         back.is_some_and(|t| t.transform.approx_eq(&Se2::new(1.0, 2.0, 0.5), 1e-12)),

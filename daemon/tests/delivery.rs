@@ -7,7 +7,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{Daemon, TempDir, client, eventually, run, unique_root};
+use common::{Daemon, HANG_GUARD, TempDir, client, eventually, run, unique_root};
 use frametree::ipc::{ClientError, PublisherBuilder, PublisherError};
 use frametree::wire::Refusal;
 use frametree::{At, Se2, Stamp, StampedTransform};
@@ -24,7 +24,7 @@ fn every_update_sent_into_a_killed_daemon_is_counted_lost() {
     for i in 0..50 {
         publisher.send(&odom(Stamp::now(), i as f64)).unwrap();
     }
-    assert!(eventually(Duration::from_secs(10), || publisher.flush().ok()).is_some());
+    assert!(eventually(HANG_GUARD, || publisher.flush().ok()).is_some());
     assert_eq!(publisher.delivery().stored, 50);
     daemon.kill9();
     // Send at 1 kHz until the publisher notices: everything it accepted meanwhile is lost.
@@ -35,7 +35,7 @@ fn every_update_sent_into_a_killed_daemon_is_counted_lost() {
             Ok(()) => accepted += 1,
             Err(e) => break e,
         }
-        assert!(started.elapsed() < Duration::from_secs(30), "the publisher notices the dead daemon");
+        assert!(started.elapsed() < HANG_GUARD, "the publisher notices the dead daemon");
         std::thread::sleep(Duration::from_millis(1));
     };
     assert!(matches!(error, PublisherError::DaemonUnavailable { .. }), "{error}");
@@ -50,22 +50,23 @@ fn a_stopped_daemon_discards_nothing_it_queued() {
     let mut publisher =
         PublisherBuilder::new().service(&daemon.root).timeout(Duration::from_millis(100)).build().unwrap();
     publisher.send(&odom(Stamp::now(), 0.0)).unwrap();
-    assert!(eventually(Duration::from_secs(10), || publisher.flush().ok()).is_some());
+    assert!(eventually(HANG_GUARD, || publisher.flush().ok()).is_some());
     // SAFETY: kill(2) on our own child.
     unsafe { libc::kill(daemon.pid(), libc::SIGSTOP) };
-    let (mut refused_sends, started) = (0, Instant::now());
-    while started.elapsed() < Duration::from_millis(1500) {
+    // Send until its queue is full (the first send refused for backpressure).
+    let started = Instant::now();
+    loop {
         match publisher.send(&odom(Stamp::now(), 1.0)) {
             Ok(()) => {}
-            Err(PublisherError::Backpressure { .. }) => refused_sends += 1,
+            Err(PublisherError::Backpressure { .. }) => break,
             Err(e) => panic!("a stopped daemon is not a dead one: {e}"),
         }
+        assert!(started.elapsed() < HANG_GUARD, "its queue fills up");
         std::thread::sleep(Duration::from_micros(500));
     }
     // SAFETY: as above.
     unsafe { libc::kill(daemon.pid(), libc::SIGCONT) };
-    assert!(refused_sends > 0, "its queue filled up");
-    let flushed = eventually(Duration::from_secs(10), || publisher.flush().ok());
+    let flushed = eventually(HANG_GUARD, || publisher.flush().ok());
     assert!(flushed.is_some(), "the resumed daemon acknowledges");
     let d = publisher.delivery();
     assert_eq!((d.lost, d.refused, d.pending), (0, 0, 0), "{d:?}");

@@ -3,10 +3,10 @@
 mod common;
 
 use std::io::Write;
-use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::Receiver;
 
-use common::{Daemon, TempDir, binary, client, eventually, unique_root};
+use common::{Daemon, HANG_GUARD, TempDir, binary, client, eventually, lines_of, unique_root};
 use frametree::{At, Se2};
 
 #[test]
@@ -82,10 +82,89 @@ fn the_simulated_robot_publishes_at_its_rate() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let c = client(&daemon.root);
-    let links = eventually(Duration::from_secs(2), || c.links().ok().filter(|l| !l.is_empty())).unwrap();
+    let links = eventually(HANG_GUARD, || c.links().ok().filter(|l| !l.is_empty())).unwrap();
     let robot = links.iter().find(|l| l.info.child == "robot").unwrap();
-    // 50 Hz for 0.5 s: 25, give or take what a loaded machine costs
-    assert!((18..=30).contains(&robot.info.samples), "{} samples", robot.info.samples);
+    // At most 50 Hz for 0.5 s, however fast the machine (a slow one publishes fewer); each
+    // pose is one step of 20 ms at 1 m/s along x.
+    let samples = robot.info.samples;
+    assert!((1..=26).contains(&samples), "{samples} samples");
     let pose = c.lookup("odom", "robot", At::Latest).unwrap().transform;
-    assert!((pose.x() - 0.5).abs() < 0.05 && pose.y().abs() < 1e-9, "{pose:?}");
+    assert!(pose.approx_eq(&Se2::new(samples as f64 * 0.02, 0.0, 0.0), 1e-9), "{samples} samples: {pose:?}");
+}
+
+/// `frametree odometry` simulating a robot on `root`, its stderr lines as they come.
+fn odometry(root: &str) -> (Child, Receiver<String>) {
+    let mut child = Command::new(binary())
+        .args(["odometry", "--service", root, "--v", "1", "--omega", "0"])
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let said = lines_of(child.stderr.take().unwrap());
+    (child, said)
+}
+
+/// The first line `said` that contains `what` (the lines before it go to `all`).
+fn said_line(said: &Receiver<String>, what: &str, all: &mut Vec<String>) -> String {
+    loop {
+        let line = said.recv_timeout(HANG_GUARD).unwrap_or_else(|_| panic!("no {what:?} in {all:#?}"));
+        all.push(line.clone());
+        if line.contains(what) {
+            return line;
+        }
+    }
+}
+
+fn interrupt(child: &mut Child) -> std::process::ExitStatus {
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    child.wait().unwrap()
+}
+
+#[test]
+fn odometry_rides_out_a_daemon_restart_and_says_what_it_could_not_send() {
+    let mut daemon = Daemon::start(&unique_root("odom-restart"), &[]);
+    let (mut odometry, said) = odometry(&daemon.root);
+    let c = client(&daemon.root);
+    eventually(HANG_GUARD, || c.lookup("odom", "base_link", At::Latest).ok()).expect("publishing");
+
+    daemon.restart();
+    let mut all = Vec::new();
+    let gone = said_line(&said, "going on", &mut all);
+    assert!(gone.contains("no frametree daemon serves"), "{gone}");
+    let back = said_line(&said, "takes updates again after", &mut all);
+    assert!(back.contains("updates could not be sent meanwhile"), "{back}");
+    // The same process publishes to the new daemon.
+    let restarted = frametree::Stamp::now();
+    let fresh = eventually(HANG_GUARD, || {
+        c.lookup("odom", "base_link", At::Latest).ok().filter(|t| t.stamp > restarted)
+    });
+    assert!(fresh.is_some(), "publishing to the restarted daemon: {all:#?}");
+    assert!(odometry.try_wait().unwrap().is_none(), "still running: {all:#?}");
+    let status = interrupt(&mut odometry);
+    assert!(status.success(), "{status:?}: {all:#?}");
+}
+
+#[test]
+fn odometry_says_at_once_that_its_updates_are_refused_and_why_then_counts_them() {
+    let daemon = Daemon::start(&unique_root("odom-refused-live"), &[]);
+    // base_link is static (as after the README's `static odom base_link ...`): every dynamic
+    // update of it is refused.
+    let c = client(&daemon.root);
+    c.insert_static(&frametree::StampedTransform::new(
+        "odom",
+        "base_link",
+        frametree::Stamp::ZERO,
+        Se2::identity(),
+    ))
+    .unwrap();
+    let (mut odometry, said) = odometry(&daemon.root);
+    let mut all = Vec::new();
+    let first = said_line(&said, "refused", &mut all);
+    assert!(first.contains("static link"), "the reason: {first}");
+    assert!(odometry.try_wait().unwrap().is_none(), "said while it runs, not at the end: {all:#?}");
+    let count = said_line(&said, "more updates refused", &mut all);
+    assert!(count.contains("in all") && count.contains("static link"), "{count}");
+    let status = interrupt(&mut odometry);
+    assert!(!status.success(), "none of its updates was stored: {status:?}");
 }

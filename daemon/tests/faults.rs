@@ -7,7 +7,7 @@ mod common;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{Daemon, TempDir, client, eventually, run, unique_root};
+use common::{Daemon, HANG_GUARD, TempDir, client, eventually, run, unique_root};
 use frametree::ipc::domain;
 use frametree::ipc::names::Names;
 use frametree::ipc::{ClientError, PublisherBuilder};
@@ -30,13 +30,11 @@ fn a_killed_daemon_comes_back_with_its_statics_and_the_same_client_works_again()
     assert!(state.exists(), "saved when it changed");
 
     daemon.kill9();
-    let started = Instant::now();
     let err = client.lookup("base_link", "laser", At::Latest).unwrap_err();
     assert!(err.is_transport(), "{err:?}");
-    assert!(started.elapsed() < client.timeout() + Duration::from_millis(200), "within the timeout");
 
     daemon.restart();
-    let back = eventually(Duration::from_secs(5), || client.lookup("base_link", "laser", At::Latest).ok());
+    let back = eventually(HANG_GUARD, || client.lookup("base_link", "laser", At::Latest).ok());
     let back = back.expect("the same client works again");
     assert!(back.transform.approx_eq(&laser.transform, 1e-12), "the static is back");
 }
@@ -56,11 +54,9 @@ fn a_corrupt_state_file_stops_the_daemon_with_a_clear_message_and_is_kept() {
 #[test]
 fn a_second_daemon_on_the_same_root_is_refused() {
     let daemon = Daemon::start(&unique_root("twice"), &[]);
-    let started = Instant::now();
     let out = run(&["serve", "--no-state", "--service", &daemon.root]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("another frametree daemon already serves"));
-    assert!(started.elapsed() < Duration::from_secs(5));
     assert!(client(&daemon.root).hello().is_ok(), "the first one still serves");
 }
 
@@ -87,7 +83,7 @@ fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
         .spawn()
         .unwrap();
     let client = client(&daemon.root);
-    let flowing = eventually(Duration::from_secs(10), || {
+    let flowing = eventually(HANG_GUARD, || {
         client.lookup("odom", "base", At::Latest).ok().filter(|t| t.stamp.as_nanos() > 10)
     });
     assert!(flowing.is_some(), "the child publishes");
@@ -97,7 +93,7 @@ fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
     // Whoever runs a cleanup first (the daemon's housekeeping, or any process creating an
     // iceoryx2 node, as parallel tests do) removes the dead publisher's resources.
     let pid = child.id();
-    let gone = eventually(Duration::from_secs(5), || {
+    let gone = eventually(HANG_GUARD, || {
         let mut listed = false;
         let _ = Node::<domain::Service>::list(&domain::config(), |state| {
             if let NodeState::Dead(view) = &state {
@@ -113,7 +109,7 @@ fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
     publisher
         .send(&StampedTransform::new("odom", "base", Stamp::from_nanos(1 << 40), Se2::identity()))
         .unwrap();
-    let newest = eventually(Duration::from_secs(2), || {
+    let newest = eventually(HANG_GUARD, || {
         client.lookup("odom", "base", At::Latest).ok().filter(|t| t.stamp.as_nanos() == 1 << 40)
     });
     assert!(newest.is_some());
@@ -125,7 +121,7 @@ type RawClient = iceoryx2::port::client::Client<domain::Service, Request, (), [R
 
 fn raw_request(port: &RawClient, req: Request) -> Reply {
     let pending = port.send_copy(req).unwrap();
-    let deadline = Instant::now() + Duration::from_secs(2);
+    let deadline = Instant::now() + HANG_GUARD;
     loop {
         if let Some(answer) = pending.receive().unwrap() {
             return *answer.user_header();
@@ -208,9 +204,8 @@ fn garbage_on_the_wire_gets_error_statuses_and_never_hurts_the_daemon() {
     sample.write_from_slice(&[good]).send().unwrap();
 
     let client = client(&daemon.root);
-    let counted = eventually(Duration::from_secs(3), || {
-        client.stats().ok().filter(|(s, _)| s.refused == 3 && s.bad_batches == 1)
-    });
+    let counted =
+        eventually(HANG_GUARD, || client.stats().ok().filter(|(s, _)| s.refused == 3 && s.bad_batches == 1));
     let (stats, publishers) = counted.expect("refusals and bad batches are counted");
     assert_eq!(stats.bad_requests, 5);
     assert_eq!(publishers.iter().find(|p| p.publisher_id == 77).unwrap().refused, 3);

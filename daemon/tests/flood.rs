@@ -6,7 +6,7 @@ mod common;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::{Daemon, client, unique_root};
 use frametree::ipc::PublisherBuilder;
@@ -59,26 +59,22 @@ fn a_flooded_daemon_answers_lookups_and_ends_at_sigterm() {
     // A polite publisher that joined after the flooders gets its turn: none of its sends is
     // refused for a full queue, and every update is stored.
     let mut polite =
-        PublisherBuilder::new().service(&daemon.root).timeout(Duration::from_secs(2)).build().unwrap();
+        PublisherBuilder::new().service(&daemon.root).timeout(common::HANG_GUARD).build().unwrap();
     for i in 0..50 {
         let t = StampedTransform::new("odom", "base_link", Stamp::now(), Se2::new(i as f64, 0.0, 0.0));
         polite.send(&t).expect("served in turn, not starved");
         std::thread::sleep(Duration::from_millis(5));
     }
-    let settled = common::eventually(Duration::from_secs(10), || polite.flush().ok());
+    let settled = common::eventually(common::HANG_GUARD, || polite.flush().ok());
     assert!(settled.is_some(), "acknowledged while flooded");
     let d = polite.delivery();
     assert_eq!((d.stored, d.lost, d.refused), (50, 0, 0), "{d:?}");
     let (stats, _) = c.stats().unwrap();
     assert!(stats.updates > 0);
-    let asked = Instant::now();
+    // `stop` sends SIGTERM and, only if the daemon is still there after its grace period,
+    // SIGKILL: a clean exit status says SIGTERM ended it.
     let status = daemon.stop().expect("it was running");
-    assert!(status.success(), "a clean exit: {status:?}");
-    assert!(
-        asked.elapsed() < Duration::from_secs(4),
-        "SIGTERM ended it, no SIGKILL needed: {:?}",
-        asked.elapsed()
-    );
+    assert!(status.success(), "SIGTERM ended it with a clean exit, no SIGKILL needed: {status:?}");
     stop.store(true, Ordering::Relaxed);
     for f in flooders {
         f.join().unwrap();

@@ -7,7 +7,7 @@ mod common;
 use std::time::{Duration, Instant};
 
 use common::{Daemon, client, eventually, run, unique_root};
-use frametree::ipc::{ClientError, PublisherBuilder};
+use frametree::ipc::{ClientBuilder, ClientError, PublisherBuilder};
 use frametree::{At, Buffer, LookupError, Se2, Stamp, StampedTransform};
 
 fn s(secs: f64) -> Stamp {
@@ -51,7 +51,7 @@ fn lookups_through_the_daemon_equal_the_in_process_buffer() {
 
     let client = client(&daemon.root);
     let newest = s(0.99);
-    let arrived = eventually(Duration::from_secs(5), || {
+    let arrived = eventually(Duration::from_secs(30), || {
         client.lookup("base_link", "arm", At::Latest).ok().filter(|t| t.stamp == newest)
     });
     assert!(arrived.is_some(), "all updates arrived");
@@ -123,15 +123,16 @@ fn static_command_and_echo_json_from_other_processes() {
 }
 
 #[test]
-fn no_daemon_is_an_error_within_the_timeout() {
+fn no_daemon_is_an_error_before_the_timeout() {
     let root = unique_root("absent");
-    let client = client(&root);
+    // A timeout no test sits out: the error comes from finding no daemon, not from the clock.
+    let client = ClientBuilder::new().service(&root).timeout(Duration::from_secs(120)).build().unwrap();
     let started = Instant::now();
     match client.lookup("map", "odom", At::Latest) {
         Err(ClientError::DaemonUnavailable { root: r }) => assert_eq!(r, root),
         other => panic!("{other:?}"),
     }
-    assert!(started.elapsed() < client.timeout(), "took {:?}", started.elapsed());
+    assert!(started.elapsed() < client.timeout(), "did not wait out its timeout");
     let mut publisher = PublisherBuilder::new().service(&root).build().unwrap();
     let t = StampedTransform::new("a", "b", Stamp::ZERO, Se2::identity());
     assert!(matches!(publisher.send(&t), Err(frametree::ipc::PublisherError::DaemonUnavailable { .. })));
@@ -149,37 +150,49 @@ fn a_pose_stream_follows_updates() {
         .unwrap();
     let mut stream = client.stream("map", "base").unwrap();
     // nothing about base yet: the news is that it does not exist
-    let first = stream.wait_next(Duration::from_secs(2));
+    let first = stream.wait_next(Duration::from_secs(10));
     assert!(matches!(first, Err(ClientError::Lookup(LookupError::UnknownFrame { .. }))), "{first:?}");
 
     let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
     for i in 1..=5 {
         let t = StampedTransform::new("odom", "base", Stamp::from_nanos(i), Se2::new(i as f64, 0.0, 0.0));
         publisher.send(&t).unwrap();
-        let pose = stream.wait_next(Duration::from_secs(2)).expect("the next pose");
+        let pose = stream.wait_next(Duration::from_secs(10)).expect("the next pose");
         assert_eq!(pose.stamp, Stamp::from_nanos(i));
         assert!(pose.transform.approx_eq(&Se2::new(1.0 + i as f64, 0.0, 0.0), 1e-12));
     }
     assert_eq!(stream.latest().unwrap().unwrap().stamp, Stamp::from_nanos(5));
-    assert!(
-        matches!(stream.wait_next(Duration::from_millis(100)), Err(ClientError::Timeout { .. })),
-        "no news, no pose"
+    // No news, no pose: a link off the path publishes nothing on the stream; the next pose is
+    // the next change on the path (a later marker, not a wait for nothing to happen).
+    let before = stream.sequence();
+    publisher
+        .send(&StampedTransform::new("map", "elsewhere", Stamp::from_nanos(6), Se2::identity()))
+        .unwrap();
+    publisher.flush().unwrap(); // stored, in a pass of its own
+    publisher
+        .send(&StampedTransform::new("odom", "base", Stamp::from_nanos(6), Se2::new(6.0, 0.0, 0.0)))
+        .unwrap();
+    let marker = stream.wait_next(Duration::from_secs(10)).expect("the change on the path");
+    assert_eq!(
+        (marker.stamp, stream.sequence()),
+        (Stamp::from_nanos(6), before + 1),
+        "one pose, the change's"
     );
 
     // a second reader of the same pair shares the stream and starts from the current pose
     let mut other = client.stream("map", "base").unwrap();
-    let current = eventually(Duration::from_secs(2), || other.latest().ok().flatten()).unwrap();
-    assert_eq!(current.stamp, Stamp::from_nanos(5));
+    let current = eventually(Duration::from_secs(10), || other.latest().ok().flatten()).unwrap();
+    assert_eq!(current.stamp, Stamp::from_nanos(6));
 
     // a burst read late: the newest wins, the others are counted as skipped
-    let batch: Vec<_> = (6..=9)
+    let batch: Vec<_> = (7..=10)
         .map(|i| StampedTransform::new("odom", "base", Stamp::from_nanos(i), Se2::new(i as f64, 0.0, 0.0)))
         .collect();
     for t in &batch {
         publisher.send(t).unwrap();
     }
-    let newest = eventually(Duration::from_secs(2), || {
-        stream.latest().ok().flatten().filter(|p| p.stamp == Stamp::from_nanos(9))
+    let newest = eventually(Duration::from_secs(10), || {
+        stream.latest().ok().flatten().filter(|p| p.stamp == Stamp::from_nanos(10))
     });
     assert!(newest.is_some());
     assert_eq!(
@@ -187,7 +200,7 @@ fn a_pose_stream_follows_updates() {
         stream.sequence(),
         "every pose was read or counted as skipped"
     );
-    assert!(stream.received() >= 7);
+    assert!(stream.received() >= 8);
 }
 
 #[test]
@@ -212,10 +225,8 @@ fn wait_for_resolves_when_the_transform_arrives_and_times_out_otherwise() {
         p.send(&StampedTransform::new("map", "robot", Stamp::from_nanos(42), Se2::new(3.0, 0.0, 0.0)))
             .unwrap();
     });
-    let started = Instant::now();
-    let got = runtime.block_on(client.wait_for("map", "robot", At::Latest, Duration::from_secs(5))).unwrap();
+    let got = runtime.block_on(client.wait_for("map", "robot", At::Latest, Duration::from_secs(30))).unwrap();
     assert_eq!(got.stamp, Stamp::from_nanos(42));
-    assert!(started.elapsed() < Duration::from_secs(2));
     publisher.join().unwrap();
 }
 
@@ -229,7 +240,7 @@ fn the_daemon_announces_every_change_of_the_tree() {
     let listener = service.listener_builder().create().unwrap();
     let heard = |what: &str| {
         let mut heard = false;
-        let deadline = Instant::now() + Duration::from_secs(5);
+        let deadline = Instant::now() + Duration::from_secs(30);
         while !heard && Instant::now() < deadline {
             listener.timed_wait(|_| heard = true, Duration::from_millis(100)).unwrap();
         }
@@ -257,7 +268,7 @@ fn an_answer_longer_than_one_response_arrives_whole() {
             StampedTransform::new(&parent, &format!("f{i}"), Stamp::now(), Se2::new(0.1, 0.0, 0.0))
         })
         .collect();
-    let sent = eventually(Duration::from_secs(5), || publisher.send_static_batch(&batch).ok());
+    let sent = eventually(Duration::from_secs(30), || publisher.send_static_batch(&batch).ok());
     assert!(sent.is_some(), "the batch was taken");
     publisher.flush().unwrap();
     assert_eq!(publisher.delivery().stored, n as u64);

@@ -8,9 +8,8 @@ mod common;
 use std::os::unix::process::CommandExt as _;
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::Duration;
 
-use common::{TempDir, binary, client, eventually, unique_root};
+use common::{HANG_GUARD, TempDir, binary, client, eventually, lines_of, unique_root};
 
 /// The shell lines of the README section that starts with `heading`.
 fn section_commands(readme: &str, heading: &str) -> Vec<String> {
@@ -60,7 +59,7 @@ fn the_walk_through_works_as_written_in_order() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let up = eventually(Duration::from_secs(10), || client(&root).hello().ok());
+    let up = eventually(HANG_GUARD, || client(&root).hello().ok());
     assert!(up.is_some(), "`frametree serve` serves");
 
     let has_dot =
@@ -93,11 +92,15 @@ fn the_walk_through_works_as_written_in_order() {
                     Ok(())
                 })
             };
-            let child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
-            std::thread::sleep(Duration::from_millis(1500));
+            let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+            // Once it printed (however long the machine takes to start it), Ctrl-C.
+            let printed = lines_of(child.stdout.take().unwrap());
+            let first = printed.recv_timeout(HANG_GUARD).unwrap_or_default();
             // SAFETY: signalling our own child.
             unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-            child.wait_with_output().unwrap()
+            let mut out = child.wait_with_output().unwrap();
+            out.stdout = std::iter::once(first).chain(printed).collect::<Vec<_>>().join("\n").into_bytes();
+            out
         } else {
             sh(line, &work.0, &env).output().unwrap()
         };

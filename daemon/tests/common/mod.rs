@@ -23,6 +23,10 @@ pub fn unique_root(name: &str) -> String {
     format!("ft-test/{name}/{}-{n}-{nanos}", std::process::id())
 }
 
+/// How long a test waits for something that must happen before it calls it a hang: far
+/// beyond what any machine needs, so that no test depends on the machine's speed.
+pub const HANG_GUARD: Duration = Duration::from_secs(60);
+
 /// A client of `root`, with a timeout generous enough for a loaded CI machine.
 pub fn client(root: &str) -> Client {
     ClientBuilder::new().service(root).timeout(Duration::from_secs(2)).build().expect("client")
@@ -52,6 +56,21 @@ pub fn eventually<T>(within: Duration, mut f: impl FnMut() -> Option<T>) -> Opti
         }
         std::thread::sleep(Duration::from_millis(10));
     }
+}
+
+/// The lines `from` (a child's stdout or stderr) prints, as they come, read by a thread of
+/// their own; the channel ends when `from` does.
+pub fn lines_of(from: impl std::io::Read + Send + 'static) -> std::sync::mpsc::Receiver<String> {
+    use std::io::BufRead as _;
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(from).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    rx
 }
 
 /// A daemon child process.
@@ -85,7 +104,7 @@ impl Daemon {
             .expect("spawn the daemon");
         self.child = Some(child);
         let client = client(&self.root);
-        let up = eventually(Duration::from_secs(10), || client.hello().ok());
+        let up = eventually(HANG_GUARD, || client.hello().ok());
         assert!(up.is_some(), "the daemon of {} did not come up", self.root);
     }
 
@@ -108,12 +127,12 @@ impl Daemon {
         self.spawn();
     }
 
-    /// Stops it with SIGTERM and waits for a clean exit (SIGKILL after 5 s).
+    /// Stops it with SIGTERM and waits for its exit (SIGKILL only after [`HANG_GUARD`]).
     pub fn stop(&mut self) -> Option<std::process::ExitStatus> {
         let mut child = self.child.take()?;
         // SAFETY: kill(2) on our own child's pid.
         unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-        let deadline = Instant::now() + Duration::from_secs(5);
+        let deadline = Instant::now() + HANG_GUARD;
         loop {
             if let Some(status) = child.try_wait().expect("wait") {
                 return Some(status);
