@@ -18,6 +18,7 @@ use frametree::{At, Se2, Stamp, StampedTransform};
 use hdrhistogram::Histogram;
 
 use super::odometry::simulate;
+use super::publish_watch::Watch;
 use crate::child::ChildProcess;
 use crate::feed::{Profile, Simulation};
 use crate::svg;
@@ -91,7 +92,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             let drive = DiffDrive::new(0.1, 0.5)?;
             let sim = Simulation::new(drive, Profile::FigureEight { speed: 1.2, radius: 0.9 });
             let mut odom_path = Vec::new();
-            simulate(&mut publisher, sim, 50.0, ("odom", "base_link"), &stop, Some(drive_for), |_, p| {
+            let mut watch = Watch::new(&root);
+            let frames = ("odom", "base_link");
+            simulate(&mut publisher, &mut watch, sim, 50.0, frames, &stop, Some(drive_for), |_, p| {
                 odom_path.push((p.x(), p.y()));
             })?;
             publisher.flush()?;

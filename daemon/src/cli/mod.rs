@@ -7,6 +7,7 @@ mod echo;
 pub(crate) mod frames;
 mod monitor;
 mod odometry;
+mod publish_watch;
 #[cfg(feature = "ros2")]
 mod ros2;
 mod serve;

@@ -1,6 +1,8 @@
 //! `frametree odometry`: integrate wheel motion and publish `odom → base_link` to the daemon,
 //! from CSV wheel positions (`stamp_s,left_rad,right_rad`, a file or stdin) or from a simulated
-//! robot driving a commanded (v, ω) profile.
+//! robot driving a commanded (v, ω) profile. It rides out a daemon restart and says what it
+//! could not send, and says at once when the daemon refuses its updates, and why
+//! ([`publish_watch`](super::publish_watch)).
 
 use std::io::BufRead;
 use std::path::PathBuf;
@@ -15,6 +17,7 @@ use frametree::odometry::DiffDrive;
 use frametree::{Se2, Stamp, StampedTransform};
 
 use super::Service;
+use super::publish_watch::Watch;
 use crate::feed::{self, Profile, Simulation, WheelFeed};
 
 /// Arguments of `frametree odometry`.
@@ -93,6 +96,7 @@ pub fn run(args: OdometryArgs) -> anyhow::Result<()> {
             .context("cannot install the signal handlers")?;
     }
     let frames = (args.parent.as_str(), args.child.as_str());
+    let mut watch = Watch::new(&args.service.root);
     if let Some(path) = &args.csv {
         let reader: Box<dyn BufRead> = if path.as_os_str() == "-" {
             Box::new(std::io::stdin().lock())
@@ -109,7 +113,7 @@ pub fn run(args: OdometryArgs) -> anyhow::Result<()> {
             let line = line.context("cannot read the input")?;
             let Some(sample) = feed::parse_line(i + 1, &line)? else { continue };
             if let Some((stamp, pose)) = wheel_feed.push(i + 1, sample)? {
-                publish(&mut publisher, frames, stamp, pose)?;
+                publish(&mut publisher, &mut watch, frames, stamp, pose)?;
             }
         }
     } else {
@@ -122,7 +126,8 @@ pub fn run(args: OdometryArgs) -> anyhow::Result<()> {
             Profile::Constant { v: finite("--v", args.v)?, omega: finite("--omega", args.omega)? }
         };
         let until = args.seconds.map(|s| positive("--seconds", s)).transpose()?.map(Duration::from_secs_f64);
-        simulate(&mut publisher, Simulation::new(drive, profile), rate, frames, &stop, until, |_, _| {})?;
+        let sim = Simulation::new(drive, profile);
+        simulate(&mut publisher, &mut watch, sim, rate, frames, &stop, until, |_, _| {})?;
     }
     let flushed = publisher.flush();
     report(&publisher.delivery())?;
@@ -146,23 +151,35 @@ pub fn report(d: &Delivery) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Sends one pose; says what `watch` finds worth saying (an outage, refusals) on stderr.
+///
+/// # Errors
+/// An update no daemon could take (invalid, or forbidden to this user).
 fn publish(
     publisher: &mut Publisher,
+    watch: &mut Watch,
     (parent, child): (&str, &str),
     stamp: Stamp,
     pose: Se2,
 ) -> anyhow::Result<()> {
-    publisher.send(&StampedTransform::new(parent, child, stamp, pose)).context("update not delivered")
+    let sent = publisher.send(&StampedTransform::new(parent, child, stamp, pose));
+    let delivery = publisher.delivery();
+    for line in watch.after_send(sent, &delivery, Instant::now()).context("update not delivered")? {
+        eprintln!("{line}");
+    }
+    Ok(())
 }
 
 /// Drives the simulation in real time at `rate` Hz, stamping with the system clock and
 /// publishing every pose (also handed to `on_pose`), until `stop` or `until` elapsed; the number
-/// of poses published.
+/// of poses published (sent or, during an outage, counted as not sent).
 ///
 /// # Errors
-/// A pose the daemon did not take.
+/// A pose no daemon could take (see [`publish`]).
+#[allow(clippy::too_many_arguments)]
 pub fn simulate(
     publisher: &mut Publisher,
+    watch: &mut Watch,
     mut sim: Simulation,
     rate: f64,
     frames: (&str, &str),
@@ -177,7 +194,7 @@ pub fn simulate(
     while !stop.load(Ordering::Relaxed) && until.is_none_or(|u| started.elapsed() < u) {
         let pose = sim.step(period.as_secs_f64())?;
         let stamp = Stamp::now();
-        publish(publisher, frames, stamp, pose)?;
+        publish(publisher, watch, frames, stamp, pose)?;
         on_pose(stamp, pose);
         published += 1;
         next += period;
