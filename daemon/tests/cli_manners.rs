@@ -106,3 +106,31 @@ fn serve_keeps_statics_in_the_users_state_directory_by_default() {
         "the static came back"
     );
 }
+
+#[test]
+fn static_stored_again_unchanged_says_so_and_not_that_the_daemon_has_no_state_file() {
+    let dir = common::TempDir::new("static-again");
+    let state = dir.0.join("state.json");
+    let daemon = Daemon::start(&unique_root("static-again"), &["--state", state.to_str().unwrap()]);
+    let root = daemon.root.as_str();
+    let said = |args: &[&str]| {
+        let out = run(&[&["static", "--service", root][..], args].concat());
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let first = said(&["base_link", "sonar", "0.1", "0", "0"]);
+    assert!(first.contains("(saved in the daemon's state file)"), "{first}");
+    let again = said(&["base_link", "sonar", "0.1", "0", "0"]);
+    assert!(again.contains("unchanged") && !again.contains("no --state file"), "{again}");
+    let moved = said(&["base_link", "sonar", "0.2", "0", "0"]);
+    assert!(moved.contains("(saved in the daemon's state file)"), "{moved}");
+
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/planar_robot.urdf");
+    let first = said(&["--urdf", urdf, "--project"]);
+    assert!(first.contains("stored base_link -> laser") && !first.contains("unchanged"), "{first}");
+    assert!(!first.contains("no --state file"), "{first}");
+    let again = said(&["--urdf", urdf, "--project"]);
+    let laser = again.lines().find(|l| l.starts_with("stored base_link -> laser")).expect("laser");
+    assert!(laser.contains("unchanged") && !again.contains("no --state file"), "{again}");
+    assert!(std::fs::read_to_string(&state).unwrap().contains("laser"), "saved the first time");
+}

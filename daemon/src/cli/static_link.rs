@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::Context as _;
 use clap::Args;
 use frametree::ipc::{Client, ClientBuilder, Persistence};
-use frametree::{FrameName, Se2, Stamp, StampedTransform};
+use frametree::{FrameName, LinkKind, Se2, Stamp, StampedTransform};
 
 use super::Service;
 use crate::planar::Planar;
@@ -97,15 +97,26 @@ pub fn run(args: StaticArgs, quiet: bool) -> anyhow::Result<()> {
     let pose =
         Se2::new(args.x.ok_or_else(missing)?, args.y.ok_or_else(missing)?, args.theta.ok_or_else(missing)?);
     let t = StampedTransform::new(&parent, &child, Stamp::now(), pose);
+    let held = held_as_it_is(&client.links()?.into_iter().map(|l| l.info).collect::<Vec<_>>(), &t);
     let stored = if args.replace { client.replace_static(&t) } else { client.insert_static_persisted(&t) };
     let persistence = stored.with_context(|| format!("static link {parent} -> {child} not stored"))?;
-    say(format!("stored {}", described(&t, persistence)));
+    say(format!("stored {}", described(&t, persistence, held)));
     Ok(())
 }
 
-/// `parent -> child: x, y, θ (saved or not)`.
-fn described(t: &StampedTransform, persistence: Persistence) -> String {
+/// Whether the daemon holds `t` already: a static link of the same child, parent and value.
+/// Storing it again changes nothing, and the daemon answers without saving (there is nothing
+/// new to save), which its answer does not tell apart from having no state file.
+fn held_as_it_is(current: &[frametree::LinkInfo], t: &StampedTransform) -> bool {
+    current.iter().any(|l| {
+        l.child == t.child && l.parent == t.parent && l.kind == LinkKind::Static && l.value == t.transform
+    })
+}
+
+/// `parent -> child: x, y, θ (saved or not)`; `held`: the daemon held it as it is already.
+fn described(t: &StampedTransform, persistence: Persistence, held: bool) -> String {
     let saved = match persistence {
+        _ if held => "unchanged: the daemon held this link as it is, so nothing new was saved",
         Persistence::Saved => "saved in the daemon's state file",
         Persistence::NoStateFile => "not saved: the daemon has no --state file, so it is lost when it stops",
     };
@@ -144,12 +155,12 @@ fn store_set(
         }
         return Ok(());
     }
-    let mut done: Vec<(&StampedTransform, Persistence)> = Vec::new();
+    let mut done: Vec<(&StampedTransform, Persistence, bool)> = Vec::new();
     for (t, source) in links.iter().zip(&set.sources) {
         match client.insert_static_persisted(t) {
-            Ok(p) => done.push((t, p)),
+            Ok(p) => done.push((t, p, held_as_it_is(&current, t))),
             Err(e) => {
-                let undone = undo(client, &current, done.iter().map(|(t, _)| &t.child));
+                let undone = undo(client, &current, done.iter().map(|(t, _, _)| &t.child));
                 return Err(anyhow::anyhow!(e).context(format!(
                     "{} -> {} ({source}) refused by the daemon; {undone}; nothing of {} is stored",
                     t.parent,
@@ -159,8 +170,8 @@ fn store_set(
             }
         }
     }
-    for (t, persistence) in done {
-        say(format!("stored {}", described(t, persistence)));
+    for (t, persistence, held) in done {
+        say(format!("stored {}", described(t, persistence, held)));
     }
     Ok(())
 }
