@@ -2,7 +2,8 @@
 //! circle, and the lookups a navigation stack makes, including the errors frametree gives
 //! instead of extrapolating.
 //!
-//! Run it with `cargo run --release --example frame_tree`.
+//! Run it with `cargo run --release -p frametree --example frame_tree`: it builds the library
+//! alone (and its dev-dependency proptest), none of the daemon, bench or ROS 2 crates.
 
 use std::f64::consts::PI;
 
