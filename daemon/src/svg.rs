@@ -143,11 +143,8 @@ pub fn plot(title: &str, paths: &[Path<'_>], frames: &[Frame<'_>]) -> String {
         left + side / 2.0,
         top + side + 36.0
     );
-    let _ = writeln!(
-        svg,
-        r#"<text x="16" y="{0}" text-anchor="middle" transform="rotate(-90 16 {0})">y (m)</text>"#,
-        top + side / 2.0
-    );
+    // Above the y ticks, upright: a rotated label is dropped by some renderers (ImageMagick's).
+    let _ = writeln!(svg, r#"<text x="{}" y="{}" text-anchor="end">y (m)</text>"#, left - 6.0, top - 8.0);
 
     for path in paths {
         let pts: Vec<(f64, f64)> = path.points.iter().map(|&(x, y)| (px(x), py(y))).collect();
@@ -161,8 +158,8 @@ pub fn plot(title: &str, paths: &[Path<'_>], frames: &[Frame<'_>]) -> String {
         for (x, y, heading) in arrows(&pts, 8) {
             let _ = writeln!(
                 svg,
-                r#"<path class="arrow" d="M 7 0 L -5 -5 L -5 5 Z" fill="{color}" transform="translate({x:.1} {y:.1}) rotate({:.1})"/>"#,
-                heading.to_degrees()
+                r#"<polygon class="arrow" points="{}" fill="{color}"/>"#,
+                arrowhead(x, y, heading)
             );
         }
         if let Some(&(x, y)) = pts.first() {
@@ -196,32 +193,60 @@ pub fn plot(title: &str, paths: &[Path<'_>], frames: &[Frame<'_>]) -> String {
     }
 
     // The legend: one row of paths, one of what the marks mean.
-    let line =
-        |color: &str| format!(r#"<line x1="0" y1="0" x2="20" y2="0" stroke="{color}" stroke-width="2"/>"#);
-    let path_items: Vec<(String, &str)> = paths.iter().map(|p| (line(&escape(p.color)), p.label)).collect();
+    let path_items: Vec<(Mark, &str)> =
+        paths.iter().map(|p| (Mark::Line(escape(p.color)), p.label)).collect();
     legend_row(&mut svg, left, top + side + 60.0, &path_items);
     let marks = [
-        (
-            r##"<circle cx="10" cy="0" r="5" fill="white" stroke="#555" stroke-width="2"/>"##.to_owned(),
-            "start",
-        ),
-        (r##"<path d="M 17 0 L 5 -5 L 5 5 Z" fill="#555"/>"##.to_owned(), "direction of travel"),
-        (line("#d22"), "a frame's x axis"),
-        (line("#2a2"), "its y axis"),
+        (Mark::Start, "start"),
+        (Mark::Arrow, "direction of travel"),
+        (Mark::Line("#d22".to_owned()), "a frame's x axis"),
+        (Mark::Line("#2a2".to_owned()), "its y axis"),
     ];
     legend_row(&mut svg, left, top + side + 82.0, &marks);
     svg.push_str("</svg>\n");
     svg
 }
 
-/// One row of a legend from `x`: each item's mark (SVG drawn in a 20 × 10 box) and label.
-fn legend_row(svg: &mut String, mut x: f64, y: f64, items: &[(String, &str)]) {
+/// The points of an arrowhead at (`x`, `y`) heading `heading` (radians, drawing coordinates):
+/// computed here rather than by an SVG `transform`, which some renderers (ImageMagick's) apply
+/// wrongly or not at all.
+fn arrowhead(x: f64, y: f64, heading: f64) -> String {
+    let (sin, cos) = heading.sin_cos();
+    [(7.0, 0.0), (-5.0, -5.0), (-5.0, 5.0)]
+        .map(|(u, v)| format!("{:.1},{:.1}", x + u * cos - v * sin, y + u * sin + v * cos))
+        .join(" ")
+}
+
+/// What a legend item shows.
+enum Mark {
+    /// A line of this colour.
+    Line(String),
+    /// The start marker.
+    Start,
+    /// An arrowhead.
+    Arrow,
+}
+
+/// One row of a legend from `x`: each item's mark (in a 20 × 10 box, in absolute coordinates:
+/// no `transform`, see [`arrowhead`]) and label.
+fn legend_row(svg: &mut String, mut x: f64, y: f64, items: &[(Mark, &str)]) {
     for (mark, label) in items {
-        let _ = writeln!(
-            svg,
-            r#"<g transform="translate({x} {y})">{mark}<text x="26" y="4">{}</text></g>"#,
-            escape(label)
-        );
+        let _ = match mark {
+            Mark::Line(color) => writeln!(
+                svg,
+                r#"<line x1="{x}" y1="{y}" x2="{}" y2="{y}" stroke="{color}" stroke-width="2"/>"#,
+                x + 20.0
+            ),
+            Mark::Start => writeln!(
+                svg,
+                r##"<circle cx="{}" cy="{y}" r="5" fill="white" stroke="#555" stroke-width="2"/>"##,
+                x + 10.0
+            ),
+            Mark::Arrow => {
+                writeln!(svg, r##"<polygon points="{}" fill="#555"/>"##, arrowhead(x + 10.0, y, 0.0))
+            }
+        };
+        let _ = writeln!(svg, r#"<text x="{}" y="{}">{}</text>"#, x + 26.0, y + 4.0, escape(label));
         x += 40.0 + 6.5 * label.chars().count() as f64;
     }
 }
@@ -473,9 +498,16 @@ mod tests {
         }
         assert_eq!(svg.matches(r#"class="start""#).count(), 1);
         assert_eq!(svg.matches(r#"class="arrow""#).count(), 7);
-        // Arrows point along the path: +x in the plane is 0° in the drawing.
-        assert!(svg.contains("rotate(0.0)"), "{svg}");
         assert!(!svg.contains(">-0.0<"), "no negative zero tick");
+        // Only what every common renderer draws: no transforms, no markers.
+        assert!(!svg.contains("transform=") && !svg.contains("marker"), "{svg}");
+    }
+
+    #[test]
+    fn an_arrowhead_sits_on_its_point_and_heads_its_way() {
+        // The tip 7 px ahead of the point, the base 5 px behind, on either side.
+        assert_eq!(arrowhead(100.0, 50.0, 0.0), "107.0,50.0 95.0,45.0 95.0,55.0");
+        assert_eq!(arrowhead(100.0, 50.0, std::f64::consts::FRAC_PI_2), "100.0,57.0 105.0,45.0 95.0,45.0");
     }
 
     #[test]

@@ -73,7 +73,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     println!("static links stored: map -> odom, base_link -> laser");
     println!(
         "lookups below read the daemon's tree from shared memory in this process (no round trip);\n\
-         one every pose (20 ms) starts with cold caches, so it takes a few µs, not the 0.4 µs of\n\
+         one lookup per pose (every 20 ms) starts with cold caches: a few µs, not the 0.4 µs of\n\
          lookups back to back (see BENCHMARKS.md)"
     );
 

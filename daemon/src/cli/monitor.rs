@@ -45,6 +45,12 @@ pub struct Chain {
     pub latest: Option<Stamp>,
 }
 
+/// A stamp in UTC, as `frames` prints it (`t = … s` when it is no wall-clock time).
+fn utc(t: Stamp) -> String {
+    let when = super::frames::when(t.as_nanos(), t);
+    when.split(", ").next().unwrap_or_default().to_owned()
+}
+
 fn ms(ns: i64) -> String {
     format!("{:.1} ms", ns as f64 / 1e6)
 }
@@ -58,7 +64,7 @@ pub fn render(
     now: Stamp,
 ) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "frametree monitor at {now}: {} links", links.len());
+    let _ = writeln!(out, "frametree monitor at {}: {} links", utc(now), links.len());
     if links.is_empty() {
         let _ = writeln!(out, "the frame tree is empty");
     } else {
@@ -121,8 +127,8 @@ pub fn render(
                 let _ = write!(out, "chain {source} -> {target}: {}", frames.join(" -> "));
                 match c.latest {
                     Some(t) if t != Stamp::ZERO => {
-                        let _ =
-                            writeln!(out, "; net delay {} (latest common time {t})", ms(now.nanos_since(t)));
+                        let (delay, t) = (ms(now.nanos_since(t)), utc(t));
+                        let _ = writeln!(out, "; net delay {delay} (latest common time {t})");
                     }
                     _ => out.push_str("; static all the way\n"),
                 }
@@ -226,6 +232,9 @@ mod tests {
         }
         assert!(view.lines().any(|l| l.starts_with("map -> odom") && l.contains("static")));
         assert!(view.contains("chain base -> map: base -> odom -> map; net delay 20.0 ms"), "{view}");
+        assert!(view.contains("(latest common time t = 9.000 s)"), "{view}");
+        let wall = render(&links, &[], &[], None, Stamp::from_nanos(1_797_311_649_505_839_005));
+        assert!(wall.starts_with("frametree monitor at 2026-12-15 05:14:09.505 UTC: 2 links"), "{wall}");
         assert!(render(&[], &[], &[], None, Stamp::ZERO).contains("the frame tree is empty"));
     }
 

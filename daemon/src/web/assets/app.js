@@ -278,7 +278,14 @@ function drawPlan() {
 
   // Every frame: its axes (x red, y green; 40 px whatever the zoom), origin and label.
   const L = 40;
-  const labelled = [];
+  // Labels placed so far, as boxes (estimated from the label font: 12.5 px, bold); a label
+  // that would overlap one moves down a line until it is clear, however close the frames.
+  const placed = [];
+  const labelBox = (x, y, anchor, text) => {
+    const w = 7.5 * text.length, x0 = anchor === "start" ? x : anchor === "end" ? x - w : x - w / 2;
+    return { x0: x0 - 2, y0: y - 12, x1: x0 + w + 2, y1: y + 3 };
+  };
+  const overlaps = (a, b) => a.x0 < b.x1 && b.x0 < a.x1 && a.y0 < b.y1 && b.y0 < a.y1;
   for (const p of v.poses) {
     const { x, y, theta } = p.pose;
     const c = Math.cos(theta), s = Math.sin(theta);
@@ -287,15 +294,19 @@ function drawPlan() {
     f.append(el("line", { class: "ax x", x1: gx, y1: gy, x2: gx + L * c, y2: gy - L * s }));
     f.append(el("line", { class: "ax y", x1: gx, y1: gy, x2: gx - L * s, y2: gy - L * c }));
     f.append(el("circle", { class: "origin", cx: gx, cy: gy, r: 3.5 }));
-    // The label goes opposite the axes (screen x = (c, -s), y = (-s, -c)); labels of frames
-    // at the same spot stack instead of overlapping.
+    // The label goes opposite the axes (screen x = (c, -s), y = (-s, -c)), below any label
+    // already there.
     const ox = (s - c) / Math.SQRT2, oy = (s + c) / Math.SQRT2;
-    const near = labelled.filter(([lx, ly]) => Math.hypot(lx - gx, ly - gy) < 14).length;
-    labelled.push([gx, gy]);
-    const label = el("text", {
-      class: "label", x: gx + 10 * ox, y: gy + 10 * oy + (oy > 0 ? 10 : 0) + near * 15,
-      "text-anchor": ox > 0.3 ? "start" : ox < -0.3 ? "end" : "middle",
-    }, p.frame);
+    const anchor = ox > 0.3 ? "start" : ox < -0.3 ? "end" : "middle";
+    const lx = gx + 10 * ox;
+    let ly = gy + 10 * oy + (oy > 0 ? 10 : 0);
+    let box = labelBox(lx, ly, anchor, p.frame);
+    while (placed.some((q) => overlaps(q, box))) {
+      ly += 15;
+      box = labelBox(lx, ly, anchor, p.frame);
+    }
+    placed.push(box);
+    const label = el("text", { class: "label", x: lx, y: ly, "text-anchor": anchor }, p.frame);
     if (color.has(p.frame)) label.setAttribute("style", `fill:${color.get(p.frame)}`);
     f.append(label);
     out.push(f);
