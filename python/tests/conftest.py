@@ -54,7 +54,7 @@ class Daemon:
             env=env,
         )
         client = ft.Client(service=self.root, timeout=2.0)
-        deadline = time.monotonic() + 20.0
+        deadline = time.monotonic() + 60.0  # a hang guard: far beyond a loaded machine's start-up
         while True:
             try:
                 client.hello()
@@ -64,7 +64,7 @@ class Daemon:
                     pytest.fail(f"the daemon of {self.root} exited with {self.process.returncode}")
                 if time.monotonic() > deadline:
                     self.stop()
-                    pytest.fail(f"the daemon of {self.root} did not come up within 20 s")
+                    pytest.fail(f"the daemon of {self.root} did not come up within 60 s")
                 time.sleep(0.02)
 
     def stop(self) -> None:
