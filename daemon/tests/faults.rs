@@ -217,26 +217,33 @@ fn garbage_on_the_wire_gets_error_statuses_and_never_hurts_the_daemon() {
 fn a_static_published_again_unchanged_does_not_rewrite_the_state_file() {
     let dir = TempDir::new("resave");
     let state = dir.0.join("state.json");
-    let daemon = Daemon::start(&unique_root("resave"), &["--state", state.to_str().unwrap()]);
+    let daemon = Daemon::start_logged(&unique_root("resave"), &["--state", state.to_str().unwrap()]);
+    let client = client(&daemon.root);
     let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
     let laser = StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.25, 0.0, 0.0));
     publisher.send_static_batch(std::slice::from_ref(&laser)).unwrap();
     publisher.flush().unwrap();
-    // Saved off the serving thread: the file follows the acknowledgement.
-    let saved = eventually(Duration::from_secs(5), || {
-        std::fs::read_to_string(&state).ok().filter(|s| s.contains("laser")).map(|_| ())
-    });
-    assert!(saved.is_some(), "saved");
-    let written = std::fs::metadata(&state).unwrap().modified().unwrap();
+    let first = daemon.log_until(&["static links saved"]);
+    assert!(first.last().unwrap().ends_with("generation=1"), "{first:#?}");
     for _ in 0..5 {
         publisher.send_static_batch(std::slice::from_ref(&laser)).unwrap();
     }
     publisher.flush().unwrap();
-    assert_eq!(std::fs::metadata(&state).unwrap().modified().unwrap(), written, "same value, same file");
+    // Markers: a new link, answered once saved, then another, whose change the daemon logs
+    // after that save. Every save before it shows its generation, which only a change
+    // advances (a burst written once keeps the newest): 2 is the marker's, a resent value
+    // that counted as a change would have made it 7.
+    for child in ["sonar", "radar"] {
+        let t = StampedTransform::new("base_link", child, Stamp::ZERO, Se2::new(0.1, 0.0, 0.0));
+        assert_eq!(client.insert_static_persisted(&t).unwrap(), frametree::ipc::Persistence::Saved);
+    }
+    let log = daemon.log_until(&["link changed", "radar"]);
+    let saves: Vec<&String> = log.iter().filter(|l| l.contains("static links saved")).collect();
+    assert!(!saves.is_empty() && saves.iter().all(|l| l.ends_with("generation=2")), "{log:#?}");
     let moved = StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.30, 0.0, 0.0));
     publisher.send_static_batch(&[moved]).unwrap();
     publisher.flush().unwrap();
-    let resaved = eventually(Duration::from_secs(5), || {
+    let resaved = eventually(HANG_GUARD, || {
         std::fs::read_to_string(&state).ok().filter(|s| s.contains("0.3")).map(|_| ())
     });
     assert!(resaved.is_some(), "a new value is saved");

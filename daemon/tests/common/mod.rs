@@ -78,6 +78,8 @@ pub struct Daemon {
     child: Option<Child>,
     pub root: String,
     args: Vec<String>,
+    /// Its debug log's lines, when started with [`Daemon::start_logged`].
+    log: Option<std::sync::mpsc::Receiver<String>>,
 }
 
 impl Daemon {
@@ -87,9 +89,34 @@ impl Daemon {
             child: None,
             root: root.to_owned(),
             args: extra.iter().map(|s| s.to_string()).collect(),
+            log: None,
         };
         d.spawn();
         d
+    }
+
+    /// As [`Daemon::start`], with its log at debug level read by [`Daemon::log_until`].
+    pub fn start_logged(root: &str, extra: &[&str]) -> Daemon {
+        let mut args = vec!["-vv"];
+        args.extend(extra);
+        let mut d = Daemon::start(root, &args);
+        d.log = d.child.as_mut().and_then(|c| c.stderr.take()).map(lines_of);
+        d
+    }
+
+    /// The lines of its log up to the first that contains all of `what` (the last line).
+    pub fn log_until(&self, what: &[&str]) -> Vec<String> {
+        let log = self.log.as_ref().expect("started with start_logged");
+        let mut lines = Vec::new();
+        loop {
+            let line =
+                log.recv_timeout(HANG_GUARD).unwrap_or_else(|e| panic!("no {what:?} in {lines:#?}: {e}"));
+            let done = what.iter().all(|w| line.contains(w));
+            lines.push(line);
+            if done {
+                return lines;
+            }
+        }
     }
 
     fn spawn(&mut self) {
@@ -99,6 +126,8 @@ impl Daemon {
             // the user's state directory).
             .args(if self.args.iter().any(|a| a == "--state") { &[][..] } else { &["--no-state"][..] })
             .args(&self.args)
+            // A logged daemon's log is read by its test; the others' goes to the test's stderr.
+            .stderr(if self.args.iter().any(|a| a == "-vv") { Stdio::piped() } else { Stdio::inherit() })
             .stdin(Stdio::null())
             .spawn()
             .expect("spawn the daemon");
