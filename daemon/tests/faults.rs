@@ -231,15 +231,17 @@ fn a_static_published_again_unchanged_does_not_rewrite_the_state_file() {
     publisher.flush().unwrap();
     // Markers: a new link, answered once saved, then another, whose change the daemon logs
     // after that save. Every save before it shows its generation, which only a change
-    // advances (a burst written once keeps the newest): 2 is the marker's, a resent value
-    // that counted as a change would have made it 7.
+    // advances (a burst written once keeps the newest): 2 is the first marker's (3, the
+    // second's, may be logged before its change is), while resent values that counted as
+    // changes would have made them 7 and 8.
     for child in ["sonar", "radar"] {
         let t = StampedTransform::new("base_link", child, Stamp::ZERO, Se2::new(0.1, 0.0, 0.0));
         assert_eq!(client.insert_static_persisted(&t).unwrap(), frametree::ipc::Persistence::Saved);
     }
     let log = daemon.log_until(&["link changed", "radar"]);
     let saves: Vec<&String> = log.iter().filter(|l| l.contains("static links saved")).collect();
-    assert!(!saves.is_empty() && saves.iter().all(|l| l.ends_with("generation=2")), "{log:#?}");
+    assert!(saves.first().is_some_and(|l| l.ends_with("generation=2")), "{log:#?}");
+    assert!(saves.iter().all(|l| l.ends_with("generation=2") || l.ends_with("generation=3")), "{log:#?}");
     let moved = StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.30, 0.0, 0.0));
     publisher.send_static_batch(&[moved]).unwrap();
     publisher.flush().unwrap();
