@@ -6,9 +6,8 @@ mod common;
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::ExitStatusExt;
 use std::process::{Command, Stdio};
-use std::time::Duration;
 
-use common::{Daemon, client, eventually, run, unique_root};
+use common::{Daemon, HANG_GUARD, client, eventually, run, unique_root};
 use frametree::{Se2, Stamp, StampedTransform};
 
 #[test]
@@ -30,7 +29,7 @@ fn echo_into_a_closed_pipe_ends_quietly() {
         lines.read_line(&mut first).expect("a first line");
         assert!(!first.trim().is_empty(), "{first:?}");
         drop(lines); // `head -1` is done: the pipe closes
-        let status = eventually(Duration::from_secs(10), || child.try_wait().expect("wait"))
+        let status = eventually(HANG_GUARD, || child.try_wait().expect("wait"))
             .expect("echo must end once nobody reads it");
         let stderr = std::io::read_to_string(child.stderr.take().expect("stderr")).expect("stderr");
         assert!(status.success() || status.signal() == Some(libc::SIGPIPE), "{status:?}: {stderr}");
@@ -86,12 +85,11 @@ fn serve_keeps_statics_in_the_users_state_directory_by_default() {
     let stop = |mut child: std::process::Child| {
         // SAFETY: kill(2) on our own child.
         unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-        eventually(Duration::from_secs(10), || child.try_wait().expect("wait"))
-            .expect("serve stops at SIGTERM");
+        eventually(HANG_GUARD, || child.try_wait().expect("wait")).expect("serve stops at SIGTERM");
     };
     let c = client(&root);
     let daemon = serve();
-    eventually(Duration::from_secs(10), || c.hello().ok()).expect("serve comes up");
+    eventually(HANG_GUARD, || c.hello().ok()).expect("serve comes up");
     c.insert_static(&StampedTransform::new("map", "odom", Stamp::now(), Se2::new(1.0, 2.0, 0.5)))
         .expect("stored");
     stop(daemon);
@@ -101,10 +99,38 @@ fn serve_keeps_statics_in_the_users_state_directory_by_default() {
     assert_eq!(std::os::unix::fs::PermissionsExt::mode(&mode) & 0o777, 0o700, "only the user reads it");
 
     let daemon = serve();
-    let back = eventually(Duration::from_secs(10), || c.lookup("map", "odom", frametree::At::Latest).ok());
+    let back = eventually(HANG_GUARD, || c.lookup("map", "odom", frametree::At::Latest).ok());
     stop(daemon);
     assert!(
         back.is_some_and(|t| t.transform.approx_eq(&Se2::new(1.0, 2.0, 0.5), 1e-12)),
         "the static came back"
     );
+}
+
+#[test]
+fn static_stored_again_unchanged_says_so_and_not_that_the_daemon_has_no_state_file() {
+    let dir = common::TempDir::new("static-again");
+    let state = dir.0.join("state.json");
+    let daemon = Daemon::start(&unique_root("static-again"), &["--state", state.to_str().unwrap()]);
+    let root = daemon.root.as_str();
+    let said = |args: &[&str]| {
+        let out = run(&[&["static", "--service", root][..], args].concat());
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let first = said(&["base_link", "sonar", "0.1", "0", "0"]);
+    assert!(first.contains("(saved in the daemon's state file)"), "{first}");
+    let again = said(&["base_link", "sonar", "0.1", "0", "0"]);
+    assert!(again.contains("unchanged") && !again.contains("no --state file"), "{again}");
+    let moved = said(&["base_link", "sonar", "0.2", "0", "0"]);
+    assert!(moved.contains("(saved in the daemon's state file)"), "{moved}");
+
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/planar_robot.urdf");
+    let first = said(&["--urdf", urdf, "--project"]);
+    assert!(first.contains("stored base_link -> laser") && !first.contains("unchanged"), "{first}");
+    assert!(!first.contains("no --state file"), "{first}");
+    let again = said(&["--urdf", urdf, "--project"]);
+    let laser = again.lines().find(|l| l.starts_with("stored base_link -> laser")).expect("laser");
+    assert!(laser.contains("unchanged") && !again.contains("no --state file"), "{again}");
+    assert!(std::fs::read_to_string(&state).unwrap().contains("laser"), "saved the first time");
 }

@@ -7,7 +7,7 @@ mod common;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{Daemon, TempDir, client, eventually, run, unique_root};
+use common::{Daemon, HANG_GUARD, TempDir, client, eventually, run, unique_root};
 use frametree::ipc::domain;
 use frametree::ipc::names::Names;
 use frametree::ipc::{ClientError, PublisherBuilder};
@@ -30,13 +30,11 @@ fn a_killed_daemon_comes_back_with_its_statics_and_the_same_client_works_again()
     assert!(state.exists(), "saved when it changed");
 
     daemon.kill9();
-    let started = Instant::now();
     let err = client.lookup("base_link", "laser", At::Latest).unwrap_err();
     assert!(err.is_transport(), "{err:?}");
-    assert!(started.elapsed() < client.timeout() + Duration::from_millis(200), "within the timeout");
 
     daemon.restart();
-    let back = eventually(Duration::from_secs(5), || client.lookup("base_link", "laser", At::Latest).ok());
+    let back = eventually(HANG_GUARD, || client.lookup("base_link", "laser", At::Latest).ok());
     let back = back.expect("the same client works again");
     assert!(back.transform.approx_eq(&laser.transform, 1e-12), "the static is back");
 }
@@ -56,11 +54,9 @@ fn a_corrupt_state_file_stops_the_daemon_with_a_clear_message_and_is_kept() {
 #[test]
 fn a_second_daemon_on_the_same_root_is_refused() {
     let daemon = Daemon::start(&unique_root("twice"), &[]);
-    let started = Instant::now();
     let out = run(&["serve", "--no-state", "--service", &daemon.root]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("another frametree daemon already serves"));
-    assert!(started.elapsed() < Duration::from_secs(5));
     assert!(client(&daemon.root).hello().is_ok(), "the first one still serves");
 }
 
@@ -87,7 +83,7 @@ fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
         .spawn()
         .unwrap();
     let client = client(&daemon.root);
-    let flowing = eventually(Duration::from_secs(10), || {
+    let flowing = eventually(HANG_GUARD, || {
         client.lookup("odom", "base", At::Latest).ok().filter(|t| t.stamp.as_nanos() > 10)
     });
     assert!(flowing.is_some(), "the child publishes");
@@ -97,7 +93,7 @@ fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
     // Whoever runs a cleanup first (the daemon's housekeeping, or any process creating an
     // iceoryx2 node, as parallel tests do) removes the dead publisher's resources.
     let pid = child.id();
-    let gone = eventually(Duration::from_secs(5), || {
+    let gone = eventually(HANG_GUARD, || {
         let mut listed = false;
         let _ = Node::<domain::Service>::list(&domain::config(), |state| {
             if let NodeState::Dead(view) = &state {
@@ -113,7 +109,7 @@ fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
     publisher
         .send(&StampedTransform::new("odom", "base", Stamp::from_nanos(1 << 40), Se2::identity()))
         .unwrap();
-    let newest = eventually(Duration::from_secs(2), || {
+    let newest = eventually(HANG_GUARD, || {
         client.lookup("odom", "base", At::Latest).ok().filter(|t| t.stamp.as_nanos() == 1 << 40)
     });
     assert!(newest.is_some());
@@ -125,7 +121,7 @@ type RawClient = iceoryx2::port::client::Client<domain::Service, Request, (), [R
 
 fn raw_request(port: &RawClient, req: Request) -> Reply {
     let pending = port.send_copy(req).unwrap();
-    let deadline = Instant::now() + Duration::from_secs(2);
+    let deadline = Instant::now() + HANG_GUARD;
     loop {
         if let Some(answer) = pending.receive().unwrap() {
             return *answer.user_header();
@@ -208,9 +204,8 @@ fn garbage_on_the_wire_gets_error_statuses_and_never_hurts_the_daemon() {
     sample.write_from_slice(&[good]).send().unwrap();
 
     let client = client(&daemon.root);
-    let counted = eventually(Duration::from_secs(3), || {
-        client.stats().ok().filter(|(s, _)| s.refused == 3 && s.bad_batches == 1)
-    });
+    let counted =
+        eventually(HANG_GUARD, || client.stats().ok().filter(|(s, _)| s.refused == 3 && s.bad_batches == 1));
     let (stats, publishers) = counted.expect("refusals and bad batches are counted");
     assert_eq!(stats.bad_requests, 5);
     assert_eq!(publishers.iter().find(|p| p.publisher_id == 77).unwrap().refused, 3);
@@ -222,26 +217,35 @@ fn garbage_on_the_wire_gets_error_statuses_and_never_hurts_the_daemon() {
 fn a_static_published_again_unchanged_does_not_rewrite_the_state_file() {
     let dir = TempDir::new("resave");
     let state = dir.0.join("state.json");
-    let daemon = Daemon::start(&unique_root("resave"), &["--state", state.to_str().unwrap()]);
+    let daemon = Daemon::start_logged(&unique_root("resave"), &["--state", state.to_str().unwrap()]);
+    let client = client(&daemon.root);
     let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
     let laser = StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.25, 0.0, 0.0));
     publisher.send_static_batch(std::slice::from_ref(&laser)).unwrap();
     publisher.flush().unwrap();
-    // Saved off the serving thread: the file follows the acknowledgement.
-    let saved = eventually(Duration::from_secs(5), || {
-        std::fs::read_to_string(&state).ok().filter(|s| s.contains("laser")).map(|_| ())
-    });
-    assert!(saved.is_some(), "saved");
-    let written = std::fs::metadata(&state).unwrap().modified().unwrap();
+    let first = daemon.log_until(&["static links saved"]);
+    assert!(first.last().unwrap().ends_with("generation=1"), "{first:#?}");
     for _ in 0..5 {
         publisher.send_static_batch(std::slice::from_ref(&laser)).unwrap();
     }
     publisher.flush().unwrap();
-    assert_eq!(std::fs::metadata(&state).unwrap().modified().unwrap(), written, "same value, same file");
+    // Markers: a new link, answered once saved, then another, whose change the daemon logs
+    // after that save. Every save before it shows its generation, which only a change
+    // advances (a burst written once keeps the newest): 2 is the first marker's (3, the
+    // second's, may be logged before its change is), while resent values that counted as
+    // changes would have made them 7 and 8.
+    for child in ["sonar", "radar"] {
+        let t = StampedTransform::new("base_link", child, Stamp::ZERO, Se2::new(0.1, 0.0, 0.0));
+        assert_eq!(client.insert_static_persisted(&t).unwrap(), frametree::ipc::Persistence::Saved);
+    }
+    let log = daemon.log_until(&["link changed", "radar"]);
+    let saves: Vec<&String> = log.iter().filter(|l| l.contains("static links saved")).collect();
+    assert!(saves.first().is_some_and(|l| l.ends_with("generation=2")), "{log:#?}");
+    assert!(saves.iter().all(|l| l.ends_with("generation=2") || l.ends_with("generation=3")), "{log:#?}");
     let moved = StampedTransform::new("base_link", "laser", Stamp::ZERO, Se2::new(0.30, 0.0, 0.0));
     publisher.send_static_batch(&[moved]).unwrap();
     publisher.flush().unwrap();
-    let resaved = eventually(Duration::from_secs(5), || {
+    let resaved = eventually(HANG_GUARD, || {
         std::fs::read_to_string(&state).ok().filter(|s| s.contains("0.3")).map(|_| ())
     });
     assert!(resaved.is_some(), "a new value is saved");

@@ -23,6 +23,10 @@ pub fn unique_root(name: &str) -> String {
     format!("ft-test/{name}/{}-{n}-{nanos}", std::process::id())
 }
 
+/// How long a test waits for something that must happen before it calls it a hang: far
+/// beyond what any machine needs, so that no test depends on the machine's speed.
+pub const HANG_GUARD: Duration = Duration::from_secs(60);
+
 /// A client of `root`, with a timeout generous enough for a loaded CI machine.
 pub fn client(root: &str) -> Client {
     ClientBuilder::new().service(root).timeout(Duration::from_secs(2)).build().expect("client")
@@ -54,11 +58,28 @@ pub fn eventually<T>(within: Duration, mut f: impl FnMut() -> Option<T>) -> Opti
     }
 }
 
+/// The lines `from` (a child's stdout or stderr) prints, as they come, read by a thread of
+/// their own; the channel ends when `from` does.
+pub fn lines_of(from: impl std::io::Read + Send + 'static) -> std::sync::mpsc::Receiver<String> {
+    use std::io::BufRead as _;
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(from).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}
+
 /// A daemon child process.
 pub struct Daemon {
     child: Option<Child>,
     pub root: String,
     args: Vec<String>,
+    /// Its debug log's lines, when started with [`Daemon::start_logged`].
+    log: Option<std::sync::mpsc::Receiver<String>>,
 }
 
 impl Daemon {
@@ -68,9 +89,34 @@ impl Daemon {
             child: None,
             root: root.to_owned(),
             args: extra.iter().map(|s| s.to_string()).collect(),
+            log: None,
         };
         d.spawn();
         d
+    }
+
+    /// As [`Daemon::start`], with its log at debug level read by [`Daemon::log_until`].
+    pub fn start_logged(root: &str, extra: &[&str]) -> Daemon {
+        let mut args = vec!["-vv"];
+        args.extend(extra);
+        let mut d = Daemon::start(root, &args);
+        d.log = d.child.as_mut().and_then(|c| c.stderr.take()).map(lines_of);
+        d
+    }
+
+    /// The lines of its log up to the first that contains all of `what` (the last line).
+    pub fn log_until(&self, what: &[&str]) -> Vec<String> {
+        let log = self.log.as_ref().expect("started with start_logged");
+        let mut lines = Vec::new();
+        loop {
+            let line =
+                log.recv_timeout(HANG_GUARD).unwrap_or_else(|e| panic!("no {what:?} in {lines:#?}: {e}"));
+            let done = what.iter().all(|w| line.contains(w));
+            lines.push(line);
+            if done {
+                return lines;
+            }
+        }
     }
 
     fn spawn(&mut self) {
@@ -80,12 +126,14 @@ impl Daemon {
             // the user's state directory).
             .args(if self.args.iter().any(|a| a == "--state") { &[][..] } else { &["--no-state"][..] })
             .args(&self.args)
+            // A logged daemon's log is read by its test; the others' goes to the test's stderr.
+            .stderr(if self.args.iter().any(|a| a == "-vv") { Stdio::piped() } else { Stdio::inherit() })
             .stdin(Stdio::null())
             .spawn()
             .expect("spawn the daemon");
         self.child = Some(child);
         let client = client(&self.root);
-        let up = eventually(Duration::from_secs(10), || client.hello().ok());
+        let up = eventually(HANG_GUARD, || client.hello().ok());
         assert!(up.is_some(), "the daemon of {} did not come up", self.root);
     }
 
@@ -108,12 +156,12 @@ impl Daemon {
         self.spawn();
     }
 
-    /// Stops it with SIGTERM and waits for a clean exit (SIGKILL after 5 s).
+    /// Stops it with SIGTERM and waits for its exit (SIGKILL only after [`HANG_GUARD`]).
     pub fn stop(&mut self) -> Option<std::process::ExitStatus> {
         let mut child = self.child.take()?;
         // SAFETY: kill(2) on our own child's pid.
         unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-        let deadline = Instant::now() + Duration::from_secs(5);
+        let deadline = Instant::now() + HANG_GUARD;
         loop {
             if let Some(status) = child.try_wait().expect("wait") {
                 return Some(status);
