@@ -10,6 +10,13 @@
 //! - `R/changed`: event; the daemon notifies it whenever the tree changed (`wait_for` listens).
 //! - `R/publisher/<id>/acks`: publish/subscribe, one per publisher, made by the publisher; the
 //!   daemon acknowledges there what it took (stored, refused, lost) so nothing is lost unseen.
+//!
+//! Who may attach: every service admits exactly the ports its users need, so that no other
+//! process can sit where it would slow the daemon or speak for it. The daemon is the only
+//! ([`DAEMON_ONLY`]) server of `R/rpc`, subscriber of `R/updates`, listener of
+//! `R/daemon/wake`, notifier of `R/changed` and of each stream's wake-up, and publisher of each
+//! stream and of each publisher's acknowledgements; each publisher the only subscriber of its
+//! acknowledgements. Everyone else is a client, a publisher, a reader, bounded by [`Limits`].
 
 use iceoryx2::prelude::ServiceName;
 
@@ -23,6 +30,12 @@ pub const ROOT_ENV: &str = "FRAMETREE_SERVICE";
 pub fn root_from_env() -> String {
     std::env::var(ROOT_ENV).ok().filter(|r| !r.is_empty()).unwrap_or_else(|| DEFAULT_ROOT.to_owned())
 }
+
+/// How many ports of the daemon's own kind a service of the daemon admits: the daemon's one.
+/// A second subscriber of the updates (one that never reads would make every publisher's send
+/// wait for room), a second server or listener, a second publisher of a stream: iceoryx2
+/// refuses it when it is made (`ExceedsMaxSupported...`).
+pub const DAEMON_ONLY: usize = 1;
 
 /// How many of each peer the daemon's services are created for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -106,6 +106,33 @@ pub enum ServeError {
         /// The root.
         root: String,
     },
+    /// A service of the root admits more ports of the daemon's kind than the daemon's one: it
+    /// was made by another process, or by an older daemon, with other limits.
+    #[error(
+        "the service {service:?} admits {found} {ports} where frametree's daemon is the only one: \
+         another process (or an older frametree) made it; stop the processes using the root and start again"
+    )]
+    Admits {
+        /// The service.
+        service: String,
+        /// The kind of port.
+        ports: &'static str,
+        /// How many it admits.
+        found: usize,
+    },
+    /// The port only the daemon may hold in a service of the root is held by another process.
+    #[error(
+        "another process holds the {port} port of {service:?}, which only frametree's daemon may hold \
+         (processes attached: {holders}); stop it and start again"
+    )]
+    Taken {
+        /// The service.
+        service: String,
+        /// The kind of port.
+        port: &'static str,
+        /// The live processes attached to the service.
+        holders: String,
+    },
     /// iceoryx2 failed.
     #[error("iceoryx2: {what}: {detail}")]
     Ipc {

@@ -1,19 +1,31 @@
 //! The iceoryx2 side of the daemon: the services and ports it creates at start (requests,
 //! updates, wake-ups, change announcements), those it opens on demand (a client's wake-up, a
 //! publisher's acknowledgements, a pose stream), and the liveness of peers seen through them.
+//!
+//! Every service the daemon owns admits exactly the ports it needs (see
+//! [`frametree::ipc::names`]): the daemon is the only subscriber of the updates, the only
+//! listener of its wake-up, the only server of the requests and the only publisher or
+//! notifier of the answers it sends (changes, streams). Another process's port there is
+//! refused by iceoryx2 when it is made, so no stranger can sit in the updates service
+//! without reading and make every publisher's send wait. A service found made by someone
+//! else with other limits, or a port of the daemon's already taken, stops the start with
+//! [`ServeError::Admits`] or [`ServeError::Taken`].
 
 use std::time::{Duration, Instant};
 
 use frametree::ipc::domain;
-use frametree::ipc::names::{Limits, Names, REQUESTS_IN_FLIGHT};
+use frametree::ipc::names::{self, Limits, Names, REQUESTS_IN_FLIGHT};
 use frametree::wire::{self, Ack, Record, Reply, Request, StreamSample, UpdateHeader, WireTransform};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::ListenerCreateError;
 use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::notifier::NotifierCreateError;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server as RpcServer;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
@@ -79,7 +91,7 @@ impl Io {
             .service_builder(&names.rpc())
             .request_response::<Request, [Record]>()
             .response_user_header::<Reply>()
-            .max_servers(1)
+            .max_servers(names::DAEMON_ONLY)
             .max_clients(limits.clients)
             .max_nodes(nodes)
             .max_active_requests_per_client(REQUESTS_IN_FLIGHT)
@@ -88,6 +100,7 @@ impl Io {
             .enable_fire_and_forget_requests(false)
             .open_or_create()
             .map_err(|e| ipc("creating the request service")(&e))?;
+        admits(names.rpc(), "servers", rpc.static_config().max_servers())?;
         let server = match rpc
             .server_builder()
             // Sized once: a chunk of an answer each, as many as `answer_pool`; never grown.
@@ -111,7 +124,7 @@ impl Io {
             .publish_subscribe::<[WireTransform]>()
             .user_header::<UpdateHeader>()
             .max_publishers(limits.publishers)
-            .max_subscribers(2)
+            .max_subscribers(names::DAEMON_ONLY)
             .max_nodes(nodes)
             .subscriber_max_buffer_size(limits.update_queue)
             .subscriber_max_borrowed_samples(2)
@@ -119,30 +132,46 @@ impl Io {
             .enable_safe_overflow(false)
             .open_or_create()
             .map_err(|e| ipc("creating the update service")(&e))?;
-        let subscriber = updates
-            .subscriber_builder()
-            .buffer_size(limits.update_queue)
-            .create()
-            .map_err(|e| ipc("subscribing to updates")(&e))?;
+        admits(names.updates(), "subscribers", updates.static_config().max_subscribers())?;
+        let subscriber = match updates.subscriber_builder().buffer_size(limits.update_queue).create() {
+            Ok(subscriber) => subscriber,
+            Err(SubscriberCreateError::ExceedsMaxSupportedSubscribers) => {
+                return Err(taken(names.updates(), "subscriber", &updates));
+            }
+            Err(e) => return Err(ipc("subscribing to updates")(&e)),
+        };
         let wake = node
             .service_builder(&names.daemon_wake())
             .event()
-            .max_listeners(2)
+            .max_listeners(names::DAEMON_ONLY)
             .max_notifiers(limits.clients + limits.publishers)
             .max_nodes(nodes)
             .open_or_create()
             .map_err(|e| ipc("creating the wake-up event")(&e))?;
-        let woken = wake.listener_builder().create().map_err(|e| ipc("listening for wake-ups")(&e))?;
+        admits(names.daemon_wake(), "listeners", wake.static_config().max_listeners())?;
+        let woken = match wake.listener_builder().create() {
+            Ok(listener) => listener,
+            Err(ListenerCreateError::ExceedsMaxSupportedListeners) => {
+                return Err(taken(names.daemon_wake(), "listener", &wake));
+            }
+            Err(e) => return Err(ipc("listening for wake-ups")(&e)),
+        };
         let changed_service = node
             .service_builder(&names.changed())
             .event()
             .max_listeners(limits.clients)
-            .max_notifiers(1)
+            .max_notifiers(names::DAEMON_ONLY)
             .max_nodes(nodes)
             .open_or_create()
             .map_err(|e| ipc("creating the change event")(&e))?;
-        let changed =
-            changed_service.notifier_builder().create().map_err(|e| ipc("notifying changes")(&e))?;
+        admits(names.changed(), "notifiers", changed_service.static_config().max_notifiers())?;
+        let changed = match changed_service.notifier_builder().create() {
+            Ok(notifier) => notifier,
+            Err(NotifierCreateError::ExceedsMaxSupportedNotifiers) => {
+                return Err(taken(names.changed(), "notifier", &changed_service));
+            }
+            Err(e) => return Err(ipc("notifying changes")(&e)),
+        };
         Ok(Io {
             node,
             _rpc: rpc,
@@ -155,6 +184,32 @@ impl Io {
             changed,
         })
     }
+}
+
+/// Refuses a service that admits more ports of the daemon's kind than the daemon's one: it
+/// was made by another process (or an older daemon) with other limits, so a stranger could
+/// attach beside the daemon.
+fn admits(service: ServiceName, ports: &'static str, found: usize) -> Result<(), ServeError> {
+    if found == names::DAEMON_ONLY {
+        return Ok(());
+    }
+    Err(ServeError::Admits { service: service.to_string(), ports, found })
+}
+
+/// The error of a port only the daemon may hold that another process holds already.
+fn taken<F: PortFactory>(service: ServiceName, port: &'static str, factory: &F) -> ServeError {
+    use iceoryx2::node::{NodeState, NodeView};
+    let mut holders = Vec::new();
+    let _ = factory.nodes(|state| {
+        if let NodeState::Alive(view) = state
+            && let Some(details) = view.details()
+        {
+            holders.push(format!("pid {} ({})", details.process_id(), details.name()));
+        }
+        CallbackProgression::Continue
+    });
+    let holders = if holders.is_empty() { "none alive".to_owned() } else { holders.join(", ") };
+    ServeError::Taken { service: service.to_string(), port, holders }
 }
 
 impl Core {
@@ -244,7 +299,7 @@ impl Core {
                 .node
                 .service_builder(&self.names.stream(id))
                 .publish_subscribe::<StreamSample>()
-                .max_publishers(1)
+                .max_publishers(names::DAEMON_ONLY)
                 .max_subscribers(self.limits.stream_subscribers)
                 .max_nodes(self.limits.nodes())
                 .history_size(1)
@@ -252,6 +307,7 @@ impl Core {
                 .enable_safe_overflow(true)
                 .open_or_create()
                 .map_err(|e| ipc("creating a stream")(&e))?;
+            admits(self.names.stream(id), "publishers", service.static_config().max_publishers())?;
             let publisher =
                 service.publisher_builder().create().map_err(|e| ipc("publishing a stream")(&e))?;
             let wake_service = io
@@ -259,10 +315,11 @@ impl Core {
                 .service_builder(&self.names.stream_wake(id))
                 .event()
                 .max_listeners(self.limits.stream_subscribers)
-                .max_notifiers(1)
+                .max_notifiers(names::DAEMON_ONLY)
                 .max_nodes(self.limits.nodes())
                 .open_or_create()
                 .map_err(|e| ipc("creating a stream event")(&e))?;
+            admits(self.names.stream_wake(id), "notifiers", wake_service.static_config().max_notifiers())?;
             let wake = wake_service.notifier_builder().create().map_err(|e| ipc("notifying a stream")(&e))?;
             Ok(StreamPorts { service, publisher, _wake_service: wake_service, wake, idle_since: None })
         })();
