@@ -26,6 +26,11 @@ pub struct WebFlags {
     /// Allow addresses other than loopback: anyone who can reach them sees the frame tree.
     #[arg(long)]
     pub allow_remote: bool,
+    /// Also let web pages of ORIGIN (e.g. `https://studio.example.com`) read the tree, besides
+    /// the view's own page, localhost and Foxglove's apps (repeatable). Clients that send no
+    /// Origin (native tools) are always answered.
+    #[arg(long, value_name = "ORIGIN")]
+    pub allow_origin: Vec<String>,
 }
 
 impl WebFlags {
@@ -37,6 +42,7 @@ impl WebFlags {
         let mut options = WebOptions::new(root, self.listen);
         options.foxglove = self.foxglove;
         options.allow_remote = self.allow_remote;
+        options.allowed_origins.clone_from(&self.allow_origin);
         let server = WebServer::start(options)?;
         println!("web view of {root:?}: {}", server.url());
         if let Some(addr) = server.foxglove_addr() {

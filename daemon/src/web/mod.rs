@@ -4,10 +4,12 @@
 //! The parts: [`poller`] (the one thread holding a daemon client; it reads the daemon as any
 //! client does, at most 30 times a second), [`view`] (what is shown, as data), [`server`] (the
 //! axum routes: the embedded page and the read-only API with its push stream) and
-//! [`foxglove`](mod@foxglove) (`foxglove.FrameTransforms` through the Foxglove SDK). They meet in
-//! a tokio `watch` channel holding the newest snapshot. [`WebServer`] starts and stops them all.
+//! [`foxglove`](mod@foxglove) (`foxglove.FrameTransforms` in the Foxglove WebSocket protocol).
+//! They meet in a tokio `watch` channel holding the newest snapshot. [`WebServer`] starts and
+//! stops them all. Both servers answer only the web pages [`origin`] allows.
 
 pub mod foxglove;
+pub mod origin;
 pub mod poller;
 pub mod server;
 pub mod view;
@@ -44,6 +46,9 @@ pub struct WebOptions {
     pub foxglove: Option<SocketAddr>,
     /// Whether addresses other than loopback may be bound.
     pub allow_remote: bool,
+    /// Web origins allowed besides the page's own, localhost and Foxglove's apps
+    /// (`--allow-origin`).
+    pub allowed_origins: Vec<String>,
     /// How often the daemon is read.
     pub period: Duration,
 }
@@ -57,6 +62,7 @@ impl WebOptions {
             listen,
             foxglove: None,
             allow_remote: false,
+            allowed_origins: Vec::new(),
             period: Duration::from_secs(1) / server::MAX_RATE_HZ,
         }
     }
@@ -81,14 +87,6 @@ pub enum WebError {
         /// Why.
         source: std::io::Error,
     },
-    /// The Foxglove server could not start.
-    #[error("cannot start the Foxglove WebSocket server on {addr}: {detail}")]
-    Foxglove {
-        /// The address.
-        addr: SocketAddr,
-        /// The SDK's message.
-        detail: String,
-    },
     /// The async runtime could not start.
     #[error("cannot start the async runtime: {0}")]
     Runtime(#[source] std::io::Error),
@@ -100,7 +98,7 @@ pub enum WebError {
 /// The running web view; dropping it stops the servers and the poller.
 pub struct WebServer {
     http: SocketAddr,
-    foxglove: Option<(::foxglove::WebSocketServerHandle, SocketAddr)>,
+    foxglove: Option<(foxglove::FoxgloveServer, SocketAddr)>,
     shutdown: Option<tokio::sync::oneshot::Sender<()>>,
     poller: Option<Poller>,
     runtime: Option<tokio::runtime::Runtime>,
@@ -123,19 +121,27 @@ impl WebServer {
             .enable_all()
             .build()
             .map_err(WebError::Runtime)?;
-        let listener = runtime
-            .block_on(tokio::net::TcpListener::bind(options.listen))
-            .map_err(|source| WebError::Bind { addr: options.listen, source })?;
-        let http = listener.local_addr().map_err(|source| WebError::Bind { addr: options.listen, source })?;
+        let bind = |addr: SocketAddr| {
+            let listener = runtime
+                .block_on(tokio::net::TcpListener::bind(addr))
+                .map_err(|source| WebError::Bind { addr, source })?;
+            let bound = listener.local_addr().map_err(|source| WebError::Bind { addr, source })?;
+            Ok::<_, WebError>((listener, bound))
+        };
+        let (listener, http) = bind(options.listen)?;
+        let origins = origin::Origins::new(http.port(), &options.allowed_origins);
 
         let mut initial = Snapshot::unavailable(&options.root, "the daemon was not read yet".into());
         initial.polled = false;
         let (tx, rx) = watch::channel(Arc::new(initial));
         let foxglove = match options.foxglove {
             Some(addr) => {
+                let (listener, bound) = bind(addr)?;
                 let name = format!("frametree {}", options.root);
-                let started = runtime.block_on(foxglove::start(addr, &name, rx.clone()));
-                Some(started.map_err(|e| WebError::Foxglove { addr, detail: e.to_string() })?)
+                let hosts = (!options.allow_remote).then(|| server::loopback_hosts(bound));
+                let gate = foxglove::Gate { origins: origins.clone(), hosts };
+                let _entered = runtime.enter();
+                Some((foxglove::start(listener, &name, rx.clone(), gate), bound))
             }
             None => None,
         };
@@ -143,7 +149,7 @@ impl WebServer {
         let poller = Poller::start(&options.root, options.period, Arc::clone(&watched), tx)?;
         let (shutdown, stopped) = tokio::sync::oneshot::channel::<()>();
         let hosts = (!options.allow_remote).then(|| server::loopback_hosts(http));
-        let app = server::router(server::App { snapshots: rx, watched }, hosts);
+        let app = server::router(server::App { snapshots: rx, watched }, hosts, origins);
         runtime.spawn(async move {
             let serve = axum::serve(listener, app).with_graceful_shutdown(async {
                 let _ = stopped.await;
@@ -182,9 +188,7 @@ impl Drop for WebServer {
         if let Some(tx) = self.shutdown.take() {
             let _ = tx.send(());
         }
-        if let Some((handle, _)) = self.foxglove.take() {
-            drop(handle.stop());
-        }
+        drop(self.foxglove.take());
         // The poller owns the snapshots' sender: stopping it ends every page's stream.
         drop(self.poller.take());
         if let Some(runtime) = self.runtime.take() {

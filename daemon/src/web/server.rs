@@ -11,7 +11,8 @@
 //!
 //! Served on loopback, it answers only requests whose `Host` is that loopback address (or
 //! `localhost`): a web page elsewhere that rebinds its own name to 127.0.0.1 (DNS rebinding)
-//! cannot read the tree through the visitor's browser.
+//! cannot read the tree through the visitor's browser. A request whose `Origin` names a page
+//! [`Origins`] does not allow is refused too, and no route sends CORS headers.
 
 use std::convert::Infallible;
 use std::sync::Arc;
@@ -29,6 +30,7 @@ use serde::Deserialize;
 use tokio::sync::watch;
 use tokio::time::Instant;
 
+use super::origin::Origins;
 use super::poller::{MAX_WATCHED, Watch, Watched};
 use super::view::{self, Interest, Snapshot};
 
@@ -94,9 +96,23 @@ async fn only_hosts(State(hosts): State<Arc<Vec<String>>>, request: Request, nex
     }
 }
 
+async fn only_origins(State(origins): State<Arc<Origins>>, request: Request, next: Next) -> Response {
+    let headers = request.headers();
+    let host = headers.get(header::HOST).and_then(|h| h.to_str().ok()).unwrap_or("");
+    let refusal = match headers.get(header::ORIGIN).map(|o| o.to_str()) {
+        None => None,
+        Some(Ok(origin)) if origins.allows(Some(origin), host) => None,
+        Some(origin) => Some(Origins::refusal(origin.unwrap_or("(not text)"))),
+    };
+    match refusal {
+        Some(why) => (StatusCode::FORBIDDEN, why).into_response(),
+        None => next.run(request).await,
+    }
+}
+
 /// The router of every route; with `hosts`, only requests with one of those `Host` values
-/// are answered.
-pub fn router(app: App, hosts: Option<Vec<String>>) -> Router {
+/// are answered; only requests from pages `origins` allows (or from no page) are.
+pub fn router(app: App, hosts: Option<Vec<String>>, origins: Origins) -> Router {
     let router = Router::new()
         .route("/", get(|| async { asset("text/html; charset=utf-8", super::INDEX_HTML) }))
         .route("/app.js", get(|| async { asset("text/javascript; charset=utf-8", super::APP_JS) }))
@@ -104,7 +120,8 @@ pub fn router(app: App, hosts: Option<Vec<String>>) -> Router {
         .route("/tree.svg", get(tree))
         .route("/api/view", get(once))
         .route("/api/events", get(events))
-        .with_state(app);
+        .with_state(app)
+        .layer(axum::middleware::from_fn_with_state(Arc::new(origins), only_origins));
     match hosts {
         Some(hosts) => router.layer(axum::middleware::from_fn_with_state(Arc::new(hosts), only_hosts)),
         None => router,
