@@ -17,6 +17,19 @@ impl ChildProcess {
         Command::new(exe).args(args).stdin(Stdio::null()).spawn().map(ChildProcess)
     }
 
+    /// [`ChildProcess::spawn_self`] with one more environment variable.
+    ///
+    /// # Errors
+    /// When it cannot be started.
+    pub fn spawn_self_with(
+        args: &[&str],
+        var: &str,
+        value: &std::ffi::OsStr,
+    ) -> std::io::Result<ChildProcess> {
+        let exe = std::env::current_exe()?;
+        Command::new(exe).args(args).env(var, value).stdin(Stdio::null()).spawn().map(ChildProcess)
+    }
+
     /// Its pid.
     pub fn pid(&self) -> u32 {
         self.0.id()

@@ -18,8 +18,10 @@
 //!   received, refused, lost, lookup p99, the daemon's RSS at start and end.
 //! - `sporadic` and `readers`: lookups now and then through every path, and ingest under 16
 //!   reader processes (see [`sporadic`]).
+//! - `idle`: a daemon serving nobody for 30 s, against polling housekeeping.
 
 mod flood;
+mod idle;
 pub mod peers;
 mod scenarios;
 mod soak;

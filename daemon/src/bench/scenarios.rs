@@ -577,7 +577,8 @@ fn in_process(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyho
 /// # Errors
 /// A peer that does not start, or a failed operation (the run stops there).
 pub fn run(opts: &Options) -> anyhow::Result<Report> {
-    let all = ["lookup", "stream", "ingest", "fanout", "inprocess", "sporadic", "readers", "flood", "soak"];
+    let all =
+        ["lookup", "stream", "ingest", "fanout", "inprocess", "sporadic", "readers", "flood", "soak", "idle"];
     let chosen: Vec<&str> = all
         .iter()
         .copied()
@@ -628,6 +629,7 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "readers" => super::sporadic::readers(opts, &mut report, &step)?,
             "flood" => super::flood::run(opts, &mut report, &step)?,
             "soak" => super::soak::run(opts, &mut report, &step)?,
+            "idle" => super::idle::run(opts, &mut report, &step)?,
             _ => in_process(opts, &mut report, &step)?,
         }
     }

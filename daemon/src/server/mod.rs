@@ -188,6 +188,10 @@ struct Core {
     taken: VecDeque<UpdateSample>,
     /// The runtime directory was found (nearly) full, as last logged.
     short_of_room: bool,
+    /// What appeared in the runtime directory since housekeeping last tightened it.
+    dir_watch: domain::DirWatch,
+    /// When housekeeping looks for dead processes at the latest.
+    next_cleanup: std::time::Instant,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -259,6 +263,8 @@ impl Server {
             cleanup_failures: 0,
             taken: VecDeque::new(),
             short_of_room: false,
+            dir_watch: domain::DirWatch::new(&dir),
+            next_cleanup: std::time::Instant::now(),
         };
         Ok(Server { io, core, spin: opts.spin, housekeeping: opts.housekeeping })
     }

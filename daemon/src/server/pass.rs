@@ -27,6 +27,9 @@ pub const UPDATES_PER_PASS: usize = 48;
 /// Requests one pass of the loop answers at most.
 pub const REQUESTS_PER_PASS: usize = 32;
 
+/// The longest housekeeping goes without looking for dead processes.
+const CLEANUP_EVERY: Duration = Duration::from_secs(30);
+
 impl Server {
     /// Serves until `stop` is set (checked at least every housekeeping period).
     ///
@@ -57,14 +60,17 @@ impl Server {
                 std::thread::yield_now();
                 continue;
             }
-            let wait = next_housekeeping.saturating_duration_since(now).min(Duration::from_millis(100));
+            // Until housekeeping is due: SIGINT/SIGTERM interrupt the wait, and peers wake it.
+            let wait = next_housekeeping.saturating_duration_since(now);
             match self.io.woken.timed_wait(|_| {}, wait) {
+                // Woken by a peer: spin again for what follows.
+                Ok(woken) if woken > 0 => idle_since = None,
+                // Housekeeping is due: done, then block again at once (no spin for nobody).
                 Ok(_) => {}
                 // A signal interrupted the wait: the loop condition decides.
                 Err(ListenerWaitError::InterruptSignal) => {}
                 Err(e) => return Err(ipc("waiting for work")(&e)),
             }
-            idle_since = None;
         }
         self.core.finish_saving(&self.io);
         info!(root = self.core.names.root(), "stopped");
@@ -336,26 +342,35 @@ impl Core {
     }
 
     pub(super) fn housekeeping(&mut self, io: &Io, now: Instant) {
-        // iceoryx2 makes its files 0666 (see `domain::tighten`): what peers made since.
-        frametree::ipc::domain::tighten(&frametree::ipc::domain::runtime_dir());
-        let cleaned = io.node.try_cleanup_dead_nodes();
-        if cleaned.cleanups > 0 {
-            info!(cleaned = cleaned.cleanups, "resources of dead processes removed");
-            self.stats.totals.dead_nodes_cleaned += cleaned.cleanups;
+        // What appeared or ended in the runtime directory since (see `domain::DirWatch`):
+        // iceoryx2 makes its files 0666 (see `domain::tighten`), so what peers made is
+        // tightened; a process that ends closes its node's lock file, so dead nodes are looked
+        // for then, and once every CLEANUP_EVERY whatever the watch said.
+        let seen = self.dir_watch.take();
+        if seen.made {
+            frametree::ipc::domain::tighten(&frametree::ipc::domain::runtime_dir());
         }
-        // Leftovers that cannot be removed stay so: said once, with the cause, and again only
-        // when their number changes.
-        if cleaned.failed_cleanups != self.cleanup_failures {
-            if cleaned.failed_cleanups > 0 {
-                info!(
-                    failed = cleaned.failed_cleanups,
-                    cause = %cleanup_failure_cause(&io.node),
-                    "resources of dead processes cannot be removed (said again only when their number changes)"
-                );
-            } else {
-                info!("the resources of dead processes that could not be removed are gone");
+        if seen.made || seen.closed || now >= self.next_cleanup {
+            self.next_cleanup = now + CLEANUP_EVERY;
+            let cleaned = io.node.try_cleanup_dead_nodes();
+            if cleaned.cleanups > 0 {
+                info!(cleaned = cleaned.cleanups, "resources of dead processes removed");
+                self.stats.totals.dead_nodes_cleaned += cleaned.cleanups;
             }
-            self.cleanup_failures = cleaned.failed_cleanups;
+            // Leftovers that cannot be removed stay so: said once, with the cause, and again only
+            // when their number changes.
+            if cleaned.failed_cleanups != self.cleanup_failures {
+                if cleaned.failed_cleanups > 0 {
+                    info!(
+                        failed = cleaned.failed_cleanups,
+                        cause = %cleanup_failure_cause(&io.node),
+                        "resources of dead processes cannot be removed (said again only when their number changes)"
+                    );
+                } else {
+                    info!("the resources of dead processes that could not be removed are gone");
+                }
+                self.cleanup_failures = cleaned.failed_cleanups;
+            }
         }
         self.stats.tick(now);
         // A publisher whose acknowledgement service lost its subscriber is gone: its links

@@ -25,12 +25,14 @@
 
 mod dir;
 mod memory;
+mod watch;
 
 pub use dir::{
     DirAccess, RUNTIME_DIR_ENV, RuntimeDirError, ensure_runtime_dir, runtime_dir, share_tree,
     share_with_group, tighten, uid,
 };
 pub use memory::{ReserveError, free_bytes, reserve};
+pub use watch::{DirWatch, Seen};
 
 use std::fmt::Debug;
 use std::os::unix::fs::MetadataExt;
