@@ -123,7 +123,7 @@ impl Names {
         if let Some((at, c)) = root.char_indices().find(|(_, c)| !c.is_ascii_graphic()) {
             return Err(bad(format!("{c:?} at byte {at} is not allowed")));
         }
-        ServiceName::new(root).map_err(|e| bad(format!("iceoryx2 refuses it ({e:?})")))?;
+        ServiceName::new(root).map_err(|e| bad(format!("iceoryx2 refuses it ({e})")))?;
         Ok(Names { root: root.to_owned() })
     }
 

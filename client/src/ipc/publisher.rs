@@ -127,11 +127,11 @@ impl PublisherBuilder {
             .subscriber_max_buffer_size(2)
             .enable_safe_overflow(true)
             .create()
-            .map_err(|e| transport(format!("cannot create the acknowledgement service: {e:?}")))?;
+            .map_err(|e| transport(format!("cannot create the acknowledgement service: {e}")))?;
         let acks = acks_service
             .subscriber_builder()
             .create()
-            .map_err(|e| transport(format!("cannot subscribe to acknowledgements: {e:?}")))?;
+            .map_err(|e| transport(format!("cannot subscribe to acknowledgements: {e}")))?;
         let name = self.name.unwrap_or_else(default_name);
         Ok(Publisher {
             names,
@@ -381,9 +381,9 @@ impl Publisher {
     fn deliver(&mut self, batch: &[StampedTransform], kind: u8) -> Result<(), PublisherError> {
         let root = self.names.root().to_owned();
         let conn = self.connection.as_ref().expect("connected before");
-        let transport = |what: &str, e: &dyn std::fmt::Debug| PublisherError::Transport {
+        let transport = |what: &str, e: &dyn std::fmt::Display| PublisherError::Transport {
             root: root.clone(),
-            detail: format!("{what}: {e:?}"),
+            detail: format!("{what}: {e}"),
         };
         let mut sample =
             conn.port.loan_slice_uninit(batch.len()).map_err(|e| transport("cannot loan a sample", &e))?;
@@ -429,9 +429,9 @@ impl Publisher {
 
     fn connect(&self) -> Result<Connection, PublisherError> {
         let root = self.names.root();
-        let transport = |what: &str, e: &dyn std::fmt::Debug| PublisherError::Transport {
+        let transport = |what: &str, e: &dyn std::fmt::Display| PublisherError::Transport {
             root: root.to_owned(),
-            detail: format!("{what}: {e:?}"),
+            detail: format!("{what}: {e}"),
         };
         let updates = match self
             .node

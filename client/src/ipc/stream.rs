@@ -106,7 +106,7 @@ impl PoseStream {
         let id = self.client.open_stream(&self.target, &self.source)?;
         let (node, names, root) = (self.client.node()?, self.client.names(), self.client.root());
         let transport =
-            |what: &str, e: &dyn std::fmt::Debug| ClientError::protocol(root, format!("{what}: {e:?}"));
+            |what: &str, e: &dyn std::fmt::Display| ClientError::protocol(root, format!("{what}: {e}"));
         let service = node
             .service_builder(&names.stream(id))
             .publish_subscribe::<StreamSample>()
@@ -154,7 +154,7 @@ impl PoseStream {
         while let Some(sample) = ports
             .subscriber
             .receive()
-            .map_err(|e| ClientError::protocol(&root, format!("cannot receive: {e:?}")))?
+            .map_err(|e| ClientError::protocol(&root, format!("cannot receive: {e}")))?
         {
             newest = Some(*sample.payload());
         }
@@ -217,7 +217,7 @@ impl PoseStream {
                 ports
                     .wake
                     .timed_wait(|_| {}, wait)
-                    .map_err(|e| ClientError::protocol(&root, format!("cannot wait: {e:?}")))?;
+                    .map_err(|e| ClientError::protocol(&root, format!("cannot wait: {e}")))?;
             }
         }
     }

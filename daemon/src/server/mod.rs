@@ -133,6 +133,10 @@ pub enum ServeError {
         /// The live processes attached to the service.
         holders: String,
     },
+    /// The daemon's iceoryx2 node cannot be made (the runtime directory's problem, or
+    /// iceoryx2's).
+    #[error(transparent)]
+    Node(#[from] domain::NodeError),
     /// iceoryx2 failed.
     #[error("iceoryx2: {what}: {detail}")]
     Ipc {
@@ -162,8 +166,8 @@ pub enum ServeError {
     },
 }
 
-fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ServeError {
-    move |e| ServeError::Ipc { what, detail: format!("{e:?}") }
+fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Display) -> ServeError {
+    move |e| ServeError::Ipc { what, detail: e.to_string() }
 }
 
 /// Everything the loop changes.

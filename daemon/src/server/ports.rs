@@ -84,7 +84,7 @@ pub(super) struct ClientWake {
 
 impl Io {
     pub(super) fn create(names: &Names, limits: &Limits) -> Result<Io, ServeError> {
-        let node = domain::node("frametree-daemon").map_err(|e| ipc("creating the node")(&e))?;
+        let node = domain::node("frametree-daemon")?;
         let nodes = limits.nodes();
         // The request service allows one server: whoever holds it is the daemon of the root.
         let rpc = node

@@ -64,15 +64,18 @@ pub enum RuntimeDirError {
     },
     /// Other users (not of its group) may enter it.
     #[error(
-        "the runtime directory {} has mode {mode:04o}: other users may enter it; frametree wants \
-         0700 (0750 or 0770 and the group's with `serve --group`): run `chmod 700 {}`",
-        path.display(), path.display()
+        "the runtime directory {} (owned by {}) has mode {mode:04o}: other users may enter it, so \
+         frametree will not use it (it wants 0700, or 0750 / 2770 and the group's with `serve --group`); \
+         remove it (`rm -r {}`), or set {RUNTIME_DIR_ENV} to a directory of your own",
+        path.display(), owner_words(*owner), path.display()
     )]
     TooOpen {
         /// The directory.
         path: PathBuf,
         /// Its permission bits.
         mode: u32,
+        /// Its owner.
+        owner: u32,
     },
     /// It is another user's, shared with a group of this user for reading only.
     #[error(
@@ -87,6 +90,26 @@ pub enum RuntimeDirError {
         /// Its group.
         gid: u32,
     },
+}
+
+/// `uid N (NAME)`, and `, this user` when it is this process's.
+fn owner_words(owner: u32) -> String {
+    let mut words = format!("uid {owner}");
+    let mut buf = [0 as libc::c_char; 1024];
+    // SAFETY: all-zero is a valid passwd to be overwritten.
+    let mut entry: libc::passwd = unsafe { std::mem::zeroed() };
+    let mut found = std::ptr::null_mut();
+    // SAFETY: valid pointers to an entry, a buffer of the size given, and the result.
+    let err = unsafe { libc::getpwuid_r(owner, &mut entry, buf.as_mut_ptr(), buf.len(), &mut found) };
+    if err == 0 && !found.is_null() {
+        // SAFETY: a found entry's name is a NUL-terminated string in `buf`.
+        let name = unsafe { std::ffi::CStr::from_ptr(entry.pw_name) };
+        words += &format!(" ({})", name.to_string_lossy());
+    }
+    if owner == uid() {
+        words += ", this user";
+    }
+    words
 }
 
 /// What this process may do in a checked runtime directory.
@@ -134,7 +157,7 @@ pub fn ensure_runtime_dir(dir: &Path) -> Result<DirAccess, RuntimeDirError> {
     }
     let mode = meta.permissions().mode() & 0o7777;
     if mode & 0o007 != 0 {
-        return Err(RuntimeDirError::TooOpen { path: dir.to_owned(), mode });
+        return Err(RuntimeDirError::TooOpen { path: dir.to_owned(), mode, owner: meta.uid() });
     }
     let uid = uid();
     if meta.uid() == uid {

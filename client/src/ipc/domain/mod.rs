@@ -155,13 +155,13 @@ pub fn node(name: &'static str) -> Result<Node<Service>, NodeError> {
     ensure_runtime_dir(&dir)?;
     let cfg = config_in(&dir);
     let iceoryx = |detail: String| NodeError::Iceoryx { dir: dir.clone(), detail };
-    let node_name = NodeName::new(name).map_err(|e| iceoryx(format!("bad node name {name:?}: {e:?}")))?;
+    let node_name = NodeName::new(name).map_err(|e| iceoryx(format!("bad node name {name:?}: {e}")))?;
     let node = NodeBuilder::new()
         .name(&node_name)
         .config(&cfg)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Service>()
-        .map_err(|e| iceoryx(format!("{e:?}")))?;
+        .map_err(|e| iceoryx(e.to_string()))?;
     tighten(&dir);
     Ok(node)
 }
