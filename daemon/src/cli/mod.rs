@@ -5,6 +5,7 @@ mod clear;
 mod demo;
 mod echo;
 pub(crate) mod frames;
+mod gc;
 mod monitor;
 mod odometry;
 #[cfg(feature = "ros2")]
@@ -65,6 +66,8 @@ pub enum Command {
     Static(static_link::StaticArgs),
     /// Remove every link (tf2's clear), or with --dynamic-only every dynamic sample.
     Clear(clear::ClearArgs),
+    /// Remove what dead processes left in the runtime directory (killed daemons' mirrors, dead nodes' files).
+    Gc(gc::GcArgs),
     /// Print the pose of SOURCE in TARGET (tf2_echo's argument order).
     Echo(echo::EchoArgs),
     /// Show the frame tree: text, --json, --dot, or --svg FILE.
@@ -113,6 +116,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Serve(args) => serve::run(args),
         Command::Static(args) => static_link::run(args, quiet),
         Command::Clear(args) => clear::run(args),
+        Command::Gc(args) => gc::run(args),
         Command::Echo(args) => echo::run(args),
         Command::Odometry(args) => odometry::run(args),
         Command::Frames(args) => frames::run(args),

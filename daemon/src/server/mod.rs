@@ -215,11 +215,25 @@ impl Server {
     pub fn new(opts: ServeOptions) -> Result<Server, ServeError> {
         let names = Names::new(&opts.root)?;
         let limits = opts.limits;
+        // What dead processes (another root's daemon killed with SIGKILL, say) left behind,
+        // freed before the daemon's own node is made (which would free their nodes' files
+        // unsaid). Only in a directory fit for use; if it is not, making the node says why.
+        let dir = domain::runtime_dir();
+        if domain::ensure_runtime_dir(&dir).is_ok() {
+            let freed = domain::collect(&dir);
+            if !freed.is_empty() {
+                let mirrors: Vec<String> =
+                    freed.mirrors.iter().map(|(p, _)| p.display().to_string()).collect();
+                info!(dir = %dir.display(), mirrors = mirrors.join(", "), "{freed}");
+            }
+        }
+        // What is in the runtime directory before the daemon makes its own files: the memory
+        // reserved and reported below is only the daemon's.
+        let older = domain::files_in(&dir);
         // Claim the root first: the mirror path is then ours to replace, and a daemon refused
         // (the root is served) changes nothing of the runtime directory's sharing.
         let io = Io::create(&names, &limits)?;
         let buffer = crate::mirror::mirrored_buffer(&names, opts.buffer, opts.max_frames)?;
-        let dir = domain::runtime_dir();
         if let Some(group) = opts.group {
             let share_error =
                 |path: PathBuf| move |source| ServeError::Share { path, gid: group.gid, source };
@@ -232,8 +246,8 @@ impl Server {
         domain::tighten(&dir);
         // Every segment made so far (the services, the answer memory, the mirror) gets its
         // memory now: a full file system stops the start, it cannot kill the daemon later.
-        let reserved = domain::reserve(&dir)?;
-        info!(dir = %dir.display(), mib = reserved as f64 / (1 << 20) as f64, "memory of the segments reserved");
+        let reserved = domain::reserve(&dir, &older)?;
+        info!(dir = %dir.display(), reserved = %domain::mib(reserved), "memory of the daemon's segments reserved");
         let daemon_id = names::random_id();
         let mut ingest = Ingest::new(opts.rules, opts.buffer.cache_duration, daemon_id);
         if let Some(path) = &opts.state {

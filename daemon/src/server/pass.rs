@@ -352,6 +352,12 @@ impl Core {
         }
         if seen.made || seen.closed || now >= self.next_cleanup {
             self.next_cleanup = now + CLEANUP_EVERY;
+            // A daemon that ended closed its mirror: another root's, killed, left it behind.
+            for (path, bytes) in
+                frametree::ipc::domain::collect_mirrors(&frametree::ipc::domain::runtime_dir())
+            {
+                info!(path = %path.display(), freed = %frametree::ipc::domain::mib(bytes), "the mirror of a dead daemon removed");
+            }
             let cleaned = io.node.try_cleanup_dead_nodes();
             if cleaned.cleanups > 0 {
                 info!(cleaned = cleaned.cleanups, "resources of dead processes removed");

@@ -1,5 +1,6 @@
 //! The memory behind the runtime directory's files: reserved at start, and what is left.
 
+use std::collections::HashSet;
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 
@@ -17,19 +18,28 @@ pub struct ReserveError {
     pub source: std::io::Error,
 }
 
-/// Reserves the memory of every file of this user in `dir` (`posix_fallocate` over each file's
-/// length), so that no page of iceoryx2's segments is allocated later, when it is first
-/// touched: a full file system is then an error now, not a SIGBUS while serving. Returns the
-/// bytes reserved.
+/// The files directly in `dir` now (to tell later which ones a process made since).
+pub fn files_in(dir: &Path) -> HashSet<PathBuf> {
+    std::fs::read_dir(dir).map(|entries| entries.flatten().map(|e| e.path()).collect()).unwrap_or_default()
+}
+
+/// Reserves the memory of every file of this user in `dir` but those in `older` (what was there
+/// before the caller made its own: other processes' files are theirs to reserve), with
+/// `posix_fallocate` over each file's length, so that no page of iceoryx2's segments is
+/// allocated later, when it is first touched: a full file system is then an error now, not a
+/// SIGBUS while serving. Returns the bytes reserved.
 ///
 /// # Errors
 /// [`ReserveError`] for the first file that cannot be reserved.
-pub fn reserve(dir: &Path) -> Result<u64, ReserveError> {
+pub fn reserve(dir: &Path, older: &HashSet<PathBuf>) -> Result<u64, ReserveError> {
     use std::os::fd::AsRawFd;
     let mut total = 0;
     let Ok(entries) = std::fs::read_dir(dir) else { return Ok(0) };
     for entry in entries.flatten() {
         let path = entry.path();
+        if older.contains(&path) {
+            continue;
+        }
         let Ok(meta) = std::fs::symlink_metadata(&path) else { continue };
         if !meta.is_file() || meta.uid() != uid() || meta.len() == 0 {
             continue;

@@ -24,6 +24,7 @@
 //! using them, until they restart); other users cannot enter the directory at all.
 
 mod dir;
+mod gc;
 mod memory;
 mod watch;
 
@@ -31,7 +32,8 @@ pub use dir::{
     DirAccess, RUNTIME_DIR_ENV, RuntimeDirError, ensure_runtime_dir, runtime_dir, share_tree,
     share_with_group, tighten, uid,
 };
-pub use memory::{ReserveError, free_bytes, reserve};
+pub use gc::{Freed, collect, collect_mirrors, mib};
+pub use memory::{ReserveError, files_in, free_bytes, reserve};
 pub use watch::{DirWatch, Seen};
 
 use std::fmt::Debug;

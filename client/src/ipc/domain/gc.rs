@@ -1,0 +1,178 @@
+//! What dead processes left in the runtime directory, and its removal: mirrors whose daemon is
+//! gone, and the iceoryx2 files (segments, connections, locks) of dead nodes.
+//!
+//! "Dead" is proven, never guessed: a daemon holds an exclusive lock on its mirror for its whole
+//! life (see `mirror::MirrorWriter`), so a mirror whose lock this process can take has no
+//! daemon; a half-made mirror (`NAME.new.PID`) also needs its maker's pid to be gone; and
+//! iceoryx2 tells a dead node by its own file lock. A daemon killed with SIGKILL leaves a
+//! mirror (112 MiB at the defaults) in RAM-backed storage; any daemon's start, its housekeeping
+//! (when a file open for writing is closed, as a dying daemon's mirror is) and `frametree gc`
+//! free it.
+
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+
+use iceoryx2::node::{Node, NodeState};
+use iceoryx2::prelude::CallbackProgression;
+
+use super::{Service, config_in};
+
+/// What a collection freed.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Freed {
+    /// The mirrors removed, with their sizes in bytes.
+    pub mirrors: Vec<(PathBuf, u64)>,
+    /// Dead nodes whose iceoryx2 files were removed.
+    pub nodes: u64,
+    /// Bytes of the runtime directory's files before and after, for the total freed.
+    pub bytes_before: u64,
+    /// See `bytes_before`.
+    pub bytes_after: u64,
+}
+
+impl Freed {
+    /// Whether nothing was freed.
+    pub fn is_empty(&self) -> bool {
+        self.mirrors.is_empty() && self.nodes == 0
+    }
+
+    /// Bytes freed in all (mirrors and iceoryx2 files).
+    pub fn bytes(&self) -> u64 {
+        self.bytes_before.saturating_sub(self.bytes_after)
+    }
+}
+
+impl std::fmt::Display for Freed {
+    /// `freed 224 MiB: 2 mirrors of dead daemons, the files of 3 dead processes`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.is_empty() {
+            return f.write_str("nothing to free: no dead process left anything");
+        }
+        write!(f, "freed {}: ", mib(self.bytes()))?;
+        let plural = |n: usize| if n == 1 { "" } else { "s" };
+        let mut parts = Vec::new();
+        if !self.mirrors.is_empty() {
+            let n = self.mirrors.len();
+            parts.push(format!("{n} mirror{} of dead daemons", plural(n)));
+        }
+        if self.nodes > 0 {
+            parts.push(format!(
+                "the files of {} dead process{}",
+                self.nodes,
+                if self.nodes == 1 { "" } else { "es" }
+            ));
+        }
+        f.write_str(&parts.join(", "))
+    }
+}
+
+/// `bytes` in MiB, rounded to one decimal (`343.5 MiB`).
+pub fn mib(bytes: u64) -> String {
+    format!("{:.1} MiB", bytes as f64 / f64::from(1 << 20))
+}
+
+/// The bytes of the regular files in `dir` and below.
+fn bytes_in(dir: &Path) -> u64 {
+    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    entries
+        .flatten()
+        .filter_map(|e| Some((e.path(), std::fs::symlink_metadata(e.path()).ok()?)))
+        .map(|(path, meta)| {
+            if meta.is_dir() {
+                bytes_in(&path)
+            } else if meta.is_file() {
+                meta.len()
+            } else {
+                0
+            }
+        })
+        .sum()
+}
+
+/// Whether process `pid` is alive (or cannot be told apart from alive).
+fn alive(pid: u32) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// Whether `path` is a mirror or a half-made one whose owner is provably gone.
+fn dead_mirror(path: &Path) -> bool {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let half_made_by = name
+        .rsplit_once(".new.")
+        .filter(|(stem, _)| stem.contains('.'))
+        .and_then(|(_, pid)| pid.parse::<u32>().ok());
+    if !name.ends_with(".mirror") && half_made_by.is_none() {
+        return false;
+    }
+    if half_made_by.is_some_and(alive) {
+        return false;
+    }
+    // A shared lock would do for a reader; the exclusive one also fails while a reader looks.
+    std::fs::File::open(path).is_ok_and(|file| file.try_lock().is_ok())
+}
+
+/// Removes the mirrors in `dir` whose daemon is gone; what was removed, with sizes.
+pub fn collect_mirrors(dir: &Path) -> Vec<(PathBuf, u64)> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };
+    let mut freed = Vec::new();
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let Ok(meta) = std::fs::symlink_metadata(&path) else { continue };
+        // Another user's file is not this user's to remove.
+        if !meta.is_file() || meta.uid() != super::uid() || !dead_mirror(&path) {
+            continue;
+        }
+        if std::fs::remove_file(&path).is_ok() {
+            freed.push((path, meta.len()));
+        }
+    }
+    freed
+}
+
+/// Frees everything of dead owners in `dir`: their mirrors, and their nodes' iceoryx2 files.
+pub fn collect(dir: &Path) -> Freed {
+    let bytes_before = bytes_in(dir);
+    let config = config_in(dir);
+    let mut dead = 0;
+    let _ = Node::<Service>::list(&config, |state| {
+        if let NodeState::Dead(view) = state
+            && view.try_remove_stale_resources().is_ok()
+        {
+            dead += 1;
+        }
+        CallbackProgression::Continue
+    });
+    let mirrors = collect_mirrors(dir);
+    Freed { mirrors, nodes: dead, bytes_before, bytes_after: bytes_in(dir) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_mirrors_nobody_holds_are_removed() {
+        let dir = std::env::temp_dir().join(format!("ft-gc-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (held, dead, other) = (dir.join("a.1.mirror"), dir.join("b.2.mirror"), dir.join("c.data"));
+        let half_made_by_me = dir.join(format!("d.3.new.{}", std::process::id()));
+        for f in [&held, &dead, &other, &half_made_by_me] {
+            std::fs::write(f, [0u8; 100]).unwrap();
+        }
+        let holder = std::fs::File::open(&held).unwrap();
+        holder.lock().unwrap();
+        let freed = collect_mirrors(&dir);
+        assert_eq!(freed, vec![(dead.clone(), 100)]);
+        assert!(held.exists() && other.exists() && half_made_by_me.exists() && !dead.exists());
+        drop(holder);
+        assert_eq!(collect_mirrors(&dir), vec![(held.clone(), 100)], "its holder is gone");
+        std::fs::remove_dir_all(&dir).unwrap();
+        let freed =
+            Freed { mirrors: vec![(held, 1 << 20)], nodes: 3, bytes_before: 3 << 20, bytes_after: 1 << 19 };
+        assert_eq!(
+            freed.to_string(),
+            "freed 2.5 MiB: 1 mirror of dead daemons, the files of 3 dead processes"
+        );
+        assert_eq!(Freed::default().to_string(), "nothing to free: no dead process left anything");
+    }
+}

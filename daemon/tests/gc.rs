@@ -1,0 +1,139 @@
+//! What a daemon killed with SIGKILL leaves in the RAM-backed runtime directory (its mirror,
+//! its node's iceoryx2 files) is freed by the next daemon of another root when it starts, or by
+//! `frametree gc`; and a daemon reports only its own memory, rounded. Each test has a runtime
+//! directory of its own, so that no other test's daemons take part.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use common::{TempDir, binary, unique_root};
+
+/// A daemon on `root` in the runtime directory `dir`, and the lines of its log.
+struct Served {
+    child: Child,
+    log: mpsc::Receiver<String>,
+}
+
+impl Served {
+    fn start(dir: &Path, root: &str) -> Served {
+        let mut child = Command::new(binary())
+            .args(["serve", "--no-state", "--service", root])
+            .env("FRAMETREE_RUNTIME_DIR", dir)
+            .env("NO_COLOR", "1")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn the daemon");
+        let (tx, log) = mpsc::channel();
+        let stderr = child.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        Served { child, log }
+    }
+
+    /// The log up to the line containing `marker`.
+    fn log_until(&self, marker: &str) -> Vec<String> {
+        let mut lines = Vec::new();
+        loop {
+            let line = self
+                .log
+                .recv_timeout(Duration::from_secs(20))
+                .unwrap_or_else(|_| panic!("no {marker:?} in {lines:#?}"));
+            let done = line.contains(marker);
+            lines.push(line);
+            if done {
+                return lines;
+            }
+        }
+    }
+
+    fn kill9(mut self) {
+        self.child.kill().unwrap();
+        self.child.wait().unwrap();
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn private_dir(name: &str) -> (TempDir, PathBuf) {
+    let tmp = TempDir::new(name);
+    let dir = tmp.0.join("rt");
+    std::fs::create_dir(&dir).unwrap();
+    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).unwrap();
+    (tmp, dir)
+}
+
+fn mirrors(dir: &Path) -> Vec<PathBuf> {
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mirror"))
+        .collect();
+    found.sort();
+    found
+}
+
+/// A daemon of `name` started and killed with SIGKILL in `dir`: the mirror it left.
+fn killed_daemon(dir: &Path, name: &str) -> PathBuf {
+    let killed = Served::start(dir, &unique_root(name));
+    killed.log_until("serving");
+    let left = mirrors(dir);
+    assert_eq!(left.len(), 1, "{left:?}");
+    killed.kill9();
+    assert_eq!(mirrors(dir), left, "SIGKILL leaves the mirror behind");
+    left[0].clone()
+}
+
+#[test]
+fn frametree_gc_frees_what_a_killed_daemon_left() {
+    let (_tmp, dir) = private_dir("gc-cli");
+    let left = killed_daemon(&dir, "gc-cli-killed");
+    let out = Command::new(binary()).arg("gc").env("FRAMETREE_RUNTIME_DIR", &dir).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout} {}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains(&format!("removed {}", left.display())), "{stdout}");
+    assert!(
+        stdout.contains("1 mirror of dead daemons") && stdout.contains("the files of 1 dead process"),
+        "{stdout}"
+    );
+    assert!(mirrors(&dir).is_empty());
+    let nodes = std::fs::read_dir(dir.join("nodes")).map(|d| d.count()).unwrap_or(0);
+    assert_eq!(nodes, 0, "the dead node's files are gone too");
+    let again = Command::new(binary()).arg("gc").env("FRAMETREE_RUNTIME_DIR", &dir).output().unwrap();
+    assert!(String::from_utf8_lossy(&again.stdout).contains("nothing to free"));
+}
+
+#[test]
+fn the_next_daemon_of_another_root_frees_what_a_killed_one_left_and_reports_only_its_own_memory() {
+    let (_tmp, dir) = private_dir("gc-next");
+    let left = killed_daemon(&dir, "gc-next-killed");
+    let next = Served::start(&dir, &unique_root("gc-next-other"));
+    let log = next.log_until("serving").join("\n");
+    assert!(log.contains("1 mirror of dead daemons, the files of 1 dead process"), "{log}");
+    assert!(log.contains(&left.display().to_string()), "names what it removed: {log}");
+    let own = mirrors(&dir);
+    assert!(own.len() == 1 && own[0] != left, "only the new daemon's mirror is left: {own:?}");
+    let reserved = log.lines().find(|l| l.contains("memory of the daemon's segments reserved")).expect(&log);
+    let mib = reserved.split("reserved=").nth(1).and_then(|r| r.split(" MiB").next()).expect(reserved);
+    let decimals = mib.split('.').nth(1).map_or(0, str::len);
+    assert_eq!(decimals, 1, "rounded: {reserved}");
+    let mib: f64 = mib.parse().unwrap();
+    let own_bytes = std::fs::metadata(&own[0]).unwrap().len() as f64;
+    assert!(mib * f64::from(1 << 20) < 2.0 * own_bytes, "not the dead daemon's mirror too: {reserved}");
+}
