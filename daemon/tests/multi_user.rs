@@ -228,7 +228,7 @@ fn nothing_of_root_is_writable_by_another_user(bin: &Path) {
     let meta = std::fs::metadata(dir).unwrap();
     assert_eq!((meta.uid(), meta.mode() & 0o777), (0, 0o700), "the runtime directory");
     // iceoryx2 makes its files 0666 (`dev_permissions`); the daemon takes that away on its
-    // next housekeeping (every second).
+    // next housekeeping after it saw them appear (inotify).
     let loose = || {
         let mut all = Vec::new();
         walk(dir, &mut all);
@@ -289,7 +289,14 @@ fn another_user_cannot_squat_a_root(bin: &Path) {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(500));
+    // The marker: the attacker's daemon answers its own user (in its own directory).
+    let answers = format!("{} frames --json --service {root}", bin.display());
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !as_nobody(false, &answers).status.success() {
+        assert!(theirs.try_wait().unwrap().is_none(), "the attacker's daemon exited");
+        assert!(Instant::now() < deadline, "the attacker's daemon did not answer");
+        std::thread::sleep(Duration::from_millis(50));
+    }
     assert!(theirs.try_wait().unwrap().is_none(), "the attacker's daemon runs (in its own directory)");
     // Root's daemon starts on the same root, and root's clients reach it, not the squatter.
     let mut daemon = Daemon::start(bin, root, &["--no-state"]);
