@@ -469,6 +469,8 @@ impl Publisher {
             .map_err(|_| PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 })?;
         let wake_daemon =
             daemon_wake.notifier_builder().create().map_err(|e| transport("cannot notify the daemon", &e))?;
+        // The daemon's loop connects a new port on its next pass: let that be now.
+        let _ = wake_daemon.notify();
         Ok(Connection { updates, port, _daemon_wake: daemon_wake, wake_daemon })
     }
 }

@@ -60,7 +60,8 @@ impl Server {
                 std::thread::yield_now();
                 continue;
             }
-            // Until housekeeping is due: SIGINT/SIGTERM interrupt the wait, and peers wake it.
+            // Until housekeeping is due: SIGINT/SIGTERM interrupt the wait, and peers wake it (a
+            // new publisher as it connects, so that the loop's pass connects its port).
             let wait = next_housekeeping.saturating_duration_since(now);
             match self.io.woken.timed_wait(|_| {}, wait) {
                 // Woken by a peer: spin again for what follows.
