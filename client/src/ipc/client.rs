@@ -522,7 +522,7 @@ impl Client {
     fn connect(&self) -> Result<Connection, ClientError> {
         let (names, node, root) = (&self.inner.names, self.node()?, self.root());
         let transport =
-            |what: &str, e: &dyn std::fmt::Debug| ClientError::protocol(root, format!("{what}: {e:?}"));
+            |what: &str, e: &dyn std::fmt::Display| ClientError::protocol(root, format!("{what}: {e}"));
         let rpc = match node
             .service_builder(&names.rpc())
             .request_response::<Request, [Record]>()
@@ -595,7 +595,7 @@ impl Client {
         let pending = conn
             .port
             .send_copy(req)
-            .map_err(|e| ClientError::protocol(root, format!("cannot send a request: {e:?}")))?;
+            .map_err(|e| ClientError::protocol(root, format!("cannot send a request: {e}")))?;
         if pending.number_of_server_connections() == 0 {
             return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
         }
@@ -607,9 +607,8 @@ impl Client {
         let mut first: Option<Reply> = None;
         let mut records: smallvec::SmallVec<[Record; 1]> = smallvec::SmallVec::new();
         loop {
-            let receive = || {
-                pending.receive().map_err(|e| ClientError::protocol(root, format!("cannot receive: {e:?}")))
-            };
+            let receive =
+                || pending.receive().map_err(|e| ClientError::protocol(root, format!("cannot receive: {e}")));
             // Read before draining: a daemon that let go of the request sent all of it first.
             let connected = pending.is_connected();
             while let Some(answer) = receive()? {
@@ -652,7 +651,7 @@ impl Client {
             let wait = (deadline - now).min(Duration::from_millis(20));
             conn.woken
                 .timed_wait(|_| {}, wait)
-                .map_err(|e| ClientError::protocol(root, format!("cannot wait for the answer: {e:?}")))?;
+                .map_err(|e| ClientError::protocol(root, format!("cannot wait for the answer: {e}")))?;
         }
     }
 
