@@ -109,7 +109,7 @@ fn frametree_gc_frees_what_a_killed_daemon_left() {
     assert!(out.status.success(), "{stdout} {}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains(&format!("removed {}", left.display())), "{stdout}");
     assert!(
-        stdout.contains("1 mirror of dead daemons") && stdout.contains("the files of 1 dead process"),
+        stdout.contains("the mirror of 1 dead daemon") && stdout.contains("the files of 1 dead process"),
         "{stdout}"
     );
     assert!(mirrors(&dir).is_empty());
@@ -125,7 +125,7 @@ fn the_next_daemon_of_another_root_frees_what_a_killed_one_left_and_reports_only
     let left = killed_daemon(&dir, "gc-next-killed");
     let next = Served::start(&dir, &unique_root("gc-next-other"));
     let log = next.log_until("serving").join("\n");
-    assert!(log.contains("1 mirror of dead daemons, the files of 1 dead process"), "{log}");
+    assert!(log.contains("the mirror of 1 dead daemon, the files of 1 dead process"), "{log}");
     assert!(log.contains(&left.display().to_string()), "names what it removed: {log}");
     let own = mirrors(&dir);
     assert!(own.len() == 1 && own[0] != left, "only the new daemon's mirror is left: {own:?}");

@@ -43,7 +43,7 @@ impl Freed {
 }
 
 impl std::fmt::Display for Freed {
-    /// `freed 224 MiB: 2 mirrors of dead daemons, the files of 3 dead processes`.
+    /// `freed 224.6 MiB: the mirrors of 2 dead daemons, the files of 3 dead processes`.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         if self.is_empty() {
             return f.write_str("nothing to free: no dead process left anything");
@@ -53,7 +53,7 @@ impl std::fmt::Display for Freed {
         let mut parts = Vec::new();
         if !self.mirrors.is_empty() {
             let n = self.mirrors.len();
-            parts.push(format!("{n} mirror{} of dead daemons", plural(n)));
+            parts.push(format!("the mirror{} of {n} dead daemon{}", plural(n), plural(n)));
         }
         if self.nodes > 0 {
             parts.push(format!(
@@ -171,7 +171,7 @@ mod tests {
             Freed { mirrors: vec![(held, 1 << 20)], nodes: 3, bytes_before: 3 << 20, bytes_after: 1 << 19 };
         assert_eq!(
             freed.to_string(),
-            "freed 2.5 MiB: 1 mirror of dead daemons, the files of 3 dead processes"
+            "freed 2.5 MiB: the mirror of 1 dead daemon, the files of 3 dead processes"
         );
         assert_eq!(Freed::default().to_string(), "nothing to free: no dead process left anything");
     }
