@@ -106,6 +106,37 @@ pub enum ServeError {
         /// The root.
         root: String,
     },
+    /// A service of the root admits more ports of the daemon's kind than the daemon's one: it
+    /// was made by another process, or by an older daemon, with other limits.
+    #[error(
+        "the service {service:?} admits {found} {ports} where frametree's daemon is the only one: \
+         another process (or an older frametree) made it; stop the processes using the root and start again"
+    )]
+    Admits {
+        /// The service.
+        service: String,
+        /// The kind of port.
+        ports: &'static str,
+        /// How many it admits.
+        found: usize,
+    },
+    /// The port only the daemon may hold in a service of the root is held by another process.
+    #[error(
+        "another process holds the {port} port of {service:?}, which only frametree's daemon may hold \
+         (processes attached: {holders}); stop it and start again"
+    )]
+    Taken {
+        /// The service.
+        service: String,
+        /// The kind of port.
+        port: &'static str,
+        /// The live processes attached to the service.
+        holders: String,
+    },
+    /// The daemon's iceoryx2 node cannot be made (the runtime directory's problem, or
+    /// iceoryx2's).
+    #[error(transparent)]
+    Node(#[from] domain::NodeError),
     /// iceoryx2 failed.
     #[error("iceoryx2: {what}: {detail}")]
     Ipc {
@@ -135,8 +166,8 @@ pub enum ServeError {
     },
 }
 
-fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ServeError {
-    move |e| ServeError::Ipc { what, detail: format!("{e:?}") }
+fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Display) -> ServeError {
+    move |e| ServeError::Ipc { what, detail: e.to_string() }
 }
 
 /// Everything the loop changes.
@@ -161,6 +192,10 @@ struct Core {
     taken: VecDeque<UpdateSample>,
     /// The runtime directory was found (nearly) full, as last logged.
     short_of_room: bool,
+    /// What appeared in the runtime directory since housekeeping last tightened it.
+    dir_watch: domain::DirWatch,
+    /// When housekeeping looks for dead processes at the latest.
+    next_cleanup: std::time::Instant,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -180,11 +215,25 @@ impl Server {
     pub fn new(opts: ServeOptions) -> Result<Server, ServeError> {
         let names = Names::new(&opts.root)?;
         let limits = opts.limits;
+        // What dead processes (another root's daemon killed with SIGKILL, say) left behind,
+        // freed before the daemon's own node is made (which would free their nodes' files
+        // unsaid). Only in a directory fit for use; if it is not, making the node says why.
+        let dir = domain::runtime_dir();
+        if domain::ensure_runtime_dir(&dir).is_ok() {
+            let freed = domain::collect(&dir);
+            if !freed.is_empty() {
+                let mirrors: Vec<String> =
+                    freed.mirrors.iter().map(|(p, _)| p.display().to_string()).collect();
+                info!(dir = %dir.display(), mirrors = mirrors.join(", "), "{freed}");
+            }
+        }
+        // What is in the runtime directory before the daemon makes its own files: the memory
+        // reserved and reported below is only the daemon's.
+        let older = domain::files_in(&dir);
         // Claim the root first: the mirror path is then ours to replace, and a daemon refused
         // (the root is served) changes nothing of the runtime directory's sharing.
         let io = Io::create(&names, &limits)?;
         let buffer = crate::mirror::mirrored_buffer(&names, opts.buffer, opts.max_frames)?;
-        let dir = domain::runtime_dir();
         if let Some(group) = opts.group {
             let share_error =
                 |path: PathBuf| move |source| ServeError::Share { path, gid: group.gid, source };
@@ -197,8 +246,8 @@ impl Server {
         domain::tighten(&dir);
         // Every segment made so far (the services, the answer memory, the mirror) gets its
         // memory now: a full file system stops the start, it cannot kill the daemon later.
-        let reserved = domain::reserve(&dir)?;
-        info!(dir = %dir.display(), mib = reserved as f64 / (1 << 20) as f64, "memory of the segments reserved");
+        let reserved = domain::reserve(&dir, &older)?;
+        info!(dir = %dir.display(), reserved = %domain::mib(reserved), "memory of the daemon's segments reserved");
         let daemon_id = names::random_id();
         let mut ingest = Ingest::new(opts.rules, opts.buffer.cache_duration, daemon_id);
         if let Some(path) = &opts.state {
@@ -232,6 +281,8 @@ impl Server {
             cleanup_failures: 0,
             taken: VecDeque::new(),
             short_of_room: false,
+            dir_watch: domain::DirWatch::new(&dir),
+            next_cleanup: std::time::Instant::now(),
         };
         Ok(Server { io, core, spin: opts.spin, housekeeping: opts.housekeeping })
     }

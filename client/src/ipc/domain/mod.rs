@@ -24,13 +24,17 @@
 //! using them, until they restart); other users cannot enter the directory at all.
 
 mod dir;
+mod gc;
 mod memory;
+mod watch;
 
 pub use dir::{
     DirAccess, RUNTIME_DIR_ENV, RuntimeDirError, ensure_runtime_dir, runtime_dir, share_tree,
     share_with_group, tighten, uid,
 };
-pub use memory::{ReserveError, free_bytes, reserve};
+pub use gc::{Freed, collect, collect_mirrors, mib};
+pub use memory::{ReserveError, files_in, free_bytes, reserve};
+pub use watch::{DirWatch, Seen};
 
 use std::fmt::Debug;
 use std::os::unix::fs::MetadataExt;
@@ -153,13 +157,13 @@ pub fn node(name: &'static str) -> Result<Node<Service>, NodeError> {
     ensure_runtime_dir(&dir)?;
     let cfg = config_in(&dir);
     let iceoryx = |detail: String| NodeError::Iceoryx { dir: dir.clone(), detail };
-    let node_name = NodeName::new(name).map_err(|e| iceoryx(format!("bad node name {name:?}: {e:?}")))?;
+    let node_name = NodeName::new(name).map_err(|e| iceoryx(format!("bad node name {name:?}: {e}")))?;
     let node = NodeBuilder::new()
         .name(&node_name)
         .config(&cfg)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Service>()
-        .map_err(|e| iceoryx(format!("{e:?}")))?;
+        .map_err(|e| iceoryx(e.to_string()))?;
     tighten(&dir);
     Ok(node)
 }
