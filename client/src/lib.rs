@@ -13,6 +13,8 @@
 //! - [`ipc`]: the daemon's [`ipc::Client`] and [`ipc::Publisher`] over iceoryx2 shared memory;
 //!   [`TransformSource`] is what a `Buffer` and a `Client` have in common.
 //! - [`mirror`]: the daemon's tree in read-only shared memory, where a `Client`'s lookups run.
+//! - [`planar`]: 3-D transforms (ROS 2, URDF, bags) made planar.
+//! - `bag` (cargo feature `mcap`): the tree read from and written to MCAP files (ROS 2 bags).
 //!
 //! ```
 //! use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
@@ -37,12 +39,15 @@
 
 #![warn(missing_docs)]
 
+#[cfg(feature = "mcap")]
+pub mod bag;
 mod buffer;
 mod error;
 pub mod frame;
 pub mod ipc;
 pub mod mirror;
 pub mod odometry;
+pub mod planar;
 mod se2;
 mod source;
 mod stamped;

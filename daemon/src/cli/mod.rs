@@ -7,6 +7,10 @@ mod echo;
 pub(crate) mod frames;
 mod monitor;
 mod odometry;
+#[cfg(feature = "mcap")]
+mod play;
+#[cfg(feature = "mcap")]
+mod record;
 #[cfg(feature = "ros2")]
 mod ros2;
 mod serve;
@@ -73,6 +77,12 @@ pub enum Command {
     Monitor(monitor::MonitorArgs),
     /// Integrate wheel motion (CSV or a simulated robot) and publish odom -> base_link.
     Odometry(odometry::OdometryArgs),
+    /// Record the tree as a ROS 2 bag (MCAP: /tf, /tf_static; --foxglove for Foxglove).
+    #[cfg(feature = "mcap")]
+    Record(record::RecordArgs),
+    /// Play a bag's /tf and /tf_static (an MCAP file, ROS 2's or ours) into the daemon.
+    #[cfg(feature = "mcap")]
+    Play(play::PlayArgs),
     /// Bridge a ROS 2 graph (/tf, /tf_static) and the daemon, with no ROS installation.
     #[cfg(feature = "ros2")]
     Ros2(ros2::Ros2Args),
@@ -118,6 +128,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Frames(args) => frames::run(args),
         Command::Monitor(args) => monitor::run(args),
         Command::Demo(args) => demo::run(args),
+        #[cfg(feature = "mcap")]
+        Command::Record(args) => record::run(args),
+        #[cfg(feature = "mcap")]
+        Command::Play(args) => play::run(args),
         #[cfg(feature = "ros2")]
         Command::Ros2(args) => ros2::run(args),
         Command::Bench(args) => bench::run(args),

@@ -1,0 +1,489 @@
+//! Reading the tree out of an MCAP file written by anyone (ROS 2's recorder, zstd-compressed;
+//! `mcap-ros2-support`; frametree's own writer; with or without QoS metadata): the
+//! `tf2_msgs/msg/TFMessage` messages of the chosen topics, in file order, each made planar.
+//!
+//! The records are walked one by one (their framing read here, each record parsed by the
+//! `mcap` crate), so every problem names the file and the byte offset where it is, and a
+//! problem costs only what it touches: a message that does not decode is skipped whole (none
+//! of its transforms is used), a chunk that cannot be decompressed is skipped whole, and
+//! reading goes on after both; only a file cut short ends it.
+
+use std::collections::HashMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use mcap::records::{Record, op};
+
+use super::msgs::{CDR, CdrError, Refusal, TF_MESSAGE, TfMessage};
+use crate::planar::Planar;
+use crate::{LinkKind, Stamp, StampedTransform};
+
+/// Which messages to read, and how to make them planar.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReadOptions {
+    /// The topics read (each must carry `tf2_msgs/msg/TFMessage`); a topic whose name ends
+    /// in `tf_static` holds statics. Default `/tf` and `/tf_static`.
+    pub topics: Vec<String>,
+    /// The planar rule for rotations out of the plane.
+    pub planar: Planar,
+}
+
+impl Default for ReadOptions {
+    fn default() -> ReadOptions {
+        ReadOptions {
+            topics: vec![super::writer::TF.to_owned(), super::writer::TF_STATIC.to_owned()],
+            planar: Planar::default(),
+        }
+    }
+}
+
+/// Where in a file something is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Place {
+    /// Byte offset of the record in the file (of the chunk, for what is inside one).
+    pub offset: u64,
+    /// For a record inside a chunk: its index among the chunk's records.
+    pub in_chunk: Option<u32>,
+}
+
+impl fmt::Display for Place {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.in_chunk {
+            None => write!(f, "offset {}", self.offset),
+            Some(i) => write!(f, "record {i} of the chunk at offset {}", self.offset),
+        }
+    }
+}
+
+/// Why (part of) a file was not read. Each names the file and the place.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ReadError {
+    /// The file cannot be read at all.
+    #[error("cannot read {}: {detail}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        detail: String,
+    },
+    /// Not an MCAP file: it does not begin with MCAP's magic bytes.
+    #[error("{} is not an MCAP file (no MCAP magic at offset 0)", path.display())]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The file ends inside a record, or before its footer (cut short, or still being
+    /// written): reading ends here, what came before was read.
+    #[error("{} is truncated at offset {offset}: {detail}", path.display())]
+    Truncated {
+        /// The file.
+        path: PathBuf,
+        /// Where the incomplete record begins.
+        offset: u64,
+        /// What is missing.
+        detail: String,
+    },
+    /// A record that does not parse.
+    #[error("{}: {place}: bad record: {detail}", path.display())]
+    Record {
+        /// The file.
+        path: PathBuf,
+        /// Where.
+        place: Place,
+        /// What the parser said.
+        detail: String,
+    },
+    /// A chunk that cannot be decompressed (an unknown compression, corrupt data): its
+    /// messages are skipped, reading goes on after it.
+    #[error("{}: chunk at offset {offset} skipped: {detail}", path.display())]
+    Chunk {
+        /// The file.
+        path: PathBuf,
+        /// Where the chunk begins.
+        offset: u64,
+        /// Why.
+        detail: String,
+    },
+    /// A chosen topic whose channel is not `tf2_msgs/msg/TFMessage` in CDR: reported once
+    /// (at its first message); its messages are skipped and counted.
+    #[error("{}: {place}: topic {topic} has schema {schema:?} in {encoding:?}, not {TF_MESSAGE} in cdr; its messages are skipped", path.display())]
+    WrongSchema {
+        /// The file.
+        path: PathBuf,
+        /// Where its first message is.
+        place: Place,
+        /// The topic.
+        topic: String,
+        /// Its schema's name.
+        schema: String,
+        /// Its message encoding.
+        encoding: String,
+    },
+    /// A message that does not decode, or holds a transform that is not rigid or has a bad
+    /// frame name: nothing of it is used.
+    #[error("{}: {place}: message on {topic} skipped: {detail}", path.display())]
+    Message {
+        /// The file.
+        path: PathBuf,
+        /// Where.
+        place: Place,
+        /// Its topic.
+        topic: String,
+        /// Why.
+        detail: Box<MessageError>,
+    },
+}
+
+impl ReadError {
+    /// Whether reading ends with it (the rest of the file cannot be reached).
+    pub fn is_fatal(&self) -> bool {
+        matches!(
+            self,
+            ReadError::Io { .. }
+                | ReadError::NotMcap { .. }
+                | ReadError::Truncated { .. }
+                | ReadError::Record { .. }
+        )
+    }
+}
+
+/// Why a message was skipped.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum MessageError {
+    /// Its bytes are not a `TFMessage`.
+    #[error(transparent)]
+    Cdr(#[from] CdrError),
+    /// A transform in it is not rigid (NaN, infinite) or names a bad frame.
+    #[error("transform {index}: {refusal}")]
+    Transform {
+        /// Its index in the message.
+        index: usize,
+        /// Why.
+        refusal: Refusal,
+    },
+}
+
+/// One `TFMessage` read.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BagMessage {
+    /// Its topic.
+    pub topic: Arc<str>,
+    /// Static (a `tf_static` topic) or dynamic.
+    pub kind: LinkKind,
+    /// When it was recorded (the pace of a replay).
+    pub log_time: Stamp,
+    /// Its planar links.
+    pub links: Vec<StampedTransform>,
+    /// Its transforms refused as tilted out of the plane (none with `planar.project`).
+    pub tilted: Vec<Refusal>,
+}
+
+/// What a read went through, beyond the messages it yielded.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ReadStats {
+    /// Messages yielded.
+    pub messages: u64,
+    /// Planar links in them.
+    pub transforms: u64,
+    /// Transforms refused as tilted.
+    pub tilted: u64,
+    /// Messages skipped: not decodable, broken transforms.
+    pub failed: u64,
+    /// Messages skipped on a chosen topic with the wrong schema.
+    pub wrong_schema: u64,
+    /// Chunks skipped.
+    pub chunks_skipped: u64,
+    /// Messages on other topics (not chosen).
+    pub other_topics: u64,
+}
+
+/// The time span of a bag, from its summary.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BagInfo {
+    /// Log time of the first message.
+    pub start: Stamp,
+    /// Log time of the last message.
+    pub end: Stamp,
+    /// Messages on every channel.
+    pub messages: u64,
+}
+
+/// An MCAP file held in memory.
+#[derive(Clone, Debug)]
+pub struct BagReader {
+    path: PathBuf,
+    data: Vec<u8>,
+}
+
+impl BagReader {
+    /// Reads the whole file.
+    ///
+    /// # Errors
+    /// [`ReadError::Io`], [`ReadError::NotMcap`].
+    pub fn open(path: &Path) -> Result<BagReader, ReadError> {
+        let data = std::fs::read(path)
+            .map_err(|e| ReadError::Io { path: path.to_owned(), detail: e.to_string() })?;
+        BagReader::from_bytes(path, data)
+    }
+
+    /// A file's bytes; `path` names it in errors.
+    ///
+    /// # Errors
+    /// [`ReadError::NotMcap`].
+    pub fn from_bytes(path: &Path, data: Vec<u8>) -> Result<BagReader, ReadError> {
+        if !data.starts_with(mcap::MAGIC) {
+            return Err(ReadError::NotMcap { path: path.to_owned() });
+        }
+        Ok(BagReader { path: path.to_owned(), data })
+    }
+
+    /// The file's name.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The bag's time span from its summary; `None` for a file without one (not finished,
+    /// or written without statistics).
+    pub fn info(&self) -> Option<BagInfo> {
+        let stats = mcap::Summary::read(&self.data).ok()??.stats?;
+        let time = |ns: u64| Stamp::from_nanos(ns.min(i64::MAX as u64) as i64);
+        Some(BagInfo {
+            start: time(stats.message_start_time),
+            end: time(stats.message_end_time),
+            messages: stats.message_count,
+        })
+    }
+
+    /// The messages of the chosen topics, in file order; problems are items too (see
+    /// [`ReadError::is_fatal`]), and [`Messages::stats`] counts what was skipped.
+    pub fn messages(&self, options: &ReadOptions) -> Messages<'_> {
+        Messages {
+            reader: self,
+            options: options.clone(),
+            pos: mcap::MAGIC.len(),
+            chunk: None,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            done: false,
+            stats: ReadStats::default(),
+        }
+    }
+}
+
+/// A channel as far as reading goes.
+struct ChannelState {
+    topic: Arc<str>,
+    kind: LinkKind,
+    chosen: bool,
+    /// Why it is not a TFMessage channel, if not.
+    wrong: Option<(String, String)>,
+    reported: bool,
+}
+
+/// The iterator of [`BagReader::messages`].
+pub struct Messages<'a> {
+    reader: &'a BagReader,
+    options: ReadOptions,
+    /// Offset of the next top-level record.
+    pos: usize,
+    /// The chunk being read: its offset, its records, the index of the next.
+    chunk: Option<(u64, mcap::read::ChunkReader<'a>, u32)>,
+    schemas: HashMap<u16, (String, String)>,
+    channels: HashMap<u16, ChannelState>,
+    done: bool,
+    stats: ReadStats,
+}
+
+impl<'a> Messages<'a> {
+    /// What was read and skipped so far.
+    pub fn stats(&self) -> ReadStats {
+        self.stats
+    }
+
+    fn path(&self) -> PathBuf {
+        self.reader.path.clone()
+    }
+
+    /// A record inside the current chunk, or `None` when it is done (or broke: an error).
+    fn next_in_chunk(&mut self) -> Option<Result<Option<BagMessage>, ReadError>> {
+        let (offset, records, index) = self.chunk.as_mut()?;
+        let (offset, place) = (*offset, Place { offset: *offset, in_chunk: Some(*index) });
+        *index += 1;
+        match records.next() {
+            None => {
+                self.chunk = None;
+                Some(Ok(None))
+            }
+            Some(Err(e)) => {
+                self.chunk = None;
+                self.stats.chunks_skipped += 1;
+                Some(Err(ReadError::Chunk { path: self.path(), offset, detail: format!("{place}: {e}") }))
+            }
+            Some(Ok(record)) => Some(self.on_record(record, place)),
+        }
+    }
+
+    /// Schema and channel records are remembered; a message of a chosen topic is decoded.
+    fn on_record(&mut self, record: Record<'_>, place: Place) -> Result<Option<BagMessage>, ReadError> {
+        match record {
+            Record::Schema { header, .. } => {
+                self.schemas.insert(header.id, (header.name, header.encoding));
+            }
+            Record::Channel(c) => {
+                let schema = self.schemas.get(&c.schema_id).map_or("", |(name, _)| name.as_str());
+                let tf =
+                    (schema == TF_MESSAGE || schema == "tf2_msgs/TFMessage") && c.message_encoding == CDR;
+                let state = ChannelState {
+                    kind: if c.topic.ends_with("tf_static") { LinkKind::Static } else { LinkKind::Dynamic },
+                    chosen: self.options.topics.contains(&c.topic),
+                    wrong: (!tf).then(|| (schema.to_owned(), c.message_encoding.clone())),
+                    topic: c.topic.into(),
+                    reported: false,
+                };
+                self.channels.insert(c.id, state);
+            }
+            Record::Message { header, data } => return self.on_message(header, &data, place),
+            _ => {}
+        }
+        Ok(None)
+    }
+
+    fn on_message(
+        &mut self,
+        header: mcap::records::MessageHeader,
+        data: &[u8],
+        place: Place,
+    ) -> Result<Option<BagMessage>, ReadError> {
+        let path = self.reader.path.clone();
+        let Some(channel) = self.channels.get_mut(&header.channel_id).filter(|c| c.chosen) else {
+            self.stats.other_topics += 1;
+            return Ok(None);
+        };
+        if let Some((schema, encoding)) = &channel.wrong {
+            self.stats.wrong_schema += 1;
+            if channel.reported {
+                return Ok(None);
+            }
+            channel.reported = true;
+            let (topic, schema, encoding) = (channel.topic.to_string(), schema.clone(), encoding.clone());
+            return Err(ReadError::WrongSchema { path, place, topic, schema, encoding });
+        }
+        let failed = |detail: MessageError, topic: &str| ReadError::Message {
+            path,
+            place,
+            topic: topic.to_owned(),
+            detail: Box::new(detail),
+        };
+        let msg = match TfMessage::decode(data) {
+            Ok(msg) => msg,
+            Err(e) => {
+                self.stats.failed += 1;
+                return Err(failed(e.into(), &channel.topic));
+            }
+        };
+        let (mut links, mut tilted) = (Vec::with_capacity(msg.transforms.len()), Vec::new());
+        for (index, t) in msg.transforms.iter().enumerate() {
+            match t.to_stamped(self.options.planar) {
+                Ok(link) => links.push(link),
+                Err(refusal) if refusal.is_tilt() => tilted.push(refusal),
+                Err(refusal) => {
+                    self.stats.failed += 1;
+                    return Err(failed(MessageError::Transform { index, refusal }, &channel.topic));
+                }
+            }
+        }
+        self.stats.messages += 1;
+        self.stats.transforms += links.len() as u64;
+        self.stats.tilted += tilted.len() as u64;
+        let log_time = Stamp::from_nanos(header.log_time.min(i64::MAX as u64) as i64);
+        Ok(Some(BagMessage { topic: channel.topic.clone(), kind: channel.kind, log_time, links, tilted }))
+    }
+
+    /// The next top-level record: framing read here, the body parsed by the `mcap` crate.
+    fn next_top(&mut self) -> Result<Option<BagMessage>, ReadError> {
+        let reader: &'a BagReader = self.reader;
+        let data: &'a [u8] = &reader.data;
+        let offset = self.pos;
+        let truncated = |detail: String| ReadError::Truncated {
+            path: self.reader.path.clone(),
+            offset: offset as u64,
+            detail,
+        };
+        if offset >= data.len() {
+            self.done = true;
+            return Err(truncated("the file ends before its data-end record and footer".into()));
+        }
+        let Some(head) = data.get(offset..offset + 9) else {
+            self.done = true;
+            return Err(truncated(format!("{} bytes left, a record header needs 9", data.len() - offset)));
+        };
+        let opcode = head[0];
+        let len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes"));
+        let start = offset + 9;
+        let Some(body) = usize::try_from(len).ok().and_then(|len| data.get(start..start.checked_add(len)?))
+        else {
+            self.done = true;
+            return Err(truncated(format!(
+                "a record of {len} bytes (opcode {opcode:#04x}) but only {} bytes left",
+                data.len() - start
+            )));
+        };
+        self.pos = start + body.len();
+        let place = Place { offset: offset as u64, in_chunk: None };
+        match opcode {
+            op::DATA_END | op::FOOTER => {
+                // The summary that follows repeats schemas and channels: nothing more to read.
+                self.done = true;
+                return Ok(None);
+            }
+            op::SCHEMA | op::CHANNEL | op::MESSAGE | op::CHUNK => {}
+            _ => return Ok(None),
+        }
+        let record = mcap::read::parse_record(opcode, body).map_err(|e| {
+            self.done = true;
+            ReadError::Record { path: self.reader.path.clone(), place, detail: e.to_string() }
+        })?;
+        match record {
+            Record::Chunk { header, .. } => {
+                // The compressed records follow the chunk's header fields (their length checked
+                // by the parser); taken from the file's bytes, so the chunk reader borrows
+                // them for the whole read.
+                let at = 8 + 8 + 8 + 4 + 4 + header.compression.len() + 8;
+                let records = &body[at..at + header.compressed_size as usize];
+                match mcap::read::ChunkReader::new(header, records) {
+                    Ok(records) => self.chunk = Some((offset as u64, records, 0)),
+                    Err(e) => {
+                        self.stats.chunks_skipped += 1;
+                        return Err(ReadError::Chunk {
+                            path: self.reader.path.clone(),
+                            offset: offset as u64,
+                            detail: e.to_string(),
+                        });
+                    }
+                }
+                Ok(None)
+            }
+            other => self.on_record(other, place),
+        }
+    }
+}
+
+impl Iterator for Messages<'_> {
+    type Item = Result<BagMessage, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            let step = match self.next_in_chunk() {
+                Some(step) => step,
+                None if self.done => return None,
+                None => self.next_top(),
+            };
+            match step {
+                Ok(Some(msg)) => return Some(Ok(msg)),
+                Ok(None) => {}
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+}
