@@ -18,6 +18,9 @@ awaitable), ``Publisher`` pushes updates and ``Client.stream`` opens a ``PoseStr
 where a stamp is expected is a ``TypeError``. Timeouts are seconds, as in the rest of Python.
 Errors are subclasses of ``frametree.Error``; see ``frametree._errors``.
 
+A recording (a ROS 2 bag, or ``frametree record``'s MCAP file) loads into a ``Buffer`` that
+keeps all of it: ``b = ft.load_bag("run.mcap"); b.lookup("map", "base_link", at=stamp_ns)``.
+
 Everything is the Rust crate ``frametree`` underneath: the same walk, the same errors.
 """
 
@@ -48,6 +51,7 @@ from ._native import (
     Publisher,
     Se2,
     StampedTransform,
+    load_bag,
     now_ns,
     secs,
 )
@@ -78,6 +82,7 @@ __all__ = [
     "Se2",
     "StampedTransform",
     "UnknownFrameError",
+    "load_bag",
     "now_ns",
     "secs",
 ]

@@ -7,6 +7,7 @@ the whole path has data for. Timeouts are seconds. A float where a stamp is expe
 
 from __future__ import annotations
 
+import os
 from typing import Iterator, Literal, Optional, Sequence, SupportsIndex, Union, final
 
 from typing_extensions import Self
@@ -23,6 +24,7 @@ __all__ = [
     "PoseStream",
     "secs",
     "now_ns",
+    "load_bag",
     "_resolve_future",
     "_rust_buffer_lookup_ns",
     "_rust_client_lookup_ns",
@@ -190,6 +192,10 @@ class PoseStream:
     def wait_next(self, timeout: float = 1.0) -> StampedTransform: ...
     def __iter__(self) -> Iterator[StampedTransform]: ...
     def __next__(self) -> StampedTransform: ...
+
+def load_bag(path: Union[str, os.PathLike[str]], *, topics: Optional[Sequence[str]] = None, project: bool = False) -> Buffer:
+    """A ROS 2 bag (MCAP) read into a Buffer that keeps all of it; problems are RuntimeWarnings."""
+    ...
 
 def _resolve_future(future: object, ok: bool, value: object) -> None: ...
 def _rust_buffer_lookup_ns(buffer: Buffer, target: str, source: str, stamps: Sequence[int], n: int) -> float: ...

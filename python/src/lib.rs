@@ -8,9 +8,11 @@
 //! - [`client`]: `Client`, usable from any Python thread (one Rust client per thread);
 //!   [`waiter`]: the thread that runs its waits, blocking or asyncio.
 //! - [`publisher`], [`stream`]: `Publisher` and `PoseStream`, bound to the creating thread.
+//! - [`bag`]: `load_bag`, a ROS 2 bag (MCAP) into a `Buffer`.
 //! - [`timing`]: Rust-side timing loops for the benchmark script.
 
 mod args;
+mod bag;
 mod batch;
 mod buffer;
 mod client;
@@ -33,6 +35,7 @@ fn frametree_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<client::PyClient>()?;
     m.add_class::<publisher::PyPublisher>()?;
     m.add_class::<stream::PyPoseStream>()?;
+    m.add_function(wrap_pyfunction!(bag::load_bag, m)?)?;
     m.add_function(wrap_pyfunction!(args::secs, m)?)?;
     m.add_function(wrap_pyfunction!(args::now_ns, m)?)?;
     m.add_function(wrap_pyfunction!(waiter::resolve_future, m)?)?;

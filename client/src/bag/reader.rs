@@ -209,11 +209,19 @@ pub struct BagInfo {
     pub messages: u64,
 }
 
+/// A channel as its record declares it: id, topic, schema name, message encoding.
+type Declared = (u16, String, String, String);
+
 /// An MCAP file held in memory.
 #[derive(Clone, Debug)]
 pub struct BagReader {
     path: PathBuf,
     data: Vec<u8>,
+    /// The summary's time span, if the file has one.
+    info: Option<BagInfo>,
+    /// The summary's channels, so that a broken chunk that held a channel's record costs
+    /// only its own messages.
+    channels: Vec<Declared>,
 }
 
 impl BagReader {
@@ -235,7 +243,21 @@ impl BagReader {
         if !data.starts_with(mcap::MAGIC) {
             return Err(ReadError::NotMcap { path: path.to_owned() });
         }
-        Ok(BagReader { path: path.to_owned(), data })
+        let summary = mcap::Summary::read(&data).ok().flatten();
+        let time = |ns: u64| Stamp::from_nanos(ns.min(i64::MAX as u64) as i64);
+        let info = summary.as_ref().and_then(|s| s.stats.as_ref()).map(|stats| BagInfo {
+            start: time(stats.message_start_time),
+            end: time(stats.message_end_time),
+            messages: stats.message_count,
+        });
+        let channels = summary.map_or_else(Vec::new, |s| {
+            let schema = |c: &mcap::Channel<'_>| c.schema.as_ref().map_or(String::new(), |s| s.name.clone());
+            s.channels
+                .values()
+                .map(|c| (c.id, c.topic.clone(), schema(c), c.message_encoding.clone()))
+                .collect()
+        });
+        Ok(BagReader { path: path.to_owned(), data, info, channels })
     }
 
     /// The file's name.
@@ -246,19 +268,13 @@ impl BagReader {
     /// The bag's time span from its summary; `None` for a file without one (not finished,
     /// or written without statistics).
     pub fn info(&self) -> Option<BagInfo> {
-        let stats = mcap::Summary::read(&self.data).ok()??.stats?;
-        let time = |ns: u64| Stamp::from_nanos(ns.min(i64::MAX as u64) as i64);
-        Some(BagInfo {
-            start: time(stats.message_start_time),
-            end: time(stats.message_end_time),
-            messages: stats.message_count,
-        })
+        self.info
     }
 
     /// The messages of the chosen topics, in file order; problems are items too (see
     /// [`ReadError::is_fatal`]), and [`Messages::stats`] counts what was skipped.
     pub fn messages(&self, options: &ReadOptions) -> Messages<'_> {
-        Messages {
+        let mut messages = Messages {
             reader: self,
             options: options.clone(),
             pos: mcap::MAGIC.len(),
@@ -267,7 +283,11 @@ impl BagReader {
             channels: HashMap::new(),
             done: false,
             stats: ReadStats::default(),
+        };
+        for (id, topic, schema, encoding) in &self.channels {
+            messages.declare(*id, topic, schema, encoding);
         }
+        messages
     }
 }
 
@@ -324,6 +344,23 @@ impl<'a> Messages<'a> {
         }
     }
 
+    /// A channel as its record (or the summary) declares it; a channel declared again (the
+    /// summary's, then the data's) keeps what was reported of it.
+    fn declare(&mut self, id: u16, topic: &str, schema: &str, encoding: &str) {
+        if self.channels.get(&id).is_some_and(|c| &*c.topic == topic) {
+            return;
+        }
+        let tf = (schema == TF_MESSAGE || schema == "tf2_msgs/TFMessage") && encoding == CDR;
+        let state = ChannelState {
+            kind: if topic.ends_with("tf_static") { LinkKind::Static } else { LinkKind::Dynamic },
+            chosen: self.options.topics.iter().any(|t| t == topic),
+            wrong: (!tf).then(|| (schema.to_owned(), encoding.to_owned())),
+            topic: topic.into(),
+            reported: false,
+        };
+        self.channels.insert(id, state);
+    }
+
     /// Schema and channel records are remembered; a message of a chosen topic is decoded.
     fn on_record(&mut self, record: Record<'_>, place: Place) -> Result<Option<BagMessage>, ReadError> {
         match record {
@@ -331,17 +368,8 @@ impl<'a> Messages<'a> {
                 self.schemas.insert(header.id, (header.name, header.encoding));
             }
             Record::Channel(c) => {
-                let schema = self.schemas.get(&c.schema_id).map_or("", |(name, _)| name.as_str());
-                let tf =
-                    (schema == TF_MESSAGE || schema == "tf2_msgs/TFMessage") && c.message_encoding == CDR;
-                let state = ChannelState {
-                    kind: if c.topic.ends_with("tf_static") { LinkKind::Static } else { LinkKind::Dynamic },
-                    chosen: self.options.topics.contains(&c.topic),
-                    wrong: (!tf).then(|| (schema.to_owned(), c.message_encoding.clone())),
-                    topic: c.topic.into(),
-                    reported: false,
-                };
-                self.channels.insert(c.id, state);
+                let schema = self.schemas.get(&c.schema_id).map_or(String::new(), |(name, _)| name.clone());
+                self.declare(c.id, &c.topic, &schema, &c.message_encoding);
             }
             Record::Message { header, data } => return self.on_message(header, &data, place),
             _ => {}

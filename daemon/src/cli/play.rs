@@ -186,7 +186,7 @@ impl Sender<'_> {
                 Ok(()) => {
                     if waiting_since.is_some() {
                         self.played.restarts += 1;
-                        self.bar.println("frametree play: the daemon is back; statics sent again");
+                        say(self.bar, "frametree play: the daemon is back; statics sent again");
                         let statics: Vec<_> = self.statics.values().cloned().collect();
                         if kind == LinkKind::Dynamic && !statics.is_empty() {
                             self.publisher.send_static_batch(&statics).context("statics not sent again")?;
@@ -196,7 +196,7 @@ impl Sender<'_> {
                 }
                 Err(PublisherError::DaemonUnavailable { .. }) => {
                     if waiting_since.is_none() {
-                        self.bar.println("frametree play: the daemon is gone; waiting for it (Ctrl-C ends)");
+                        say(self.bar, "frametree play: the daemon is gone; waiting for it (Ctrl-C ends)");
                         waiting_since = Some(Instant::now());
                     }
                     std::thread::sleep(Duration::from_millis(50));
@@ -307,7 +307,7 @@ fn play_pass(
             Ok(msg) => msg,
             Err(e) => {
                 sender.played.problems += 1;
-                sender.bar.println(format!("frametree play: {e}"));
+                say(sender.bar, &format!("frametree play: {e}"));
                 continue;
             }
         };
@@ -347,6 +347,11 @@ fn play_pass(
         }
     }
     sender.flush_batch()
+}
+
+/// A line on stderr, above the progress bar (if one is drawn).
+fn say(bar: &ProgressBar, line: &str) {
+    bar.suspend(|| eprintln!("{line}"));
 }
 
 /// The log time of the first message (a bag without a summary).

@@ -72,6 +72,8 @@ struct Tracked {
     inserts: u64,
     /// Samples recorded that the daemon inserted after the recording began.
     recorded: u64,
+    /// Whether the link appeared after the recording began (so its first sample is new).
+    new: bool,
 }
 
 impl Tracked {
@@ -88,6 +90,8 @@ struct Recording {
     statics: BTreeMap<FrameName, StampedTransform>,
     updates: u64,
     static_messages: u64,
+    /// Whether the daemon's links were listed before.
+    listed: bool,
 }
 
 impl Recording {
@@ -95,6 +99,7 @@ impl Recording {
     /// dynamic links, and the insert counters the missed samples are counted from.
     fn on_links(&mut self, links: &[LinkInfo], choice: &Choice) -> bool {
         let mut statics_changed = false;
+        let new = std::mem::replace(&mut self.listed, true);
         for l in links.iter().filter(|l| choice.takes(&l.parent, &l.child)) {
             match l.kind {
                 LinkKind::Static => {
@@ -108,9 +113,11 @@ impl Recording {
                     let tracked = self.dynamic.entry(l.child.clone()).or_insert(Tracked {
                         parent: l.parent.clone(),
                         last: None,
-                        inserts_at_start: l.inserts,
+                        // A link that appeared during the recording: every insert is new.
+                        inserts_at_start: if new { 0 } else { l.inserts },
                         inserts: l.inserts,
                         recorded: 0,
+                        new,
                     });
                     tracked.parent = l.parent.clone();
                     tracked.inserts = tracked.inserts.max(l.inserts);
@@ -136,8 +143,8 @@ impl Recording {
             if tracked.last.is_some_and(|last| t.stamp <= last) {
                 continue;
             }
-            // The sample the link held when the recording began is not one it missed.
-            if tracked.last.is_some() {
+            // The sample a link held when the recording began is not one it missed.
+            if tracked.last.is_some() || tracked.new {
                 tracked.recorded += 1;
             }
             tracked.last = Some(t.stamp);
@@ -179,9 +186,16 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     let began = Instant::now();
     let (mut listed, mut shown) = (None::<Instant>, Instant::now());
     let mut gone = false;
+    let mut known_frames = 0;
     while !stop.load(Ordering::Relaxed) && until.is_none_or(|u| began.elapsed() < u) {
         let now = Instant::now();
-        if listed.is_none_or(|l| now.duration_since(l) >= Duration::from_millis(200)) {
+        // A new frame (read from the mirror, no request) is a new link: listed at once, so
+        // that its first samples are not missed; statics and counters every 200 ms.
+        let frames = client.frames().map_or(known_frames, |f| f.len());
+        if listed.is_none_or(|l| now.duration_since(l) >= Duration::from_millis(200))
+            || frames != known_frames
+        {
+            known_frames = frames;
             listed = Some(now);
             match client.links() {
                 Ok(links) => {
@@ -222,9 +236,14 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
         }
         std::thread::sleep(period.saturating_sub(now.elapsed()));
     }
-    // The last counts, so that what was missed up to the end is said.
+    // A last read, so the newest sample of every link at the stop is in the bag; and the last
+    // counts, so that what was missed up to the end is said.
     if let Ok(links) = client.links() {
         rec.on_links(&links.into_iter().map(|l| l.info).collect::<Vec<_>>(), &choice);
+    }
+    if rec.poll(&client, &mut batch).is_ok() && !batch.is_empty() {
+        writer.write_dynamic(Stamp::now(), &batch)?;
+        rec.updates += batch.len() as u64;
     }
     let written = writer.finish()?;
     if live {
@@ -352,5 +371,8 @@ mod tests {
         assert_eq!(rec.missed(), 0);
         rec.on_links(&[link("odom", "base", LinkKind::Dynamic, 17)], &Choice::default());
         assert_eq!(rec.missed(), 4, "7 inserted, 3 recorded");
+        // A link that appears later: all of its inserts were made during the recording.
+        rec.on_links(&[link("odom", "wheel", LinkKind::Dynamic, 6)], &Choice::default());
+        assert_eq!(rec.missed(), 4 + 6);
     }
 }
