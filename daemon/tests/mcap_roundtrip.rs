@@ -89,3 +89,46 @@ fn a_recorded_daemon_plays_back_into_a_fresh_one_bit_for_bit() {
         }
     }
 }
+
+#[test]
+fn a_play_rides_out_a_daemon_restart_and_sends_the_statics_again() {
+    let dir = TempDir::new("mcap-restart");
+    let path = dir.0.join("slow.mcap");
+    // 8 s of odom -> base_link at 50 Hz, played at the recorded pace, stamped up to now.
+    let start = Stamp::now().as_nanos() - 9_000_000_000;
+    let mut writer = bag::BagWriter::create(&path).expect("create");
+    let at = Stamp::from_nanos(start);
+    let laser =
+        frametree::StampedTransform::new("base_link", "laser", at, frametree::Se2::new(0.2, 0.0, 0.0));
+    writer.write_static(at, std::slice::from_ref(&laser)).expect("static");
+    for i in 0..400 {
+        let t = Stamp::from_nanos(start + i * 20_000_000);
+        let pose = frametree::Se2::new(i as f64 * 0.01, 0.0, 0.0);
+        writer
+            .write_dynamic(t, &[frametree::StampedTransform::new("odom", "base_link", t, pose)])
+            .expect("tf");
+    }
+    writer.finish().expect("finish");
+
+    let mut d = Daemon::start(&unique_root("mcap-restart"), &[]);
+    let player = Command::new(binary())
+        .args(["play", path.to_str().expect("UTF-8"), "--service", &d.root])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn play");
+    let c = client(&d.root);
+    assert!(eventually(Duration::from_secs(10), || c.lookup("odom", "laser", At::Latest).ok()).is_some());
+    d.restart();
+    let c = client(&d.root);
+    // The restarted daemon (no state file) learns the static again from the play.
+    let laser_again = eventually(Duration::from_secs(20), || c.lookup("base_link", "laser", At::Latest).ok());
+    assert_eq!(laser_again.expect("the static sent again").transform, laser.transform);
+    let out = player.wait_with_output().expect("play ends");
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{stdout}{stderr}");
+    assert!(stdout.contains("1 daemon restarts ridden out"), "{stdout}");
+    assert!(stderr.contains("the daemon is gone; waiting for it"), "{stderr}");
+    let newest = c.lookup("odom", "base_link", At::Latest).expect("samples after the restart");
+    assert_eq!(newest.stamp, Stamp::from_nanos(start + 399 * 20_000_000), "played to the end");
+}
