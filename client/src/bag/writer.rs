@@ -17,43 +17,22 @@ pub const TF: &str = "/tf";
 /// `/tf_static`: the static links.
 pub const TF_STATIC: &str = "/tf_static";
 
-/// tf2_ros' QoS of `/tf`, as ROS 2's recorder writes it in a channel's metadata: reliable,
-/// volatile, keep last 100 (enum values of `rmw_qos_profile_t`; durations 0: the default).
-const TF_QOS: &str = "- history: 1
-  depth: 100
-  reliability: 1
-  durability: 2
-  deadline:
-    sec: 0
-    nsec: 0
-  lifespan:
-    sec: 0
-    nsec: 0
-  liveliness: 1
-  liveliness_lease_duration:
-    sec: 0
-    nsec: 0
-  avoid_ros_namespace_conventions: false
-";
+/// A channel's `offered_qos_profiles` as ROS 2's recorder writes it: reliable, keep last
+/// `depth`, `durability` 1 (transient local) or 2 (volatile); enum values of
+/// `rmw_qos_profile_t`, durations 0 (the default).
+fn offered_qos(depth: u32, durability: u8) -> String {
+    let zero = "\n    sec: 0\n    nsec: 0";
+    format!(
+        "- history: 1\n  depth: {depth}\n  reliability: 1\n  durability: {durability}\n  deadline:{zero}\n  \
+         lifespan:{zero}\n  liveliness: 1\n  liveliness_lease_duration:{zero}\n  avoid_ros_namespace_conventions: false\n"
+    )
+}
 
-/// tf2_ros' QoS of `/tf_static`: reliable, transient local, keep last 1, so a late reader
-/// still gets every static.
-const TF_STATIC_QOS: &str = "- history: 1
-  depth: 1
-  reliability: 1
-  durability: 1
-  deadline:
-    sec: 0
-    nsec: 0
-  lifespan:
-    sec: 0
-    nsec: 0
-  liveliness: 1
-  liveliness_lease_duration:
-    sec: 0
-    nsec: 0
-  avoid_ros_namespace_conventions: false
-";
+/// tf2_ros' QoS of `/tf` (volatile, keep last 100) and of `/tf_static` (transient local, keep
+/// last 1, so a late reader still gets every static).
+fn tf_qos(topic: &str) -> String {
+    if topic == TF_STATIC { offered_qos(1, 1) } else { offered_qos(100, 2) }
+}
 
 /// Why a bag could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -155,11 +134,11 @@ impl<W: Write + Seek> BagWriter<W> {
             .map_err(failed)?;
         let schema =
             writer.add_schema(TF_MESSAGE, ROS2MSG, TF_MESSAGE_DEFINITION.as_bytes()).map_err(failed)?;
-        let mut channel = |topic: &str, qos: &str| {
-            let metadata = BTreeMap::from([("offered_qos_profiles".to_owned(), qos.to_owned())]);
+        let mut channel = |topic: &str| {
+            let metadata = BTreeMap::from([("offered_qos_profiles".to_owned(), tf_qos(topic))]);
             writer.add_channel(schema, topic, CDR, &metadata).map(Channel).map_err(failed)
         };
-        let (tf, tf_static) = (channel(TF, TF_QOS)?, channel(TF_STATIC, TF_STATIC_QOS)?);
+        let (tf, tf_static) = (channel(TF)?, channel(TF_STATIC)?);
         Ok(BagWriter {
             path: path.to_owned(),
             writer,
@@ -268,5 +247,50 @@ impl<W: Write + Seek> BagWriter<W> {
 
     fn failed(&self, e: mcap::McapError) -> WriteError {
         WriteError::Write { path: self.path.clone(), detail: e.to_string() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn channels_carry_tf2s_qos_as_the_recorder_writes_it() {
+        let statics = tf_qos(TF_STATIC);
+        assert!(statics.starts_with("- history: 1\n  depth: 1\n  reliability: 1\n  durability: 1\n"));
+        assert!(statics.contains("\n  lifespan:\n    sec: 0\n    nsec: 0\n  liveliness: 1\n"), "{statics}");
+        assert!(statics.ends_with("\n  avoid_ros_namespace_conventions: false\n"));
+        assert!(tf_qos(TF).contains("depth: 100\n  reliability: 1\n  durability: 2\n"));
+    }
+
+    #[test]
+    fn a_bag_is_a_ros2_profile_with_indexed_compressed_chunks_and_qos() {
+        let path = std::env::temp_dir().join(format!("frametree-writer-test-{}.mcap", std::process::id()));
+        let mut bag = BagWriter::create(&path).unwrap();
+        let t = Stamp::from_nanos(1_000);
+        bag.write_dynamic(t, &[StampedTransform::new("odom", "base", t, crate::Se2::new(1.0, 0.0, 0.0))])
+            .unwrap();
+        bag.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+        assert!(
+            summary.chunk_indexes.iter().all(|c| c.compression == "zstd")
+                && !summary.chunk_indexes.is_empty()
+        );
+        let mut topics: Vec<_> = summary.channels.values().map(|c| c.topic.as_str()).collect();
+        topics.sort();
+        assert_eq!(topics, [TF, TF_STATIC]);
+        for c in summary.channels.values() {
+            assert_eq!(c.metadata.get("offered_qos_profiles"), Some(&tf_qos(&c.topic)));
+            let schema = c.schema.as_ref().unwrap();
+            assert_eq!(
+                (schema.name.as_str(), schema.encoding.as_str(), c.message_encoding.as_str()),
+                (TF_MESSAGE, ROS2MSG, CDR)
+            );
+            assert_eq!(&schema.data[..], TF_MESSAGE_DEFINITION.as_bytes());
+        }
+        let header = mcap::read::LinearReader::new(&bytes).unwrap().next().unwrap().unwrap();
+        assert!(matches!(header, mcap::records::Record::Header(h) if h.profile == "ros2"));
     }
 }
