@@ -9,8 +9,10 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::{Daemon, TempDir, binary, client, eventually, stdout, unique_root};
+use foxglove::schemas::FrameTransforms;
 use frametree::bag::{self, BagReader, ReadOptions};
 use frametree::{At, LinkKind, Stamp};
+use prost::Message as _;
 
 #[test]
 fn a_recorded_daemon_plays_back_into_a_fresh_one_bit_for_bit() {
@@ -21,7 +23,7 @@ fn a_recorded_daemon_plays_back_into_a_fresh_one_bit_for_bit() {
     stdout(&["static", "-q", "--service", &a.root, "base_link", "laser", "0.2", "0", "0.1"]);
     stdout(&["static", "-q", "--service", &a.root, "map", "odom", "1", "2", "-3.0"]);
     let recorder = Command::new(binary())
-        .args(["record", file, "--service", &a.root, "--seconds", "120"])
+        .args(["record", file, "--service", &a.root, "--seconds", "120", "--foxglove"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -57,6 +59,22 @@ fn a_recorded_daemon_plays_back_into_a_fresh_one_bit_for_bit() {
     let newest = ca.lookup("odom", "base_link", At::Latest).expect("A's newest");
     assert_eq!(dynamic.last().map(|t| t.stamp), Some(newest.stamp), "the last sample is recorded");
     assert_eq!(statics.iter().filter(|t| t.child.as_str() == "laser").count(), 1);
+
+    // The Foxglove channel holds the same samples, as Foxglove's own schema.
+    let bytes = std::fs::read(&path).expect("read");
+    let foxglove: Vec<FrameTransforms> = mcap::MessageStream::new(&bytes)
+        .expect("mcap")
+        .map(|m| m.expect("message"))
+        .filter(|m| m.channel.topic == "/foxglove/tf")
+        .inspect(|m| {
+            assert_eq!(m.channel.schema.as_ref().map(|s| s.name.as_str()), Some("foxglove.FrameTransforms"))
+        })
+        .map(|m| FrameTransforms::decode(&m.data[..]).expect("protobuf"))
+        .collect();
+    let shown: Vec<f64> =
+        foxglove.iter().flat_map(|m| &m.transforms).filter_map(|t| t.translation.map(|v| v.x)).collect();
+    assert_eq!(shown.len(), dynamic.len(), "every sample");
+    assert_eq!(shown[0], dynamic[0].transform.x());
 
     // Played into a fresh daemon: the same tree as the bag loaded in process, bit for bit.
     let b = Daemon::start(&unique_root("mcap-rt-b"), &[]);
@@ -131,4 +149,23 @@ fn a_play_rides_out_a_daemon_restart_and_sends_the_statics_again() {
     assert!(stderr.contains("the daemon is gone; waiting for it"), "{stderr}");
     let newest = c.lookup("odom", "base_link", At::Latest).expect("samples after the restart");
     assert_eq!(newest.stamp, Stamp::from_nanos(start + 399 * 20_000_000), "played to the end");
+}
+
+#[test]
+fn a_directory_is_recorded_as_a_ros2_bag_directory_with_its_metadata() {
+    let dir = TempDir::new("mcap-dir");
+    let bag_dir = dir.0.join("field_test");
+    let d = Daemon::start(&unique_root("mcap-dir"), &[]);
+    stdout(&["static", "-q", "--service", &d.root, "base_link", "laser", "0.2", "0", "0.1"]);
+    let out = stdout(&["record", bag_dir.to_str().expect("UTF-8"), "--service", &d.root, "--seconds", "0.3"]);
+    assert!(out.contains("1 statics"), "{out}");
+    let yaml = std::fs::read_to_string(bag_dir.join("metadata.yaml")).expect("metadata.yaml");
+    for line in ["  storage_identifier: mcap\n", "    - field_test_0.mcap\n", "        name: /tf_static\n"] {
+        assert!(yaml.contains(line), "{line:?} in {yaml}");
+    }
+    assert!(yaml.contains("        type: tf2_msgs/msg/TFMessage\n        serialization_format: cdr\n"));
+    let reader = BagReader::open(&bag_dir.join("field_test_0.mcap")).expect("the bag inside");
+    let statics: Vec<_> = reader.messages(&ReadOptions::default()).map(|m| m.expect("clean")).collect();
+    assert_eq!(statics.len(), 1);
+    assert_eq!(statics[0].links[0].child.as_str(), "laser");
 }

@@ -5,6 +5,7 @@
 //!   `offered_qos_profiles`, zstd chunks with an index).
 //! - [`BagReader`]: reads the `TFMessage`s of a bag written by anyone, each made planar by the
 //!   [`planar`](crate::planar) rule; every problem names the file and the offset.
+//! - [`metadata_yaml`]: the `metadata.yaml` of a ROS 2 bag directory around a bag.
 //! - [`load`]: a whole bag into a [`Buffer`] that keeps all of it, to ask lookups at any stamp.
 //!
 //! ```
@@ -26,6 +27,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod metadata;
 pub mod msgs;
 mod reader;
 mod writer;
@@ -33,6 +35,7 @@ mod writer;
 use std::path::Path;
 use std::time::Duration;
 
+pub use metadata::metadata_yaml;
 pub use reader::{
     BagInfo, BagMessage, BagReader, MessageError, Messages, Place, ReadError, ReadOptions, ReadStats,
 };

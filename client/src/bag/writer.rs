@@ -30,7 +30,7 @@ fn offered_qos(depth: u32, durability: u8) -> String {
 
 /// tf2_ros' QoS of `/tf` (volatile, keep last 100) and of `/tf_static` (transient local, keep
 /// last 1, so a late reader still gets every static).
-fn tf_qos(topic: &str) -> String {
+pub(crate) fn tf_qos(topic: &str) -> String {
     if topic == TF_STATIC { offered_qos(1, 1) } else { offered_qos(100, 2) }
 }
 
@@ -66,6 +66,12 @@ pub struct WriteSummary {
     pub messages: u64,
     /// Transforms in the `/tf` and `/tf_static` messages.
     pub transforms: u64,
+    /// Messages on `/tf`.
+    pub tf_messages: u64,
+    /// Messages on `/tf_static`.
+    pub tf_static_messages: u64,
+    /// Log time of the first message, and of the last.
+    pub span: Option<(Stamp, Stamp)>,
 }
 
 /// Writes a bag; [`BagWriter::finish`] writes the index and summary (a bag not finished
@@ -185,6 +191,10 @@ impl<W: Write + Seek> BagWriter<W> {
         let msg = TfMessage { transforms: links.iter().map(TransformStamped::from_stamped).collect() };
         self.write_raw(channel, log_time, &msg.encode())?;
         self.summary.transforms += links.len() as u64;
+        match channel == self.tf {
+            true => self.summary.tf_messages += 1,
+            false => self.summary.tf_static_messages += 1,
+        }
         Ok(())
     }
 
@@ -223,6 +233,8 @@ impl<W: Write + Seek> BagWriter<W> {
         self.writer.write_to_known_channel(&header, data).map_err(|e| self.failed(e))?;
         self.sequence = self.sequence.wrapping_add(1);
         self.summary.messages += 1;
+        let (first, last) = self.summary.span.unwrap_or((log_time, log_time));
+        self.summary.span = Some((first.min(log_time), last.max(log_time)));
         Ok(())
     }
 

@@ -59,6 +59,9 @@ pub struct PlayArgs {
     /// The name the daemon shows for this publisher.
     #[arg(long, default_value = "frametree-play")]
     name: String,
+    /// Seconds to wait for the daemon to take a batch, and to confirm the last ones.
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
+    timeout: f64,
 }
 
 /// How fast to play.
@@ -240,10 +243,12 @@ pub fn run(args: PlayArgs) -> anyhow::Result<()> {
         Some(i) => i.start,
         None => first_log_time(&reader, &options).context("the bag holds no message to play")?,
     };
+    let timeout = Duration::try_from_secs_f64(args.timeout).context("--timeout must be a positive number")?;
     let publisher = PublisherBuilder::new()
         .service(&args.service.root)
         .name(&args.name)
         .takeover(args.takeover)
+        .timeout(timeout)
         .build()?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {

@@ -23,7 +23,8 @@ use super::Service;
 /// Arguments of `frametree record`.
 #[derive(Debug, Args)]
 pub struct RecordArgs {
-    /// The bag to write (an MCAP file; replaced if it exists).
+    /// The bag to write: an MCAP file (`NAME.mcap`, replaced if it exists), or else a ROS 2
+    /// bag directory (created; `NAME_0.mcap` and the `metadata.yaml` of `ros2 bag info`).
     file: PathBuf,
     #[command(flatten)]
     service: Service,
@@ -170,9 +171,12 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     };
     let client = ClientBuilder::new().service(&args.service.root).timeout(Duration::from_secs(1)).build()?;
     client.hello().context("cannot record")?;
-    let mut writer = BagWriter::create(&args.file)?;
+    let layout = Layout::of(&args.file)?;
+    let mut writer = BagWriter::create(&layout.mcap)?;
     #[cfg(feature = "web")]
     let foxglove = args.foxglove.then(|| foxglove_channel(&mut writer)).transpose()?;
+    #[cfg(not(feature = "web"))]
+    let foxglove = None;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))
@@ -218,20 +222,11 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
                 Err(e) => return Err(anyhow::anyhow!(e).context("cannot read the daemon's mirror")),
             }
         }
-        if !batch.is_empty() {
-            let at = Stamp::now();
-            writer.write_dynamic(at, &batch)?;
-            #[cfg(feature = "web")]
-            if let Some(channel) = foxglove {
-                writer.write_raw(channel, at, &foxglove_message(&batch))?;
-            }
-            rec.updates += batch.len() as u64;
-            batch.clear();
-        }
+        write_batch(&mut writer, foxglove, &mut batch, &mut rec)?;
         if live && now.duration_since(shown) >= Duration::from_millis(500) {
             shown = now;
             let state = if gone { " (the daemon is gone; waiting for it)" } else { "" };
-            eprint!("\r\x1b[K{}{state}", live_line(&args.file, &rec, began.elapsed()));
+            eprint!("\r\x1b[K{}{state}", live_line(&layout.mcap, &rec, began.elapsed()));
             let _ = std::io::stderr().flush();
         }
         std::thread::sleep(period.saturating_sub(now.elapsed()));
@@ -241,11 +236,11 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     if let Ok(links) = client.links() {
         rec.on_links(&links.into_iter().map(|l| l.info).collect::<Vec<_>>(), &choice);
     }
-    if rec.poll(&client, &mut batch).is_ok() && !batch.is_empty() {
-        writer.write_dynamic(Stamp::now(), &batch)?;
-        rec.updates += batch.len() as u64;
+    if rec.poll(&client, &mut batch).is_ok() {
+        write_batch(&mut writer, foxglove, &mut batch, &mut rec)?;
     }
     let written = writer.finish()?;
+    layout.finish(&written)?;
     if live {
         eprintln!();
     }
@@ -257,7 +252,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
         rec.statics.len(),
         began.elapsed().as_secs_f64(),
         written.messages,
-        megabytes(&args.file),
+        megabytes(&layout.mcap),
         rec.missed()
     );
     if rec.missed() > 0 {
@@ -268,6 +263,53 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
             args.poll
         );
     }
+    Ok(())
+}
+
+/// Where a recording goes: the `.mcap`, and for a bag directory its `metadata.yaml`.
+struct Layout {
+    mcap: PathBuf,
+    metadata: Option<PathBuf>,
+}
+
+impl Layout {
+    fn of(path: &Path) -> anyhow::Result<Layout> {
+        if path.extension().is_some_and(|e| e == "mcap") {
+            return Ok(Layout { mcap: path.to_owned(), metadata: None });
+        }
+        let name = path.file_name().and_then(|n| n.to_str()).context("a bag directory needs a UTF-8 name")?;
+        std::fs::create_dir_all(path).with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(Layout { mcap: path.join(format!("{name}_0.mcap")), metadata: Some(path.join("metadata.yaml")) })
+    }
+
+    fn finish(&self, written: &frametree::bag::WriteSummary) -> anyhow::Result<()> {
+        let Some(metadata) = &self.metadata else { return Ok(()) };
+        let name = self.mcap.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        std::fs::write(metadata, frametree::bag::metadata_yaml(name, written))
+            .with_context(|| format!("cannot write {}", metadata.display()))
+    }
+}
+
+/// Writes what a read found as one `/tf` message (and one Foxglove message), and empties it.
+fn write_batch(
+    writer: &mut BagWriter,
+    foxglove: Option<frametree::bag::Channel>,
+    batch: &mut Vec<StampedTransform>,
+    rec: &mut Recording,
+) -> anyhow::Result<()> {
+    if batch.is_empty() {
+        return Ok(());
+    }
+    let at = Stamp::now();
+    writer.write_dynamic(at, batch)?;
+    #[cfg(feature = "web")]
+    if let Some(channel) = foxglove {
+        writer.write_raw(channel, at, &foxglove_message(batch))?;
+    }
+    #[cfg(not(feature = "web"))]
+    let _ = foxglove;
+    rec.updates += batch.len() as u64;
+    batch.clear();
     Ok(())
 }
 
