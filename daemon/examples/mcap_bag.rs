@@ -2,13 +2,34 @@
 //! `/tf` at `HZ` messages per second, each with `LINKS` dynamic links (a chain
 //! `odom -> base_link -> link1 -> ...`), and one `/tf_static`, with frametree's bag writer.
 //!
-//! `cargo run --release -p frametree-daemon --example mcap_bag -- FILE [HZ] [SECONDS] [LINKS]`
+//! `cargo run --release -p frametree-daemon --example mcap_bag -- FILE [HZ] [SECONDS] [LINKS]`;
+//! with `--read FILE`, reads a bag with the library's reader and says how fast (the baseline
+//! of `play`: the same reading without a daemon).
 
 use frametree::bag::BagWriter;
 use frametree::{Se2, Stamp, StampedTransform};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
+    let mut args = std::env::args().skip(1).peekable();
+    if args.peek().is_some_and(|a| a == "--read") {
+        let path = std::path::PathBuf::from(args.nth(1).ok_or("usage: mcap_bag --read FILE")?);
+        let started = std::time::Instant::now();
+        let reader = frametree::bag::BagReader::open(&path)?;
+        let opened = started.elapsed();
+        let mut transforms = 0u64;
+        for msg in reader.messages(&Default::default()) {
+            transforms += msg?.links.len() as u64;
+        }
+        let took = started.elapsed();
+        println!(
+            "read {}: {transforms} transforms in {:.3} s ({:.0} transforms/s; file read in {:.3} s)",
+            path.display(),
+            took.as_secs_f64(),
+            transforms as f64 / took.as_secs_f64(),
+            opened.as_secs_f64()
+        );
+        return Ok(());
+    }
     let path = std::path::PathBuf::from(args.next().ok_or("usage: mcap_bag FILE [HZ] [SECONDS] [LINKS]")?);
     let hz: u64 = args.next().map_or(Ok(2000), |a| a.parse())?;
     let seconds: u64 = args.next().map_or(Ok(60), |a| a.parse())?;

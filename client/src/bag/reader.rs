@@ -383,7 +383,8 @@ impl<'a> Messages<'a> {
         data: &[u8],
         place: Place,
     ) -> Result<Option<BagMessage>, ReadError> {
-        let path = self.reader.path.clone();
+        // The path is copied only into an error (not per message).
+        let path = &self.reader.path;
         let Some(channel) = self.channels.get_mut(&header.channel_id).filter(|c| c.chosen) else {
             self.stats.other_topics += 1;
             return Ok(None);
@@ -395,10 +396,10 @@ impl<'a> Messages<'a> {
             }
             channel.reported = true;
             let (topic, schema, encoding) = (channel.topic.to_string(), schema.clone(), encoding.clone());
-            return Err(ReadError::WrongSchema { path, place, topic, schema, encoding });
+            return Err(ReadError::WrongSchema { path: path.clone(), place, topic, schema, encoding });
         }
         let failed = |detail: MessageError, topic: &str| ReadError::Message {
-            path,
+            path: path.clone(),
             place,
             topic: topic.to_owned(),
             detail: Box::new(detail),

@@ -324,8 +324,10 @@ fn play_pass(
             *sender.played.tilted.entry(child).or_default() += 1;
         }
         let step = pace.step(msg.log_time);
-        let links: Vec<StampedTransform> =
-            msg.links.into_iter().map(|l| StampedTransform { stamp: pace.stamp(l.stamp), ..l }).collect();
+        let mut links = msg.links;
+        for l in &mut links {
+            l.stamp = pace.stamp(l.stamp);
+        }
         match (step, msg.kind) {
             (Step::After, _) => break,
             (Step::Before, LinkKind::Dynamic) => continue,
@@ -334,7 +336,7 @@ fn play_pass(
                 sender.store_statics(links)?;
             }
             (Step::At(due), LinkKind::Dynamic) => {
-                let wait = due.saturating_sub(began.elapsed());
+                let wait = if due.is_zero() { Duration::ZERO } else { due.saturating_sub(began.elapsed()) };
                 if !wait.is_zero() {
                     sender.flush_batch()?;
                     std::thread::sleep(wait);
