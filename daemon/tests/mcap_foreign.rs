@@ -104,3 +104,32 @@ fn project_keeps_tilted_yaws_and_a_live_publishers_link_stays_its_own() {
         common::eventually(Duration::from_secs(5), || c.lookup("base_link", "wheel", At::Latest).ok());
     assert!(wheel.expect("projected wheel").transform.approx_eq(&Se2::new(0.0, 0.2, 0.0), 1e-12));
 }
+
+#[test]
+fn start_and_end_choose_a_window_and_restamp_moves_it_to_now() {
+    let dir = TempDir::new("mcap-foreign-window");
+    let path = dir.0.join("bag.mcap");
+    let origin = write_bag(&path);
+    let file = path.to_str().expect("UTF-8");
+    let d = Daemon::start(&unique_root("mcap-foreign-window"), &[]);
+    let out = run(&["play", file, "--service", &d.root, "--rate", "max", "--start", "0.5", "--end", "1.0"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let c = client(&d.root);
+    let at = |s: f64| At::Stamp(Stamp::from_nanos(origin + (s * 1e9) as i64));
+    assert!(c.lookup("odom", "base_link", at(0.4)).is_err(), "before the window");
+    assert!(c.lookup("odom", "base_link", at(0.75)).is_ok());
+    assert_eq!(
+        c.lookup("odom", "base_link", At::Latest).expect("latest").stamp,
+        Stamp::from_nanos(origin + 1_000_000_000)
+    );
+    assert!(c.lookup("map", "odom", At::Latest).is_ok(), "a static before --start is stored");
+
+    let e = Daemon::start(&unique_root("mcap-foreign-restamp"), &[]);
+    let before = Stamp::now();
+    let out = run(&["play", file, "--service", &e.root, "--rate", "max", "--restamp"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let newest = client(&e.root).lookup("odom", "base_link", At::Latest).expect("restamped");
+    // The bag's start is now: its last sample (1.99 s in) is stamped 1.99 s after the play began.
+    let offset = newest.stamp.nanos_since(before);
+    assert!(offset >= (SAMPLES - 1) * PERIOD_NS, "{offset} ns after the start of the play");
+}
