@@ -9,6 +9,7 @@ mod monitor;
 mod odometry;
 #[cfg(feature = "mcap")]
 mod play;
+mod publish_watch;
 #[cfg(feature = "mcap")]
 mod record;
 #[cfg(feature = "ros2")]
