@@ -25,7 +25,8 @@ impl PyPublisher {
         py: Python<'_>,
         f: impl FnOnce(&mut ipc::Publisher) -> Result<R, ipc::PublisherError> + Send,
     ) -> PyResult<R> {
-        let publisher = SameThread(self.0.get_mut()?);
+        // SAFETY: used only inside `detach`'s closure, which runs on this thread.
+        let publisher = unsafe { SameThread::new(self.0.get_mut()?) };
         py.detach(move || {
             let publisher = publisher.into_inner();
             f(publisher)

@@ -69,13 +69,23 @@ impl<T> Drop for Owned<T> {
 /// `Python::detach` asks for a `Send` closure because, in general, another thread might run
 /// Python code meanwhile; the closure itself runs synchronously on the current thread. The
 /// values wrapped here come from [`Owned::get_mut`], so they are on their owner thread.
-pub struct SameThread<T>(pub T);
+pub struct SameThread<T>(T);
 
-// SAFETY: see the type's docs: the value is only ever accessed on its owner thread, inside a
-// closure that `Python::detach` runs synchronously on that thread.
+// SAFETY: a `SameThread` is made only by the unsafe `SameThread::new`, whose caller promises
+// that the value is only accessed on the thread that made it (inside a closure that
+// `Python::detach` runs synchronously on that thread).
 unsafe impl<T> Send for SameThread<T> {}
 
 impl<T> SameThread<T> {
+    /// Wraps `value`, to be used on this thread only.
+    ///
+    /// # Safety
+    /// The wrapper (and so the value) must not be used on another thread: only moved into a
+    /// closure that runs synchronously on this one (`Python::detach`'s), and unwrapped there.
+    pub unsafe fn new(value: T) -> SameThread<T> {
+        SameThread(value)
+    }
+
     /// The value. Call it inside the closure, so that the closure captures the whole wrapper
     /// (edition 2021+ closures would otherwise capture the field, which is not `Send`).
     pub fn into_inner(self) -> T {

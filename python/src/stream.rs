@@ -40,7 +40,8 @@ impl PyPoseStream {
                 Some(d) => d.saturating_duration_since(Instant::now()).min(SLICE),
                 None => SLICE,
             };
-            let stream = SameThread(self.0.get_mut()?);
+            // SAFETY: used only inside `detach`'s closure, which runs on this thread.
+            let stream = unsafe { SameThread::new(self.0.get_mut()?) };
             let outcome: Result<StampedTransform, ClientError> = py.detach(move || {
                 let stream = stream.into_inner();
                 stream.wait_next(slice)
