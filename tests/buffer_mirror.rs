@@ -1,7 +1,8 @@
-//! The shared-memory mirror against the buffer that writes it, in one process (no daemon):
-//! random trees under every kind of change (re-parenting, pruning by age and by count,
-//! statics, removals, new frames) answer bit for bit the same from the mirror's fixed links as
-//! from the buffer's heap links, a concurrent writer never shows a reader a torn sample, the
+//! The shared-memory mirror against an in-process buffer, in one process (no daemon): random
+//! trees under every kind of change (re-parenting, pruning by age and by count, statics,
+//! removals, new frames), applied to a buffer whose links live in a mirror and to one whose
+//! links live on the heap, answer bit for bit the same from the mirror's reader, the mirrored
+//! buffer and the heap buffer; a concurrent writer never shows a reader a torn sample, the
 //! capacity is enforced with a clear refusal, and another layout version is refused.
 
 use std::io::{Seek, SeekFrom, Write};
@@ -10,15 +11,17 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
-use frametree::mirror::{Capacity, LAYOUT_VERSION, MirrorError, MirrorReader, MirrorWriter, ReadError};
-use frametree::{At, Buffer, BufferConfig, InsertError, Se2, Stamp, StampedTransform};
+use frametree::mirror::{
+    Capacity, LAYOUT_VERSION, MirrorBuffer, MirrorError, MirrorReader, MirrorWriter, ReadError,
+};
+use frametree::{At, Buffer, BufferConfig, InsertError, Se2, Stamp, StampedTransform, Storage};
 
 fn path(name: &str) -> PathBuf {
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
     std::env::temp_dir().join(format!("frametree-test-{name}-{}-{nanos}.mirror", std::process::id()))
 }
 
-fn mirrored(name: &str, capacity: Capacity, cache: Duration) -> (Buffer, MirrorReader, PathBuf) {
+fn mirrored(name: &str, capacity: Capacity, cache: Duration) -> (MirrorBuffer, MirrorReader, PathBuf) {
     let path = path(name);
     let config = BufferConfig { cache_duration: cache, ..BufferConfig::default() };
     let buffer = MirrorWriter::create(&path, capacity).expect("create").into_buffer(config);
@@ -34,8 +37,15 @@ fn name(i: u64) -> String {
     format!("f{i}")
 }
 
-/// Asks both the same questions: every answer and every error must be equal, bit for bit.
-fn compare(buffer: &Buffer, reader: &mut MirrorReader, rng: &mut Rng, frames: u64, now_ns: i64) -> usize {
+/// Asks a buffer and the mirror's reader the same questions: every answer and every error must
+/// be equal, bit for bit.
+fn compare<S: Storage>(
+    buffer: &Buffer<S>,
+    reader: &mut MirrorReader,
+    rng: &mut Rng,
+    frames: u64,
+    now_ns: i64,
+) -> usize {
     let mut checked = 0;
     for _ in 0..40 {
         let (t, s) = (name(rng.below(frames + 1)), name(rng.below(frames + 1)));
@@ -43,7 +53,7 @@ fn compare(buffer: &Buffer, reader: &mut MirrorReader, rng: &mut Rng, frames: u6
             0 => At::Latest,
             _ => At::Stamp(Stamp::from_nanos((rng.unit() * now_ns as f64) as i64)),
         };
-        let mirror = reader.lookup(&t, &s, at).map_err(|e| match e {
+        let mirror = reader.lookup(&t, &s, at).map_err(|e: ReadError| match e {
             ReadError::Lookup(e) => e,
             other => panic!("the mirror failed: {other}"),
         });
@@ -80,6 +90,8 @@ fn random_trees_answer_the_same_from_the_mirror_and_the_buffer() {
     let frames = 24;
     let capacity = Capacity { frames: 64, samples_per_link: 12 };
     let (buffer, mut reader, _path) = mirrored("diff", capacity, Duration::from_millis(400));
+    let config = BufferConfig { max_samples_per_link: 12, ..buffer.config() };
+    let heap = Buffer::with_config(config);
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let mut now_ns = 1_000_000i64;
     let mut checked = 0;
@@ -92,32 +104,40 @@ fn random_trees_answer_the_same_from_the_mirror_and_the_buffer() {
         let stamp =
             Stamp::from_nanos(now_ns - (rng.below(4) == 0) as i64 * (rng.below(500) as i64) * 1_000_000);
         let t = StampedTransform::new(&name(parent), &name(child), stamp, value);
-        let _ = match rng.below(20) {
-            0 => buffer.insert_static(t).map(|_| ()),
-            1 => {
-                buffer.remove_link(&name(child));
-                Ok(())
-            }
-            2 => {
-                buffer.clear_link(&name(child));
-                Ok(())
-            }
-            3 if step % 300 == 0 => {
-                buffer.clear();
-                Ok(())
-            }
+        let other_parent = name(rng.below(frames + 1));
+        // The same change to both buffers, with the same outcome.
+        macro_rules! both {
+            (|$b:ident| $change:expr) => {{
+                let in_mirror = {
+                    let $b = &buffer;
+                    $change
+                };
+                let on_heap = {
+                    let $b = &heap;
+                    $change
+                };
+                assert_eq!(in_mirror, on_heap, "step {step}");
+            }};
+        }
+        match rng.below(20) {
+            0 => both!(|b| b.insert_static(t.clone())),
+            1 => both!(|b| b.remove_link(&name(child))),
+            2 => both!(|b| b.clear_link(&name(child))),
+            3 if step % 300 == 0 => both!(|b| b.clear()),
             // Re-parent onto a random frame (may be refused as a loop: both refuse alike).
-            4 => {
-                buffer.insert(StampedTransform::new(&name(rng.below(frames + 1)), &name(child), stamp, value))
-            }
-            _ => buffer.insert(t),
+            4 => both!(|b| b.insert(StampedTransform::new(&other_parent, &name(child), stamp, value))),
+            _ => both!(|b| b.insert(t.clone())),
         };
         if step % 5 == 0 {
-            checked += compare(&buffer, &mut reader, &mut rng, frames, now_ns);
+            let mut again = Rng(rng.0);
+            checked += compare(&heap, &mut reader, &mut rng, frames, now_ns);
+            compare(&buffer, &mut reader, &mut again, frames, now_ns);
+            assert_eq!(buffer.links(), heap.links(), "step {step}");
         }
     }
     buffer.remove_all();
-    checked += compare(&buffer, &mut reader, &mut rng, frames, now_ns);
+    heap.remove_all();
+    checked += compare(&heap, &mut reader, &mut rng, frames, now_ns);
     println!("{checked} queries answered alike");
 }
 

@@ -49,7 +49,7 @@ mod stamped;
 mod time;
 pub mod wire;
 
-pub use buffer::{Buffer, BufferConfig, LinkInfo, LinkKind};
+pub use buffer::{Buffer, BufferConfig, Heap, LinkInfo, LinkKind, Storage};
 pub use error::{Extrapolation, InsertError, LookupError};
 pub use frame::{FrameId, FrameIdError, FrameName, MAX_FRAME_LEN};
 pub use nalgebra;

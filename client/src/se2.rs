@@ -43,7 +43,9 @@ use nalgebra::{Isometry2, Matrix3, Point2, Translation2, UnitComplex, Vector2, V
 #[derive(Clone, Copy, PartialEq)]
 pub struct Se2 {
     iso: Isometry2<f64>,
-    /// The angle of `iso.rotation`, in (-π, π].
+    /// The angle of `iso.rotation`, in (-π, π]: kept beside it because interpolation needs
+    /// both. The invariant holds by construction: every constructor computes one from the
+    /// other, except [`Se2::from_stored_parts`], which takes parts copied out of an `Se2`.
     theta: f64,
 }
 
@@ -169,9 +171,12 @@ impl Se2 {
         Se2 { iso, theta: if angle == -PI { PI } else { angle } }
     }
 
-    /// Builds a motion from parts already known to agree: `(cos, sin)` a unit vector and
-    /// `theta` its angle in (-π, π] (as stored by a buffer or received from the wire).
-    pub(crate) fn from_parts_unchecked(x: f64, y: f64, cos: f64, sin: f64, theta: f64) -> Se2 {
+    /// Builds a motion from the parts of an `Se2` copied out bit for bit: `(cos, sin)` its
+    /// unit rotation and `theta` the angle of it (a buffer's slot, written only from an `Se2`;
+    /// the wire's parts, after its check that they agree). Not checked here: a read racing a
+    /// write may mix two samples' parts, and the link's seqlock then discards whatever was
+    /// computed from them.
+    pub(crate) fn from_stored_parts(x: f64, y: f64, cos: f64, sin: f64, theta: f64) -> Se2 {
         let rotation = UnitComplex::new_unchecked(nalgebra::Complex::new(cos, sin));
         Se2 { iso: Isometry2::from_parts(Translation2::new(x, y), rotation), theta }
     }

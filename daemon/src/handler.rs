@@ -10,6 +10,7 @@ use frametree::wire::{
     WireTransform,
 };
 use frametree::{Buffer, LinkKind, LookupError, StampedTransform};
+use frametree::{Heap, Storage};
 use smallvec::{SmallVec, smallvec};
 
 use crate::ingest::{self, Ingest, Sender};
@@ -59,9 +60,9 @@ impl Answer {
 }
 
 /// What the handler may read and change.
-pub struct Context<'a> {
+pub struct Context<'a, S: Storage = Heap> {
     /// The frame tree.
-    pub buffer: &'a Buffer,
+    pub buffer: &'a Buffer<S>,
     /// The counters.
     pub stats: &'a Stats,
     /// The streams.
@@ -73,14 +74,14 @@ pub struct Context<'a> {
 }
 
 /// Answers one request.
-pub fn handle(ctx: &mut Context<'_>, req: &Request) -> Answer {
+pub fn handle<S: Storage>(ctx: &mut Context<'_, S>, req: &Request) -> Answer {
     match answer(ctx, req) {
         Ok(answer) => answer,
         Err(e) => Answer::reply(Reply::bad_request(&e)),
     }
 }
 
-fn answer(ctx: &mut Context<'_>, req: &Request) -> Result<Answer, WireError> {
+fn answer<S: Storage>(ctx: &mut Context<'_, S>, req: &Request) -> Result<Answer, WireError> {
     if req.version != PROTOCOL_VERSION {
         return Err(WireError::Version { theirs: req.version });
     }
@@ -209,7 +210,7 @@ fn transform_answer(result: Result<StampedTransform, LookupError>) -> Answer {
     }
 }
 
-fn links(ctx: &Context<'_>) -> Answer {
+fn links<S: Storage>(ctx: &Context<'_, S>) -> Answer {
     let records: SmallVec<[Record; 1]> = ctx
         .buffer
         .links()

@@ -16,6 +16,7 @@
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::time::Duration;
 
+use frametree::Storage;
 use frametree::wire::{self, Ack, OwnerRecord, PROTOCOL_VERSION, PublisherRecord, Refusal, Reply, WireName};
 use frametree::{Buffer, FrameName, InsertError, Stamp, StampedTransform};
 
@@ -256,9 +257,9 @@ impl Ingest {
     ///
     /// # Errors
     /// [`Refusal`]: see the module's rules, or the buffer's own refusal.
-    pub fn dynamic(
+    pub fn dynamic<S: Storage>(
         &mut self,
-        buffer: &Buffer,
+        buffer: &Buffer<S>,
         from: Sender,
         t: StampedTransform,
         wall_ns: i64,
@@ -374,7 +375,7 @@ impl Ingest {
 
     /// Clears the publisher's dynamic history when its stamps jump back further than the cache
     /// keeps.
-    fn watch_clock(&mut self, buffer: &Buffer, id: u64, stamp: Stamp) {
+    fn watch_clock<S: Storage>(&mut self, buffer: &Buffer<S>, id: u64, stamp: Stamp) {
         let cache = self.cache;
         let Some(p) = self.publishers.get_mut(&id) else { return };
         let jumped = p.newest.is_some_and(|newest| stamp < newest.saturating_sub(cache));
@@ -398,9 +399,9 @@ impl Ingest {
     /// # Errors
     /// [`Refusal::Reparent`] / [`Refusal::DynamicLink`] without `takeover`; a live owner's
     /// [`Refusal::NotOwner`]; the buffer's refusal.
-    pub fn static_link(
+    pub fn static_link<S: Storage>(
         &mut self,
-        buffer: &Buffer,
+        buffer: &Buffer<S>,
         from: Sender,
         t: StampedTransform,
     ) -> Result<bool, Refusal> {
@@ -452,7 +453,7 @@ impl Ingest {
     }
 
     /// Removes the link of `child` (static or dynamic); whether there was one.
-    pub fn remove(&mut self, buffer: &Buffer, child: &str) -> bool {
+    pub fn remove<S: Storage>(&mut self, buffer: &Buffer<S>, child: &str) -> bool {
         let name = FrameName::new(child);
         let was_static = self.statics.remove(&name).is_some();
         if was_static {
@@ -468,7 +469,7 @@ impl Ingest {
     }
 
     /// tf2's `clear()`: every link emptied (`dynamic_only`: statics stay); links changed.
-    pub fn clear(&mut self, buffer: &Buffer, dynamic_only: bool) -> u64 {
+    pub fn clear<S: Storage>(&mut self, buffer: &Buffer<S>, dynamic_only: bool) -> u64 {
         let mut changed = 0;
         for child in self.owners.keys() {
             changed += u64::from(buffer.clear_link(child));

@@ -3,9 +3,9 @@
 //! handed to the daemon's [`Buffer`], which writes every accepted change through to it. The
 //! mirror is marked stopped and removed when the buffer (with the server) is dropped.
 
+use frametree::BufferConfig;
 use frametree::ipc::names::Names;
-use frametree::mirror::{Capacity, MirrorError, MirrorWriter};
-use frametree::{Buffer, BufferConfig};
+use frametree::mirror::{Capacity, MirrorBuffer, MirrorError, MirrorWriter};
 use tracing::info;
 
 /// The default `--max-frames`.
@@ -23,7 +23,7 @@ pub fn mirrored_buffer(
     names: &Names,
     config: BufferConfig,
     max_frames: usize,
-) -> Result<Buffer, MirrorError> {
+) -> Result<MirrorBuffer, MirrorError> {
     let path = names.mirror_path();
     let replaced = path.exists();
     let capacity = Capacity { frames: max_frames, samples_per_link: config.max_samples_per_link };

@@ -8,6 +8,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 
+use frametree::Storage;
 use frametree::wire::{self, Reply, StreamSample, WireTransform};
 use frametree::{At, Buffer};
 
@@ -114,7 +115,7 @@ impl Streams {
     }
 
     /// Recomputes the dirty streams; for each whose answer changed, the sample to publish.
-    pub fn refresh(&mut self, buffer: &Buffer) -> Vec<(u64, StreamSample)> {
+    pub fn refresh<S: Storage>(&mut self, buffer: &Buffer<S>) -> Vec<(u64, StreamSample)> {
         let mut out = Vec::new();
         for (&id, e) in self.entries.iter_mut().filter(|(_, e)| e.dirty) {
             e.dirty = false;

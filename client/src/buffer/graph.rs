@@ -8,20 +8,21 @@
 //! stamp (lookup), the newest stamps (latest common time), or visited frames (the chain).
 
 use std::cell::Cell;
-use std::ptr::NonNull;
-use std::sync::atomic::{AtomicU32, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering};
 use std::sync::{Arc, OnceLock};
 
 use crossbeam_epoch::{Atomic, Guard};
 use rustc_hash::FxHasher;
 use smallvec::SmallVec;
 
-use super::cache::{HeapLink, Link, Missing, Newest, Store};
+use super::link::{Missing, Newest, Store};
+use super::storage::Storage;
 use crate::frame::{FrameId, FrameName, same_name};
 use crate::se2::Se2;
 use crate::time::Stamp;
 
-/// The interned frames and their links: append-only, so adding a frame costs O(1) (amortised).
+/// The interned frames and what each holds of its link (`E`: the storage's
+/// [`Entry`](Storage::Entry)): append-only, so adding a frame costs O(1) (amortised).
 ///
 /// A table has room for `entries.len()` frames. The writer (one at a time, under the buffer's
 /// lock) fills entry `len`, indexes it, then publishes `len + 1` (`Release`); readers see only
@@ -29,26 +30,22 @@ use crate::time::Stamp;
 /// slots are set after their entry. When full, a table twice as large is built sharing the
 /// entries (`Arc`), published in its place, and the old one freed once no reader holds it:
 /// the copying is amortised to O(1) per frame.
-pub(crate) struct Table {
-    entries: Box<[OnceLock<Arc<Entry>>]>,
+pub(crate) struct Table<E> {
+    entries: Box<[OnceLock<Arc<Entry<E>>>]>,
     /// Open addressing: `id + 1` of a frame, or 0 for an empty slot; twice as many slots as
     /// entries, so probes stay short.
     index: Box<[AtomicU32]>,
     len: AtomicUsize,
 }
 
-/// One frame: its name and its link.
-pub(crate) struct Entry {
+/// One frame: its name and its link (or what the storage keeps of it).
+pub(crate) struct Entry<E> {
     name: FrameName,
-    link: Link,
+    link: E,
 }
 
-/// Where a frame's entry is, kept by a remembered path (see [`Graph::hint`]).
-#[derive(Clone, Copy)]
-pub(crate) struct EntryRef(NonNull<Entry>);
-
-impl Default for Table {
-    fn default() -> Table {
+impl<E: Default> Default for Table<E> {
+    fn default() -> Table<E> {
         Table::with_capacity(16)
     }
 }
@@ -58,8 +55,8 @@ pub(crate) fn hash(name: &str) -> usize {
     BuildHasherDefault::<FxHasher>::default().hash_one(name) as usize
 }
 
-impl Table {
-    fn with_capacity(cap: usize) -> Table {
+impl<E: Default> Table<E> {
+    fn with_capacity(cap: usize) -> Table<E> {
         Table {
             entries: (0..cap).map(|_| OnceLock::new()).collect(),
             index: (0..cap * 2).map(|_| AtomicU32::new(0)).collect(),
@@ -88,19 +85,21 @@ impl Table {
         self.len.load(Ordering::Acquire)
     }
 
-    fn entry(&self, id: u32) -> Option<&Entry> {
+    #[inline]
+    fn entry(&self, id: u32) -> Option<&Entry<E>> {
         self.entries.get(id as usize).and_then(|e| e.get()).map(|e| &**e)
     }
 
-    pub(crate) fn iter(&self) -> impl Iterator<Item = (FrameId, &FrameName, &Link)> {
+    /// Every frame: its id, name and entry.
+    pub(crate) fn iter(&self) -> impl Iterator<Item = (FrameId, &FrameName, &E)> {
         (0..self.len() as u32).filter_map(|i| self.entry(i).map(|e| (FrameId(i), &e.name, &e.link)))
     }
 
     /// Adds `name` (which must not be in it yet; writer only): its id, and the larger table
     /// to publish in this one's place when this one was full.
-    pub(crate) fn add(&self, name: &str) -> (Option<Table>, FrameId) {
+    pub(crate) fn add(&self, name: &str) -> (Option<Table<E>>, FrameId) {
         let len = self.len.load(Ordering::Relaxed);
-        let entry = Arc::new(Entry { name: FrameName::new(name), link: Link::default() });
+        let entry = Arc::new(Entry { name: FrameName::new(name), link: E::default() });
         if len < self.entries.len() {
             self.place(len, entry);
             self.len.store(len + 1, Ordering::Release);
@@ -117,7 +116,7 @@ impl Table {
     }
 
     /// Fills entry `id` and indexes it (writer only; `id` is not published yet).
-    fn place(&self, id: usize, entry: Arc<Entry>) {
+    fn place(&self, id: usize, entry: Arc<Entry<E>>) {
         let mask = self.index.len() - 1;
         let mut slot = hash(&entry.name) & mask;
         let _ = self.entries[id].set(entry);
@@ -132,22 +131,26 @@ impl Table {
 /// a link names a frame it does not hold. Tables only grow (ids never change), and a writer
 /// publishes a new frame (in place, or in a larger table) before any link names it, so the
 /// current table always covers every id a reader can have read from a link.
-pub(crate) struct Frames<'g> {
-    current: &'g Atomic<Table>,
+pub(crate) struct Frames<'g, S: Storage> {
+    current: &'g Atomic<Table<S::Entry>>,
+    storage: &'g S,
     guard: &'g Guard,
-    table: Cell<&'g Table>,
-    /// How many links' histories may name two parents (the buffer's count).
-    mixed: &'g AtomicU64,
+    table: Cell<&'g Table<S::Entry>>,
 }
 
-impl<'g> Frames<'g> {
-    /// The frames as published now, with the buffer's count of mixed histories.
-    pub(crate) fn load(current: &'g Atomic<Table>, mixed: &'g AtomicU64, guard: &'g Guard) -> Frames<'g> {
-        Frames { current, guard, table: Cell::new(load(current, guard)), mixed }
+impl<'g, S: Storage> Frames<'g, S> {
+    /// The frames of a buffer as published now.
+    #[inline]
+    pub(crate) fn load(
+        current: &'g Atomic<Table<S::Entry>>,
+        storage: &'g S,
+        guard: &'g Guard,
+    ) -> Frames<'g, S> {
+        Frames { current, storage, guard, table: Cell::new(load(current, guard)) }
     }
 
     /// The table this view started from: what `id` and `iter` see.
-    pub(crate) fn snapshot(&self) -> &'g Table {
+    pub(crate) fn snapshot(&self) -> &'g Table<S::Entry> {
         self.table.get()
     }
 
@@ -157,7 +160,7 @@ impl<'g> Frames<'g> {
 
     /// The entry of `id`: in the table this view holds, or else in the one published now.
     #[inline]
-    fn entry(&self, id: u32) -> Option<&'g Entry> {
+    fn entry(&self, id: u32) -> Option<&'g Entry<S::Entry>> {
         let table = self.table.get();
         if let Some(entry) = table.entry(id) {
             return Some(entry);
@@ -167,10 +170,17 @@ impl<'g> Frames<'g> {
         fresh.entry(id)
     }
 
+    /// The link of `id` whose entry is `entry`.
+    #[inline]
+    pub(crate) fn link_of(&self, id: FrameId, entry: &'g S::Entry) -> S::Link<'g> {
+        self.storage.link(id, entry, self.guard)
+    }
+
     /// The link whose child is `id` (an id from this tree).
     #[inline]
-    pub(crate) fn link(&self, id: FrameId) -> HeapLink<'g> {
-        self.entry(id.0).expect("ids come from this tree").link.at(self.guard)
+    pub(crate) fn link(&self, id: FrameId) -> S::Link<'g> {
+        let entry = self.entry(id.0).expect("ids come from this tree");
+        self.link_of(id, &entry.link)
     }
 
     pub(crate) fn name_ref(&self, id: u32) -> &'g FrameName {
@@ -178,8 +188,9 @@ impl<'g> Frames<'g> {
     }
 }
 
-/// What the one walk reads: the interned frames and each frame's link. The in-process buffer's
-/// table and the shared-memory mirror are two of these; every query is written once over it.
+/// What the one walk reads: the interned frames and each frame's link. A buffer's frames and a
+/// mirror reader's view of the mapped region are two of these; every query is written once
+/// over it.
 pub(crate) trait Graph {
     /// A link as this graph stores it.
     type Link<'a>: Store
@@ -195,18 +206,6 @@ pub(crate) trait Graph {
     /// The link whose child is `id`, or `None` for an id this graph does not know.
     fn link(&self, id: FrameId) -> Option<Self::Link<'_>>;
 
-    /// What a remembered path keeps of a link to reach it again without finding it by id
-    /// (`()` for a graph whose lookup by id is the fastest way).
-    type Hint: Copy;
-    /// The hint to the link whose child is `id` (a frame this graph knows).
-    fn hint(&self, id: FrameId) -> Self::Hint;
-    /// The link whose child is `id`, through `hint`.
-    ///
-    /// # Safety
-    /// `hint` is what [`Graph::hint`] gave for `id` in a view of this same graph (the same
-    /// buffer, or the same mirror).
-    unsafe fn hinted_link(&self, id: FrameId, hint: Self::Hint) -> Option<Self::Link<'_>>;
-
     /// The most steps a walk can take without repeating a frame.
     fn max_steps(&self) -> usize {
         self.frame_count() + 1
@@ -219,9 +218,9 @@ pub(crate) trait Graph {
     }
 }
 
-impl<'g> Graph for Frames<'g> {
+impl<'g, S: Storage> Graph for Frames<'g, S> {
     type Link<'a>
-        = HeapLink<'g>
+        = S::Link<'g>
     where
         Self: 'a;
 
@@ -238,34 +237,19 @@ impl<'g> Graph for Frames<'g> {
     }
 
     #[inline]
-    fn link(&self, id: FrameId) -> Option<HeapLink<'g>> {
+    fn link(&self, id: FrameId) -> Option<S::Link<'g>> {
         // Ids from links are always covered; an identity query may carry no id at all.
-        self.entry(id.0).map(|e| e.link.at(self.guard))
-    }
-
-    type Hint = EntryRef;
-
-    fn hint(&self, id: FrameId) -> EntryRef {
-        EntryRef(NonNull::from(self.entry(id.0).expect("ids come from this tree")))
-    }
-
-    #[inline(always)]
-    unsafe fn hinted_link(&self, _: FrameId, hint: EntryRef) -> Option<HeapLink<'g>> {
-        // SAFETY: `hint` points at an entry of this buffer (the caller's promise), and an entry
-        // lives as long as its buffer: tables only grow, each sharing every entry of the one
-        // it replaces, so the table published now holds it.
-        let entry: &'g Entry = unsafe { hint.0.as_ref() };
-        Some(entry.link.at(self.guard))
+        self.entry(id.0).map(|e| self.link_of(id, &e.link))
     }
 
     #[inline]
     fn uniform_history(&self) -> bool {
-        self.mixed.load(Ordering::Acquire) == 0
+        self.storage.mixed_links().load(Ordering::Acquire) == 0
     }
 }
 
 /// The published table.
-pub(crate) fn load<'g>(current: &Atomic<Table>, guard: &'g Guard) -> &'g Table {
+pub(crate) fn load<'g, E>(current: &Atomic<Table<E>>, guard: &'g Guard) -> &'g Table<E> {
     // SAFETY: the table is never null, and a replaced table is freed through `defer_destroy`,
     // so it outlives every guard that could have loaded it.
     unsafe { current.load(Ordering::Acquire, guard).deref() }

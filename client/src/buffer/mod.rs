@@ -1,38 +1,50 @@
-//! [`Buffer`]: the in-process frame tree. Transforms go in with [`Buffer::insert`] and
+//! [`Buffer`]: the frame tree. Transforms go in with [`Buffer::insert`] and
 //! [`Buffer::insert_static`]; [`Buffer::lookup`] answers "the pose of `source` in `target` at
 //! a time" by composing and inverting the links along the path between them.
 //!
-//! No transport here: the daemon wraps a `Buffer` and adds shared memory around it.
+//! No transport here. Where the links live is the buffer's [`Storage`]: [`Heap`] for a
+//! process's own tree (`Buffer::new()`), or the daemon's shared-memory mirror
+//! ([`MirrorWriter::into_buffer`](crate::mirror::MirrorWriter::into_buffer)), whose buffer
+//! *is* the mirror: one write path, each change written once, where clients read it.
+//!
+//! # Layers (each file uses only those below it)
+//! - `query.rs` (the queries) over `paths.rs` (remembered paths) over `graph.rs` (the frame
+//!   table and the one walk, over a [`Storage`]);
+//! - `link/` (one link's history: the seqlock, the ring, interpolation, the two stores);
+//! - `write.rs` (the writer lock and its token), `storage.rs`; `reader.rs` (each thread's
+//!   epoch handle and path cache).
 //!
 //! # Concurrency
 //! Every method takes `&self`, and the buffer is `Send + Sync`: share it in an `Arc`. Readers
-//! take no lock: each link is a seqlock (see `cache.rs`), and an outgrown frame table or ring
-//! is freed through `crossbeam-epoch` (a read pins through its thread's handle: see
-//! `reader.rs`), so readers never block each other nor a writer, and never see a torn sample.
-//! Writers are serialised by one lock that readers never touch.
-//!
-//! # A second home
-//! A buffer made with a [`Sink`] (the daemon's, through `mirror::MirrorWriter`) applies every
-//! accepted change to the sink's fixed links too, under the same lock and with the same code,
-//! so the shared-memory mirror holds what the buffer holds; its capacity (frames, samples per
-//! link) then bounds the buffer, and an insert past it is refused.
+//! take no lock and never block each other: each link is a seqlock (see `link/`), and an
+//! outgrown frame table or ring is freed through `crossbeam-epoch`, so readers never see a
+//! torn sample nor freed memory. A reader that meets a write in progress on a link waits for
+//! that one write (spinning, then yielding): it waits on a writer only while the writer is in
+//! the middle of changing that link. Writers are serialised by one lock that readers never
+//! touch.
 
-pub(crate) mod cache;
-pub(crate) mod graph;
+mod graph;
+mod link;
 pub(crate) mod paths;
 pub(crate) mod query;
-pub(crate) mod reader;
-mod sink;
+mod reader;
+mod storage;
+mod write;
 
-use std::sync::Mutex;
+pub(crate) use self::graph::Graph;
+pub(crate) use self::link::{FixedLink, LinkCells, Slot, Store};
+pub(crate) use self::storage::Sealed;
+pub use self::storage::{Heap, Storage};
+pub(crate) use self::write::WriteToken;
+
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use crossbeam_epoch::{self as epoch, Atomic, Guard, Owned};
 
-use self::cache::{Newest, Store, WriteToken};
-use self::graph::{Frames, Graph, Table};
-pub(crate) use self::sink::Sink;
+use self::graph::{Frames, Table};
+use self::link::Newest;
+use self::write::Writer;
 use crate::error::{InsertError, LookupError};
 use crate::frame::{FrameId, FrameName};
 use crate::se2::Se2;
@@ -107,16 +119,13 @@ pub struct LinkInfo {
 /// assert!(buffer.lookup("odom", "laser", At::Stamp(s(2.5))).is_err());
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
-pub struct Buffer {
+pub struct Buffer<S: Storage = Heap> {
     config: BufferConfig,
-    table: Atomic<Table>,
-    writer: Mutex<()>,
-    sink: Option<Box<dyn Sink>>,
+    table: Atomic<Table<S::Entry>>,
+    writer: Writer,
+    storage: S,
     /// Tells this buffer's remembered paths from another's in a thread's path cache.
     id: u64,
-    /// How many links' histories may name two parents (while none does, lookups may follow
-    /// remembered paths; see `paths.rs`). Changed by the writer only.
-    mixed: AtomicU64,
 }
 
 /// Ids for buffers, so that one thread's path cache serves several.
@@ -128,7 +137,7 @@ impl Default for Buffer {
     }
 }
 
-impl Drop for Buffer {
+impl<S: Storage> Drop for Buffer<S> {
     fn drop(&mut self) {
         // SAFETY: `&mut self`: no reader or writer holds the table any more.
         unsafe {
@@ -140,13 +149,13 @@ impl Drop for Buffer {
     }
 }
 
-impl std::fmt::Debug for Buffer {
+impl<S: Storage> std::fmt::Debug for Buffer<S> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let frames = reader::with(|guard, _| self.view(guard).snapshot().len());
         f.debug_struct("Buffer")
             .field("config", &self.config)
             .field("frames", &frames)
-            .field("mirrored", &self.sink.is_some())
+            .field("max_frames", &self.storage.max_frames())
             .finish()
     }
 }
@@ -164,25 +173,27 @@ impl Buffer {
 
     /// An empty buffer with the given limits.
     pub fn with_config(config: BufferConfig) -> Buffer {
-        Buffer::made(config, None)
+        Buffer::with_storage(config, Heap::default())
     }
+}
 
-    fn made(config: BufferConfig, sink: Option<Box<dyn Sink>>) -> Buffer {
+impl<S: Storage> Buffer<S> {
+    /// An empty buffer whose links live in `storage`; a storage that bounds the samples per
+    /// link sets the count bound.
+    pub(crate) fn with_storage(config: BufferConfig, storage: S) -> Buffer<S> {
+        let max_samples_per_link = storage.max_samples().unwrap_or(config.max_samples_per_link);
         Buffer {
-            config,
+            config: BufferConfig { max_samples_per_link, ..config },
             table: Atomic::new(Table::default()),
-            writer: Mutex::new(()),
-            sink,
+            writer: Writer::default(),
+            storage,
             id: NEXT_BUFFER_ID.fetch_add(1, Ordering::Relaxed),
-            mixed: AtomicU64::new(0),
         }
     }
 
-    /// An empty buffer that copies every change into `sink`; the count bound becomes the
-    /// sink's, so that both hold the same samples.
-    pub(crate) fn with_sink(config: BufferConfig, sink: Box<dyn Sink>) -> Buffer {
-        let config = BufferConfig { max_samples_per_link: sink.max_samples(), ..config };
-        Buffer::made(config, Some(sink))
+    /// Where the links live.
+    pub fn storage(&self) -> &S {
+        &self.storage
     }
 
     /// The limits this buffer was made with.
@@ -193,15 +204,11 @@ impl Buffer {
     /// The most frames this buffer takes (`None`: unbounded; a mirrored buffer is bounded by
     /// its mirror).
     pub fn max_frames(&self) -> Option<usize> {
-        self.sink.as_ref().map(|s| s.max_frames())
+        self.storage.max_frames()
     }
 
-    fn view<'g>(&'g self, guard: &'g Guard) -> Frames<'g> {
-        Frames::load(&self.table, &self.mixed, guard)
-    }
-
-    fn lock(&self) -> std::sync::MutexGuard<'_, ()> {
-        self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    fn view<'g>(&'g self, guard: &'g Guard) -> Frames<'g, S> {
+        Frames::load(&self.table, &self.storage, guard)
     }
 
     /// Stores a dynamic sample of `parent_from_child`.
@@ -228,10 +235,8 @@ impl Buffer {
     fn store(&self, t: &StampedTransform, kind: LinkKind) -> Result<(), InsertError> {
         t.check()?;
 
-        let _lock = self.lock();
-        let w = WriteToken::new_under_lock();
-        let guard = w.guard();
-        let frames = self.view(guard);
+        let w = self.writer.lock();
+        let frames = self.view(w.guard());
         let (parent, child) = (frames.id(&t.parent), frames.id(&t.child));
         if let Some(child) = child {
             let newest = frames.link(child).newest_for_writer(&w);
@@ -272,7 +277,7 @@ impl Buffer {
         let parent = self.intern(&w, &t.parent, parent);
         let child = self.intern(&w, &t.child, child);
         let value = (t.stamp, parent.0, &t.transform);
-        self.write(&w, child, |link| match kind {
+        self.write(&w, child, |link: &S::Link<'_>| match kind {
             LinkKind::Static => link.set_static(&w, parent.0, t.stamp, &t.transform),
             LinkKind::Dynamic => {
                 let (window, max) = (self.config.cache_duration, self.config.max_samples_per_link);
@@ -282,33 +287,26 @@ impl Buffer {
         Ok(())
     }
 
-    /// Applies `change` to the link of `child`, and to its mirror; what the buffer's own link
-    /// answered.
-    /// Counts the link in or out of the mixed histories when the change makes it so.
-    fn write<R>(&self, w: &WriteToken, child: FrameId, change: impl Fn(&dyn StoreDyn) -> R) -> R {
+    /// Applies `change` to the link of `child`; what it answered. Counts the link in or out
+    /// of the mixed histories when the change makes it so.
+    fn write<R>(&self, w: &WriteToken<'_>, child: FrameId, change: impl FnOnce(&S::Link<'_>) -> R) -> R {
         let link = self.view(w.guard()).link(child);
-        let was_mixed = link.is_mixed(w);
+        let was_mixed = link.is_mixed_for_writer(w);
         let result = change(&link);
-        let is_mixed = link.is_mixed(w);
-        let mut mixed = self.mixed.load(Ordering::Relaxed);
+        let is_mixed = link.is_mixed_for_writer(w);
         if was_mixed != is_mixed {
-            mixed = if is_mixed { mixed + 1 } else { mixed - 1 };
+            let mixed = self.storage.mixed_links();
+            let count = mixed.load(Ordering::Relaxed);
             // Stored only when it changes: readers load it on every lookup.
-            self.mixed.store(mixed, Ordering::Release);
+            mixed.store(if is_mixed { count + 1 } else { count - 1 }, Ordering::Release);
         }
-        if let Some(sink) = &self.sink {
-            change(&sink.link(child));
-            if was_mixed != is_mixed {
-                sink.set_mixed_links(mixed);
-            }
-            sink.changed();
-        }
+        self.storage.changed();
         result
     }
 
     /// The id of `name`, adding it to the table (in place, or in a larger table) if it is new.
     #[inline]
-    fn intern(&self, w: &WriteToken, name: &str, known: Option<FrameId>) -> FrameId {
+    fn intern(&self, w: &WriteToken<'_>, name: &str, known: Option<FrameId>) -> FrameId {
         match known {
             Some(id) => id,
             None => self.add_frame(w, name),
@@ -318,21 +316,18 @@ impl Buffer {
     /// Adds the new frame `name` to the table; its id.
     #[cold]
     #[inline(never)]
-    fn add_frame(&self, w: &WriteToken, name: &str) -> FrameId {
-        if let Some(sink) = &self.sink {
-            // Named in the mirror before any link there can name it.
-            let id = FrameId(graph::load(&self.table, w.guard()).len() as u32);
-            sink.add_frame(id, name);
-        }
-        let (grown, id) = graph::load(&self.table, w.guard()).add(name);
+    fn add_frame(&self, w: &WriteToken<'_>, name: &str) -> FrameId {
+        let guard = w.guard();
+        let table = graph::load(&self.table, guard);
+        // Named in the storage before any link there can name it.
+        self.storage.name_frame(FrameId(table.len() as u32), name);
+        let (grown, id) = table.add(name);
         if let Some(next) = grown {
-            let old = self.table.swap(Owned::new(next), Ordering::AcqRel, w.guard());
-            reader::with(|guard, _| {
-                // SAFETY: `old` was just unlinked; readers that loaded it hold a guard, and the
-                // epoch frees it only once all of those are gone.
-                unsafe { guard.defer_destroy(old) };
-                guard.flush();
-            });
+            let old = self.table.swap(Owned::new(next), Ordering::AcqRel, guard);
+            // SAFETY: `old` was just unlinked; readers that loaded it hold a guard, and the
+            // epoch frees it only once all of those are gone.
+            unsafe { guard.defer_destroy(old) };
+            guard.flush();
         }
         id
     }
@@ -350,10 +345,9 @@ impl Buffer {
         self.for_each_link(|w, link| link.remove(w));
     }
 
-    fn for_each_link(&self, change: impl Fn(&WriteToken, &dyn StoreDyn) -> bool) {
-        let _lock = self.lock();
-        let w = WriteToken::new_under_lock();
-        for i in 0..self.view(w.guard()).frame_count() {
+    fn for_each_link(&self, change: impl Fn(&WriteToken<'_>, &S::Link<'_>) -> bool) {
+        let w = self.writer.lock();
+        for i in 0..self.view(w.guard()).snapshot().len() {
             self.write(&w, FrameId(i as u32), |link| change(&w, link));
         }
     }
@@ -370,9 +364,8 @@ impl Buffer {
         self.change_link(child, |w, link| link.clear_dynamic(w))
     }
 
-    fn change_link(&self, child: &str, change: impl Fn(&WriteToken, &dyn StoreDyn) -> bool) -> bool {
-        let _lock = self.lock();
-        let w = WriteToken::new_under_lock();
+    fn change_link(&self, child: &str, change: impl Fn(&WriteToken<'_>, &S::Link<'_>) -> bool) -> bool {
+        let w = self.writer.lock();
         match self.view(w.guard()).id(child) {
             Some(id) => self.write(&w, id, |link| change(&w, link)),
             None => false,
@@ -394,8 +387,8 @@ impl Buffer {
         let mut links: Vec<LinkInfo> = frames
             .snapshot()
             .iter()
-            .filter_map(|(_, child, link)| {
-                let summary = link.at(guard).summary();
+            .filter_map(|(id, child, entry)| {
+                let summary = frames.link_of(id, entry).summary();
                 let (kind, parent, newest) = match summary.newest {
                     Newest::Root => return None,
                     Newest::Static { parent } => (LinkKind::Static, parent, summary.static_stamp),
@@ -503,37 +496,5 @@ impl Buffer {
     /// As [`Buffer::lookup`].
     pub fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, LookupError> {
         reader::with(|guard, _| query::chain(&self.view(guard), target, source, at))
-    }
-}
-
-/// A link as a trait object, so one closure changes the buffer's link and the mirror's.
-trait StoreDyn {
-    fn is_mixed(&self, w: &WriteToken) -> bool;
-    fn set_static(&self, w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2);
-    fn insert_dynamic(&self, w: &WriteToken, sample: (Stamp, u32, &Se2), window: Duration, max: usize);
-    fn clear_dynamic(&self, w: &WriteToken) -> bool;
-    fn remove(&self, w: &WriteToken) -> bool;
-}
-
-impl<S: Store> StoreDyn for S {
-    fn is_mixed(&self, w: &WriteToken) -> bool {
-        Store::is_mixed_for_writer(self, w)
-    }
-
-    fn set_static(&self, w: &WriteToken, parent: u32, stamp: Stamp, value: &Se2) {
-        Store::set_static(self, w, parent, stamp, value);
-    }
-
-    #[inline]
-    fn insert_dynamic(&self, w: &WriteToken, sample: (Stamp, u32, &Se2), window: Duration, max: usize) {
-        Store::insert_dynamic(self, w, sample, window, max);
-    }
-
-    fn clear_dynamic(&self, w: &WriteToken) -> bool {
-        Store::clear_dynamic(self, w)
-    }
-
-    fn remove(&self, w: &WriteToken) -> bool {
-        Store::remove(self, w)
     }
 }

@@ -12,12 +12,8 @@
 //!   answers, errors included.
 //!
 //! So a cached answer is the walk's answer bit for bit: the same links, read by the same
-//! accumulator steps in the same order. With the path known up front, the reads of the next
-//! link no longer wait for the parent id read from this one, and the CPU overlaps them; and
-//! each step keeps the graph's hint to its link ([`Graph::hint`]: for the buffer, where the
-//! frame's entry is), so that following a path finds no link through the frame table. A
-//! hint is only valid in the graph it came from: a path is followed only there (the owner
-//! check of [`Paths::get`]).
+//! accumulator steps in the same order. A path is frame ids, meaningful only in the graph it
+//! was found in: it is followed only there (the owner check of [`Paths::get`]).
 
 use std::cell::Cell;
 
@@ -29,9 +25,8 @@ use crate::frame::{FrameId, FrameName, same_name};
 /// How many pairs one cache remembers (a power of two; direct-mapped by the pair's hash).
 const SLOTS: usize = 64;
 
-/// The frames of one pair's path, as the walk found them, with the graph's hints to their
-/// links (`H`: [`Graph::Hint`]).
-pub(crate) struct Path<H> {
+/// The frames of one pair's path, as the walk found them.
+pub(crate) struct Path {
     /// Which graph the path was found in (a buffer's id; a mirror reader's cache has one).
     owner: u64,
     pub(crate) target: FrameName,
@@ -40,52 +35,41 @@ pub(crate) struct Path<H> {
     ancestor: FrameId,
     /// The links the source side crosses, from the source up: each child frame with the
     /// parent its link must lead to (the last one's is the ancestor).
-    source_side: SmallVec<[Step<H>; 8]>,
+    source_side: SmallVec<[Step; 8]>,
     /// The same on the target side.
-    target_side: SmallVec<[Step<H>; 8]>,
+    target_side: SmallVec<[Step; 8]>,
     /// Followed since another pair last wanted its slot: such a path is spared once (a pair
     /// asked all the time keeps its slot; two pairs sharing one slot do not evict each other
     /// on every lookup, each paying a walk to remember its path).
     used: Cell<bool>,
 }
 
-/// One link of a remembered path: its child frame, the graph's hint to its link, and the parent
-/// it leads to.
+/// One link of a remembered path: its child frame, and the parent it leads to.
 #[derive(Clone, Copy)]
-struct Step<H> {
+struct Step {
     frame: FrameId,
-    link: H,
     parent: FrameId,
 }
 
 /// The steps through the first `n` frames of a side's visits (each frame's parent being the
 /// next one visited, the last one's the ancestor).
-fn steps<G: Graph>(
-    frames: &G,
-    visits: &[FrameId],
-    n: usize,
-    ancestor: FrameId,
-) -> SmallVec<[Step<G::Hint>; 8]> {
+fn steps(visits: &[FrameId], n: usize, ancestor: FrameId) -> SmallVec<[Step; 8]> {
     (0..n)
-        .map(|i| Step {
-            frame: visits[i],
-            link: frames.hint(visits[i]),
-            parent: visits.get(i + 1).copied().unwrap_or(ancestor),
-        })
+        .map(|i| Step { frame: visits[i], parent: visits.get(i + 1).copied().unwrap_or(ancestor) })
         .collect()
 }
 
 /// Remembered paths, one per slot, each for the graph its `owner` names: a path is followed
-/// only in the graph it was found in (what makes its hints safe to follow).
-pub(crate) struct Paths<H> {
-    slots: [Option<Path<H>>; SLOTS],
+/// only in the graph it was found in.
+pub(crate) struct Paths {
+    slots: [Option<Path>; SLOTS],
     /// The slot of the path followed last, tried before hashing the names: a node that looks
     /// up one pair in its loop skips the hash.
     last: Cell<usize>,
 }
 
-impl<H: Copy> Default for Paths<H> {
-    fn default() -> Paths<H> {
+impl Default for Paths {
+    fn default() -> Paths {
         Paths::new()
     }
 }
@@ -95,16 +79,16 @@ fn slot_of(owner: u64, target: &str, source: &str) -> usize {
     h.wrapping_mul(0x9e37_79b9_7f4a_7c15_u64 as usize) >> (usize::BITS - SLOTS.trailing_zeros())
 }
 
-impl<H: Copy> Paths<H> {
+impl Paths {
     /// An empty cache.
-    pub(crate) const fn new() -> Paths<H> {
+    pub(crate) const fn new() -> Paths {
         Paths { slots: [const { None }; SLOTS], last: Cell::new(0) }
     }
 
     /// The path remembered for `(target, source)` in `owner`'s graph.
     #[inline]
-    pub(crate) fn get(&self, owner: u64, target: &str, source: &str) -> Option<&Path<H>> {
-        let is = |p: &&Path<H>| {
+    pub(crate) fn get(&self, owner: u64, target: &str, source: &str) -> Option<&Path> {
+        let is = |p: &&Path| {
             p.owner == owner && same_name(p.target.as_str(), target) && same_name(p.source.as_str(), source)
         };
         let last = self.last.get() % SLOTS;
@@ -124,12 +108,7 @@ impl<H: Copy> Paths<H> {
     /// Finds and remembers the path between two distinct known frames, as the walk over the
     /// newest parents finds it (the shape at every stamp while the history is uniform; nothing
     /// is remembered while it is not).
-    pub(crate) fn record<G: Graph<Hint = H>>(
-        &mut self,
-        frames: &G,
-        owner: u64,
-        (target, source): (FrameId, FrameId),
-    ) {
+    pub(crate) fn record<G: Graph>(&mut self, frames: &G, owner: u64, (target, source): (FrameId, FrameId)) {
         if target == source || !frames.uniform_history() {
             return;
         }
@@ -149,8 +128,8 @@ impl<H: Copy> Paths<H> {
             source: source_name,
             end: walked.end,
             ancestor: walked.ancestor,
-            source_side: steps(frames, &visits.source, walked.source_steps, walked.ancestor),
-            target_side: steps(frames, &visits.target, down, walked.ancestor),
+            source_side: steps(&visits.source, walked.source_steps, walked.ancestor),
+            target_side: steps(&visits.target, down, walked.ancestor),
             used: Cell::new(true),
         });
     }
@@ -162,9 +141,9 @@ impl<H: Copy> Paths<H> {
 pub(crate) fn walk_path<G: Graph, A: Accumulator>(
     frames: &G,
     acc: &mut A,
-    path: &Path<G::Hint>,
+    path: &Path,
 ) -> Option<Walked<A::Acc>> {
-    let mut side = |side: Side, steps: &[Step<G::Hint>]| match steps.is_empty() {
+    let mut side = |side: Side, steps: &[Step]| match steps.is_empty() {
         true => Some(acc.start()),
         false => follow(frames, acc, side, steps),
     };
@@ -182,17 +161,10 @@ pub(crate) fn walk_path<G: Graph, A: Accumulator>(
 /// One side of a remembered path: the accumulator's steps through its links, each of which
 /// must lead to the parent remembered.
 #[inline(never)]
-fn follow<G: Graph, A: Accumulator>(
-    frames: &G,
-    acc: &mut A,
-    side: Side,
-    steps: &[Step<G::Hint>],
-) -> Option<A::Acc> {
+fn follow<G: Graph, A: Accumulator>(frames: &G, acc: &mut A, side: Side, steps: &[Step]) -> Option<A::Acc> {
     let mut value = acc.start();
-    for &Step { frame, link, parent: next } in steps {
-        // SAFETY: `link` is the hint `frames.hint(frame)` gave when the path was recorded, in
-        // the graph of the path's owner, which is this one: `Paths::get` checked the owner.
-        let link = unsafe { frames.hinted_link(frame, link) }?;
+    for &Step { frame, parent: next } in steps {
+        let link = frames.link(frame)?;
         match acc.step(side, frame, &link, value) {
             Ok(Some((parent, up))) if parent == next => value = up,
             _ => return None,
@@ -332,7 +304,7 @@ mod tests {
         let guard = crossbeam_epoch::pin();
         let view = buffer.view(&guard);
         let mut paths = Paths::new();
-        let ask = |paths: &mut Paths<_>, (t, s): &(String, String)| {
+        let ask = |paths: &mut Paths, (t, s): &(String, String)| {
             query::lookup(&view, (paths, 1), t, s, At::Latest).unwrap();
         };
         ask(&mut paths, a);

@@ -2,8 +2,8 @@
 //! written once over a [`Graph`]: the in-process buffer and the shared-memory mirror answer
 //! them with this same code, so their answers (and errors) agree bit for bit.
 
-use super::cache::{Missing, Newest, Store};
 use super::graph::{AtStamp, End, Graph, MissingAt, NewestStamps, Visits, WalkError, Walked, walk};
+use super::link::{Missing, Newest, Store};
 use super::paths::{Path, Paths, walk_path};
 use crate::error::{Extrapolation, LookupError};
 use crate::frame::{self, FrameId, FrameName};
@@ -21,7 +21,7 @@ const LATEST_RETRIES: u32 = 8;
 #[inline]
 pub(crate) fn lookup<G: Graph>(
     frames: &G,
-    (paths, owner): (&mut Paths<G::Hint>, u64),
+    (paths, owner): (&mut Paths, u64),
     target: &str,
     source: &str,
     at: At,
@@ -40,7 +40,7 @@ pub(crate) fn lookup<G: Graph>(
 #[inline]
 pub(crate) fn lookup_remembered<G: Graph>(
     frames: &G,
-    paths: &Paths<G::Hint>,
+    paths: &Paths,
     owner: u64,
     target: &str,
     source: &str,
@@ -57,7 +57,7 @@ pub(crate) fn lookup_remembered<G: Graph>(
 
 /// The lookup along `path`.
 #[inline]
-pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path<G::Hint>, at: At) -> Option<(Stamp, Se2)> {
+pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path, at: At) -> Option<(Stamp, Se2)> {
     let stamp = match at {
         At::Stamp(stamp) => stamp,
         At::Latest => {
@@ -123,7 +123,7 @@ fn lookup_walking<G: Graph>(
 /// tf2's time-travel lookup, as [`Buffer::lookup_between`](crate::Buffer::lookup_between).
 pub(crate) fn lookup_between<G: Graph>(
     frames: &G,
-    (paths, owner): (&mut Paths<G::Hint>, u64),
+    (paths, owner): (&mut Paths, u64),
     target: &str,
     target_at: At,
     source: &str,

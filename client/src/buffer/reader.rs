@@ -13,11 +13,7 @@ use std::rc::Rc;
 
 use crossbeam_epoch::{Guard, LocalHandle};
 
-use super::graph::EntryRef;
-use super::paths;
-
-/// The path cache of a thread's in-process lookups.
-type Paths = paths::Paths<EntryRef>;
+use super::paths::Paths;
 
 struct Reader {
     handle: LocalHandle,

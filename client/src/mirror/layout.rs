@@ -12,16 +12,16 @@
 //! pointer and a length, so it is unit-tested without shared memory.
 
 use std::mem::size_of;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering, fence};
 
-use crate::buffer::cache::{FixedLink, LinkCells, Slot};
+use crate::buffer::{FixedLink, LinkCells, Slot};
 use crate::frame::{FrameName, MAX_FRAME_LEN};
 
 /// The first bytes of a mirror.
 pub const MAGIC: u64 = u64::from_le_bytes(*b"FTMIRROR");
 
 /// The layout this build writes and reads; another version is refused with a clear error.
-pub const LAYOUT_VERSION: u64 = 3;
+pub const LAYOUT_VERSION: u64 = 4;
 
 // State 0: being set up (never seen by readers: the file is renamed into place once ready).
 /// A live daemon writes it.
@@ -102,6 +102,15 @@ impl Layout {
     }
 }
 
+/// A header cell, as an `Acquire` load would give it: a Relaxed load then `fence(Acquire)`,
+/// the only atomic loads std allows on the read-only (`PROT_READ`) mapping of readers.
+#[inline]
+pub(crate) fn load(cell: &AtomicU64) -> u64 {
+    let v = cell.load(Ordering::Relaxed);
+    fence(Ordering::Acquire);
+    v
+}
+
 fn round_up(n: usize, to: usize) -> usize {
     n.div_ceil(to) * to
 }
@@ -145,18 +154,21 @@ impl Region {
         unsafe { &*(self.ptr as *const Header) }
     }
 
-    /// The link of frame `id` (below `max_frames`).
+    /// The link of frame `id`, or `None` for an id not below `max_frames`.
     #[inline(always)]
-    pub(crate) fn link<'a>(&'a self, id: usize, stalled: Option<&'a AtomicBool>) -> FixedLink<'a> {
-        debug_assert!(id < self.layout.max_frames);
+    pub(crate) fn link<'a>(&'a self, id: usize, stalled: Option<&'a AtomicBool>) -> Option<FixedLink<'a>> {
+        if id >= self.layout.max_frames {
+            return None;
+        }
         let cells = self.layout.cells_offset + id * CELLS_STRIDE;
         let ring = self.layout.rings_offset + id * self.layout.ring_stride;
-        // SAFETY: in bounds (id < max_frames), 64-byte aligned, and made only of atomics.
+        // SAFETY: in bounds (id < max_frames, and the layout fits the mapping), 64-byte
+        // aligned, and made only of atomics.
         unsafe {
             let cells = &*(self.ptr.add(cells) as *const LinkCells);
             let slots =
                 std::slice::from_raw_parts(self.ptr.add(ring) as *const Slot, self.layout.ring_capacity);
-            FixedLink::new(cells, slots, stalled)
+            Some(FixedLink::new(cells, slots, stalled))
         }
     }
 
@@ -196,7 +208,7 @@ impl Region {
     /// Frames published now.
     #[inline]
     pub(crate) fn frames(&self) -> usize {
-        (self.header().frames.load(Ordering::Acquire) as usize).min(self.layout.max_frames)
+        (load(&self.header().frames) as usize).min(self.layout.max_frames)
     }
 }
 

@@ -1,9 +1,9 @@
 //! The daemon's tree mirrored into shared memory that clients map read-only, so that lookups
 //! run in the client's own process and never wait for the daemon.
 //!
-//! - [`MirrorWriter`] (daemon): creates the region, is handed to the daemon's
-//!   [`Buffer`](crate::Buffer), which then applies every accepted change to it too, with the
-//!   same code as to its own links.
+//! - [`MirrorWriter`] (daemon): creates the region and becomes the storage of the daemon's
+//!   [`Buffer`](crate::Buffer) ([`MirrorWriter::into_buffer`]): the buffer's links live in the
+//!   region, so each accepted change is written once, where readers read it.
 //! - [`MirrorReader`] (client): maps it read-only and answers `lookup`, `lookup_between`,
 //!   `latest_common_time`, `chain` and `frames` with the buffer's own query code.
 //!
@@ -32,8 +32,11 @@ mod writer;
 use std::path::PathBuf;
 
 pub use layout::LAYOUT_VERSION;
-pub use reader::{LIVENESS_PERIOD, MirrorReader, ReadError};
+pub use reader::{LIVENESS_PERIOD, MirrorReader, ReadError, STALL_TIMEOUT};
 pub use writer::{Capacity, MirrorWriter};
+
+/// The daemon's buffer: its links live in the mirror.
+pub type MirrorBuffer = crate::Buffer<MirrorWriter>;
 
 /// Why a mirror could not be made, opened or read.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -59,6 +62,13 @@ pub enum MirrorError {
     /// Its daemon died (nobody holds the mirror's lock any more).
     #[error("the daemon of the mirror {path:?} is gone")]
     Dead {
+        /// The mirror.
+        path: PathBuf,
+    },
+    /// Its daemon lives, but a write to a link of it has not ended within
+    /// [`STALL_TIMEOUT`] (a daemon stopped by a debugger or `SIGSTOP`, or a broken one).
+    #[error("a write to the mirror {path:?} has not ended within {} s: its daemon is stuck", STALL_TIMEOUT.as_secs_f64())]
+    Stuck {
         /// The mirror.
         path: PathBuf,
     },

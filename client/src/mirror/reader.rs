@@ -10,6 +10,11 @@
 //! it means the daemon is gone, and every query fails from then on. So a live daemon costs a
 //! reader no syscall, and a killed one is noticed within about 0.35 s. The header's state
 //! says whether the daemon stopped cleanly.
+//!
+//! A reader never waits without bound: a read that finds a link's write in progress for too
+//! long gives up (see the buffer's `link/stall.rs`) and checks that the daemon lives; a daemon
+//! gone is [`MirrorError::Dead`], and a write still not ended after [`STALL_TIMEOUT`] is
+//! [`MirrorError::Stuck`].
 
 use std::fs::{File, OpenOptions};
 use std::os::fd::AsRawFd;
@@ -20,11 +25,9 @@ use std::time::Duration;
 use rustc_hash::FxHashMap;
 
 use super::MirrorError;
-use super::layout::{Header, LAYOUT_VERSION, Layout, MAGIC, Region, STATE_SERVING, STATE_STOPPED};
-use crate::buffer::cache::FixedLink;
-use crate::buffer::graph::Graph;
+use super::layout::{Header, LAYOUT_VERSION, Layout, MAGIC, Region, STATE_SERVING, STATE_STOPPED, load};
 use crate::buffer::paths::Paths;
-use crate::buffer::query;
+use crate::buffer::{FixedLink, Graph, query};
 use crate::error::LookupError;
 use crate::frame::{FrameId, FrameName};
 use crate::ipc::names::monotonic_ns;
@@ -37,6 +40,10 @@ pub const LIVENESS_PERIOD: Duration = Duration::from_millis(100);
 
 /// A heartbeat older than this makes a reader check the lock.
 const LATE_NS: i64 = 250_000_000;
+
+/// How long a query waits for a write in progress on a link of a live daemon before it fails
+/// with [`MirrorError::Stuck`].
+pub const STALL_TIMEOUT: Duration = Duration::from_secs(1);
 
 /// Why a query on the mirror failed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -60,7 +67,7 @@ pub struct MirrorReader {
     /// `CLOCK_MONOTONIC` (ns) before which a late heartbeat is not checked again.
     next_check_ns: i64,
     /// The paths this reader's lookups found (this mirror's only).
-    paths: Paths<()>,
+    paths: Paths,
 }
 
 impl std::fmt::Debug for MirrorReader {
@@ -120,7 +127,7 @@ impl MirrorReader {
         // SAFETY: mapped above with `len` bytes; the region unmaps it.
         let mut region = unsafe { Region::new(ptr.cast(), provisional) };
         let h = region.header();
-        let get = |cell: &std::sync::atomic::AtomicU64| cell.load(Ordering::Acquire);
+        let get = load;
         if get(&h.magic) != MAGIC {
             return Err(corrupt("not a frametree mirror (bad magic)".into()));
         }
@@ -162,7 +169,7 @@ impl MirrorReader {
 
     /// Changes the daemon applied so far.
     pub fn changes(&self) -> u64 {
-        self.region.header().changes.load(Ordering::Acquire)
+        load(&self.region.header().changes)
     }
 
     /// Whether the daemon still serves this mirror, checked now.
@@ -172,7 +179,7 @@ impl MirrorReader {
     pub fn check_now(&mut self) -> Result<(), MirrorError> {
         self.next_check_ns = monotonic_ns() + LIVENESS_PERIOD.as_nanos() as i64;
         let path = || self.path.clone();
-        match self.region.header().state.load(Ordering::Acquire) {
+        match load(&self.region.header().state) {
             STATE_SERVING => {}
             STATE_STOPPED => return Err(MirrorError::Stopped { path: path() }),
             _ => return Err(MirrorError::Corrupt { path: path(), detail: "an unknown state".into() }),
@@ -194,8 +201,7 @@ impl MirrorReader {
     #[inline]
     fn prepare(&mut self) -> Result<(), MirrorError> {
         let h = self.region.header();
-        let (serving, beat) =
-            (h.state.load(Ordering::Acquire) == STATE_SERVING, h.heartbeat_ns.load(Ordering::Acquire));
+        let (serving, beat) = (load(&h.state) == STATE_SERVING, load(&h.heartbeat_ns));
         let now = monotonic_ns();
         if !serving || (now - beat as i64 > LATE_NS && now >= self.next_check_ns) {
             self.check_now()?;
@@ -214,18 +220,24 @@ impl MirrorReader {
     #[inline]
     fn query<R>(
         &mut self,
-        mut q: impl FnMut(&View<'_>, &mut Paths<()>) -> Result<R, LookupError>,
+        mut q: impl FnMut(&Snapshot<'_>, &mut Paths) -> Result<R, LookupError>,
     ) -> Result<R, ReadError> {
         self.prepare()?;
+        let mut stalled_since = None;
         loop {
             let stalled = AtomicBool::new(false);
-            let view = View { region: &self.region, ids: &self.ids, names: &self.names, stalled: &stalled };
+            let view =
+                Snapshot { region: &self.region, ids: &self.ids, names: &self.names, stalled: &stalled };
             let result = q(&view, &mut self.paths);
             if !stalled.load(Ordering::Relaxed) {
                 return result.map_err(ReadError::Lookup);
             }
             // A write that did not end: the daemon may have died in the middle of it.
             self.check_now()?;
+            let since = *stalled_since.get_or_insert_with(monotonic_ns);
+            if monotonic_ns() - since >= STALL_TIMEOUT.as_nanos() as i64 {
+                return Err(ReadError::Unavailable(MirrorError::Stuck { path: self.path.clone() }));
+            }
         }
     }
 
@@ -280,15 +292,15 @@ impl MirrorReader {
     }
 }
 
-/// The mirror as one query sees it.
-struct View<'a> {
+/// The mirror as one query sees it: the region, and this reader's names.
+struct Snapshot<'a> {
     region: &'a Region,
     ids: &'a FxHashMap<Box<str>, FrameId>,
     names: &'a [FrameName],
     stalled: &'a AtomicBool,
 }
 
-impl Graph for View<'_> {
+impl Graph for Snapshot<'_> {
     type Link<'b>
         = FixedLink<'b>
     where
@@ -314,17 +326,7 @@ impl Graph for View<'_> {
 
     #[inline(always)]
     fn link(&self, id: FrameId) -> Option<FixedLink<'_>> {
-        (id.index() < self.region.layout().max_frames)
-            .then(|| self.region.link(id.index(), Some(self.stalled)))
-    }
-
-    type Hint = ();
-
-    fn hint(&self, _: FrameId) {}
-
-    #[inline(always)]
-    unsafe fn hinted_link(&self, id: FrameId, (): ()) -> Option<FixedLink<'_>> {
-        self.link(id)
+        self.region.link(id.index(), Some(self.stalled))
     }
 
     fn max_steps(&self) -> usize {
@@ -333,6 +335,59 @@ impl Graph for View<'_> {
 
     #[inline]
     fn uniform_history(&self) -> bool {
-        self.region.header().mixed_links.load(Ordering::Acquire) == 0
+        load(&self.region.header().mixed_links) == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::mpsc;
+
+    use super::*;
+    use crate::buffer::Store;
+    use crate::mirror::{Capacity, MirrorBuffer, MirrorWriter};
+    use crate::{BufferConfig, Se2};
+
+    /// A mirror with one link, `odom` → `base`, whose sequence number is left odd (a writer
+    /// stopped in the middle of a write), and a reader opened on it.
+    fn stuck_mirror(name: &str) -> (MirrorBuffer, MirrorReader) {
+        let path = std::env::temp_dir().join(format!("frametree-stall-{name}-{}.mirror", std::process::id()));
+        let capacity = Capacity { frames: 4, samples_per_link: 4 };
+        let buffer = MirrorWriter::create(&path, capacity).unwrap().into_buffer(BufferConfig::default());
+        let t = StampedTransform::new("odom", "base", Stamp::from_nanos(10), Se2::new(1.0, 0.0, 0.0));
+        buffer.insert(t).unwrap();
+        let mut reader = MirrorReader::open(&path).unwrap();
+        assert!(reader.lookup("odom", "base", At::Latest).is_ok());
+        let base = reader.ids["base"].index();
+        buffer.storage().region().link(base, None).unwrap().cells().begin_write();
+        (buffer, reader)
+    }
+
+    /// The lookup's outcome, or `None` if it did not return within a minute (a hang guard
+    /// only: the lookup gives up after about `STALL_TIMEOUT`).
+    fn lookup_in_thread(mut reader: MirrorReader) -> Option<Result<StampedTransform, ReadError>> {
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let _ = tx.send(reader.lookup("odom", "base", At::Latest));
+        });
+        rx.recv_timeout(Duration::from_secs(60)).ok()
+    }
+
+    #[test]
+    fn a_write_left_unfinished_by_a_live_daemon_fails_a_lookup_as_stuck() {
+        let (_buffer, reader) = stuck_mirror("live");
+        let outcome = lookup_in_thread(reader).expect("the lookup returned");
+        let Err(ReadError::Unavailable(e @ MirrorError::Stuck { .. })) = outcome else {
+            panic!("not stuck: {outcome:?}")
+        };
+        assert!(e.to_string().contains("has not ended within 1 s"), "{e}");
+    }
+
+    #[test]
+    fn a_write_left_unfinished_by_a_killed_daemon_fails_a_lookup_as_dead() {
+        let (buffer, reader) = stuck_mirror("killed");
+        buffer.storage().unlock_as_if_killed();
+        let outcome = lookup_in_thread(reader).expect("the lookup returned");
+        assert!(matches!(outcome, Err(ReadError::Unavailable(MirrorError::Dead { .. }))), "{outcome:?}");
     }
 }

@@ -3,6 +3,9 @@
 //! a SIGBUS later, initialised, then renamed into place so that a reader never sees it half
 //! made), holds an exclusive lock on it for its whole life (a reader that can take a shared
 //! lock knows the daemon is gone), and on drop marks it stopped and unlinks it.
+//!
+//! It is the [`Storage`] of the daemon's buffer ([`MirrorWriter::into_buffer`]): every link of
+//! that buffer lives in the region, so what the buffer holds is what readers read.
 
 use std::fs::{File, OpenOptions};
 use std::os::fd::AsRawFd;
@@ -16,8 +19,7 @@ use super::MirrorError;
 use super::layout::{
     HEARTBEAT_PERIOD_NS, LAYOUT_VERSION, Layout, MAGIC, Region, STATE_SERVING, STATE_STOPPED,
 };
-use crate::buffer::cache::FixedLink;
-use crate::buffer::{Buffer, BufferConfig, Sink};
+use crate::buffer::{Buffer, BufferConfig, FixedLink, Sealed, Storage};
 use crate::frame::FrameId;
 use crate::ipc::names::monotonic_ns;
 
@@ -32,7 +34,8 @@ pub struct Capacity {
 }
 
 impl Default for Capacity {
-    /// 1,024 frames of 2,048 samples (10 s at 200 Hz): 118 MiB of tmpfs.
+    /// 1,024 frames of 2,048 samples (10 s at 200 Hz): a 112 MiB file on tmpfs, of which a
+    /// link's pages are touched only as its ring fills.
     fn default() -> Capacity {
         Capacity { frames: 1024, samples_per_link: 2048 }
     }
@@ -167,11 +170,12 @@ impl MirrorWriter {
         self.region.layout().total_len
     }
 
-    /// A buffer that writes through to this mirror: every accepted change lands in both, under
-    /// the buffer's writer lock. Its count bound becomes the mirror's samples per link, and a
-    /// frame past the mirror's capacity is refused ([`InsertError::TooManyFrames`](crate::InsertError::TooManyFrames)).
-    pub fn into_buffer(self, config: BufferConfig) -> Buffer {
-        Buffer::with_sink(config, Box::new(self))
+    /// The buffer whose links live in this mirror: every accepted change is written once,
+    /// into the region readers map. Its count bound becomes the mirror's samples per link, and
+    /// a frame past the mirror's capacity is refused
+    /// ([`InsertError::TooManyFrames`](crate::InsertError::TooManyFrames)).
+    pub fn into_buffer(self, config: BufferConfig) -> Buffer<MirrorWriter> {
+        Buffer::with_storage(config, self)
     }
 }
 
@@ -189,26 +193,47 @@ fn beat(region: &Arc<Region>) -> std::io::Result<(Arc<AtomicBool>, std::thread::
     Ok((stop, thread))
 }
 
-impl Sink for MirrorWriter {
-    fn max_frames(&self) -> usize {
-        self.region.layout().max_frames
+#[cfg(test)]
+impl MirrorWriter {
+    /// The region, for tests that break it.
+    pub(crate) fn region(&self) -> &Region {
+        &self.region
     }
 
-    fn max_samples(&self) -> usize {
-        self.samples_per_link
+    /// Lets go of the lock, as a killed daemon does.
+    pub(crate) fn unlock_as_if_killed(&self) {
+        self.file.unlock().expect("unlock");
+    }
+}
+
+impl Sealed for MirrorWriter {}
+
+impl Storage for MirrorWriter {
+    /// Nothing: a link is found in the region by its frame's id.
+    type Entry = ();
+    type Link<'g> = FixedLink<'g>;
+
+    #[inline(always)]
+    fn link<'g>(&'g self, id: FrameId, (): &'g (), _: &'g crossbeam_epoch::Guard) -> FixedLink<'g> {
+        // The buffer refuses frames past the region's capacity, so every id it has is inside.
+        self.region.link(id.index(), None).expect("a frame of the buffer has a link in its mirror")
     }
 
-    fn add_frame(&self, id: FrameId, name: &str) {
+    fn max_frames(&self) -> Option<usize> {
+        Some(self.region.layout().max_frames)
+    }
+
+    fn max_samples(&self) -> Option<usize> {
+        Some(self.samples_per_link)
+    }
+
+    fn name_frame(&self, id: FrameId, name: &str) {
         self.region.write_name(id.index(), name);
         self.region.header().frames.store(id.index() as u64 + 1, Ordering::Release);
     }
 
-    fn link(&self, id: FrameId) -> FixedLink<'_> {
-        self.region.link(id.index(), None)
-    }
-
-    fn set_mixed_links(&self, count: u64) {
-        self.region.header().mixed_links.store(count, Ordering::Release);
+    fn mixed_links(&self) -> &std::sync::atomic::AtomicU64 {
+        &self.region.header().mixed_links
     }
 
     fn changed(&self) {

@@ -115,7 +115,7 @@ impl WirePose {
         }
         if (norm - 1.0).abs() <= 1e-12 {
             // Unit to rounding: keep the exact bits the sender had.
-            return Ok(Se2::from_parts_unchecked(self.x, self.y, self.cos, self.sin, self.theta));
+            return Ok(Se2::from_stored_parts(self.x, self.y, self.cos, self.sin, self.theta));
         }
         Ok(t)
     }

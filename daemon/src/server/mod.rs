@@ -24,9 +24,10 @@ use std::collections::{HashMap, VecDeque};
 use std::path::PathBuf;
 use std::time::Duration;
 
+use frametree::BufferConfig;
 use frametree::ipc::domain;
 use frametree::ipc::names::{self, Limits, Names};
-use frametree::{Buffer, BufferConfig};
+use frametree::mirror::MirrorBuffer;
 use iceoryx2::prelude::*;
 use tracing::info;
 
@@ -143,7 +144,7 @@ fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ServeError {
 struct Core {
     names: Names,
     limits: Limits,
-    buffer: Buffer,
+    buffer: MirrorBuffer,
     stats: Stats,
     streams: Streams,
     stream_ports: HashMap<u64, StreamPorts>,
@@ -237,7 +238,7 @@ impl Server {
     }
 
     /// The buffer the daemon serves.
-    pub fn buffer(&self) -> &Buffer {
+    pub fn buffer(&self) -> &MirrorBuffer {
         &self.core.buffer
     }
 }
