@@ -98,8 +98,8 @@ fn validate_chars(id: &str) -> Result<(), FrameIdError> {
 }
 
 /// Whether every byte is printable ASCII other than space (`0x21..=0x7e`), eight bytes at a
-/// time: a name is checked on every insert and every walked lookup, and byte by byte the
-/// check of the two names was about a tenth of an insert (120 of its 1,143 instructions).
+/// time: a name is checked on every insert and every walked lookup (see
+/// docs/performance-notes.md).
 #[inline]
 fn all_ascii_graphic(bytes: &[u8]) -> bool {
     const ONES: u64 = u64::from_ne_bytes([0x01; 8]);
@@ -145,9 +145,8 @@ impl FrameName {
     /// Copies `name` (inline when it fits, which every valid frame id does).
     pub fn new(name: &str) -> FrameName {
         if name.len() <= MAX_FRAME_LEN {
-            // Built in place and then filled: copying a filled array into the enum afterwards
-            // reads back bytes just written in other widths, a store-forwarding stall that
-            // cost a third of an insert.
+            // Built in place and then filled, so that no filled array is copied into the enum
+            // afterwards (a store-forwarding stall: docs/performance-notes.md).
             let mut out = FrameName(Repr::Inline { len: name.len() as u8, bytes: [0u8; MAX_FRAME_LEN] });
             if let Repr::Inline { bytes, .. } = &mut out.0 {
                 bytes[..name.len()].copy_from_slice(name.as_bytes());
@@ -205,6 +204,7 @@ pub(crate) fn same_name(a: &str, b: &str) -> bool {
 
 impl Deref for FrameName {
     type Target = str;
+    #[inline]
     fn deref(&self) -> &str {
         self.as_str()
     }

@@ -8,7 +8,8 @@
 //! - [`Se2`]: rigid motions of the plane, with `a_from_b` naming (`a_from_c = a_from_b * b_from_c`).
 //! - [`Stamp`] and [`At`]: time in nanoseconds, and what a lookup asks for (`At::Latest` is
 //!   tf2's "time 0").
-//! - [`Buffer`]: the in-process frame tree; lock-free for readers, `Send + Sync`.
+//! - [`Buffer`]: the frame tree, `Send + Sync`; readers take no lock and never block each
+//!   other (a read waits only for a write in progress on a link it reads).
 //! - [`odometry`]: differential-drive kinematics and an exact odometry integrator.
 //! - [`ipc`]: the daemon's [`ipc::Client`] and [`ipc::Publisher`] over iceoryx2 shared memory;
 //!   [`TransformSource`] is what a `Buffer` and a `Client` have in common.
@@ -40,6 +41,7 @@
 mod buffer;
 mod error;
 pub mod frame;
+mod host;
 pub mod ipc;
 pub mod mirror;
 pub mod odometry;

@@ -50,6 +50,7 @@ impl<E: Default> Default for Table<E> {
     }
 }
 
+#[inline]
 pub(crate) fn hash(name: &str) -> usize {
     use std::hash::{BuildHasher, BuildHasherDefault};
     BuildHasherDefault::<FxHasher>::default().hash_one(name) as usize
@@ -64,6 +65,7 @@ impl<E: Default> Table<E> {
         }
     }
 
+    #[inline]
     pub(crate) fn id(&self, name: &str) -> Option<FrameId> {
         let mask = self.index.len() - 1;
         let mut slot = hash(name) & mask;
@@ -81,6 +83,7 @@ impl<E: Default> Table<E> {
         }
     }
 
+    #[inline]
     pub(crate) fn len(&self) -> usize {
         self.len.load(Ordering::Acquire)
     }
@@ -150,10 +153,12 @@ impl<'g, S: Storage> Frames<'g, S> {
     }
 
     /// The table this view started from: what `id` and `iter` see.
+    #[inline]
     pub(crate) fn snapshot(&self) -> &'g Table<S::Entry> {
         self.table.get()
     }
 
+    #[inline]
     pub(crate) fn id(&self, name: &str) -> Option<FrameId> {
         self.table.get().id(name)
     }
@@ -183,6 +188,7 @@ impl<'g, S: Storage> Frames<'g, S> {
         self.link_of(id, &entry.link)
     }
 
+    #[inline]
     pub(crate) fn name_ref(&self, id: u32) -> &'g FrameName {
         &self.entry(id).expect("ids come from this tree").name
     }
@@ -228,6 +234,7 @@ impl<'g, S: Storage> Graph for Frames<'g, S> {
         self.table.get().len()
     }
 
+    #[inline]
     fn id(&self, name: &str) -> Option<FrameId> {
         Frames::id(self, name)
     }

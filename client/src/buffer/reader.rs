@@ -3,10 +3,8 @@
 //! of its own besides.
 //!
 //! A read pins the thread for its duration only, so a thread that stops reading holds up no
-//! reclamation. Keeping the guard pinned between reads and moving it on with `Guard::repin` was
-//! tried: it saves the pin's fence, but an idle reader then holds its epoch, and what writers
-//! retire meanwhile (rings outgrown while a buffer fills) is not freed. Measured, that doubled
-//! the memory per sample of `cargo bench --bench memory`, and the lookup was no faster.
+//! reclamation: an idle reader holding its epoch would keep every ring writers retire
+//! meanwhile (docs/performance-notes.md).
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -22,8 +20,7 @@ struct Reader {
 
 thread_local! {
     /// Shared out by reference count, so that a read runs outside the thread-local's closure
-    /// and its answer is returned straight, not through `try_with`'s layers (measured: two
-    /// copies of the answer fewer).
+    /// and its answer is returned straight, not through `try_with`'s layers.
     static READER: Rc<RefCell<Reader>> = Rc::new(RefCell::new(Reader {
         handle: crossbeam_epoch::default_collector().register(),
         paths: Paths::new(),
@@ -44,8 +41,8 @@ pub(crate) fn with<R>(f: impl FnOnce(&Guard, &mut Paths) -> R) -> R {
     without_reader(f)
 }
 
-/// [`with`] for a thread whose state is in use or gone. Out of line: its empty path cache
-/// (27 KiB) would otherwise make every read's stack frame that large, probed page by page.
+/// [`with`] for a thread whose state is in use or gone. Out of line, so that its empty path
+/// cache is not part of every read's stack frame.
 #[cold]
 #[inline(never)]
 fn without_reader<R>(f: impl FnOnce(&Guard, &mut Paths) -> R) -> R {

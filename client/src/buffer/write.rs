@@ -24,6 +24,7 @@ impl Writer {
     /// Takes the lock and pins the thread. A poisoned lock is taken all the same: no code
     /// between a link's two sequence stores can panic, so a writer that panicked left no link
     /// half written.
+    #[inline]
     pub(crate) fn lock(&self) -> WriteToken<'_> {
         let lock = self.0.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         WriteToken { _lock: lock, guard: crossbeam_epoch::pin() }

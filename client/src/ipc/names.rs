@@ -183,26 +183,7 @@ impl Names {
     }
 }
 
-/// A random id for a client or publisher (not cryptographic; unique enough among peers).
-pub fn random_id() -> u64 {
-    use std::hash::{BuildHasher, Hasher};
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_u32(std::process::id());
-    h.write_u128(
-        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_nanos(),
-    );
-    h.finish() | 1
-}
-
-/// `CLOCK_MONOTONIC` now, in nanoseconds: one clock for every process on the host, so that
-/// stamps taken in two processes can be subtracted.
-#[inline]
-pub fn monotonic_ns() -> i64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec * 1_000_000_000 + ts.tv_nsec
-}
+pub use crate::host::{monotonic_ns, random_id};
 
 #[cfg(test)]
 mod tests {
@@ -221,12 +202,5 @@ mod tests {
         let (a, b) = (Names::new("a/b").unwrap().mirror_path(), Names::new("a_b").unwrap().mirror_path());
         assert_ne!(a, b);
         assert!(a.to_string_lossy().contains("/a_b."));
-    }
-
-    #[test]
-    fn monotonic_clock_moves_forward() {
-        let a = monotonic_ns();
-        let b = monotonic_ns();
-        assert!(a > 0 && b >= a);
     }
 }

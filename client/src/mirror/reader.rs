@@ -30,7 +30,7 @@ use crate::buffer::paths::Paths;
 use crate::buffer::{FixedLink, Graph, query};
 use crate::error::LookupError;
 use crate::frame::{FrameId, FrameName};
-use crate::ipc::names::monotonic_ns;
+use crate::host::monotonic_ns;
 use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 

@@ -21,7 +21,7 @@ use super::layout::{
 };
 use crate::buffer::{Buffer, BufferConfig, FixedLink, Sealed, Storage};
 use crate::frame::FrameId;
-use crate::ipc::names::monotonic_ns;
+use crate::host::{monotonic_ns, random_id};
 
 /// How large a mirror is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -127,7 +127,7 @@ impl MirrorWriter {
                 (&h.version, LAYOUT_VERSION),
                 (&h.max_frames, layout.max_frames as u64),
                 (&h.ring_capacity, layout.ring_capacity as u64),
-                (&h.generation, crate::ipc::names::random_id()),
+                (&h.generation, random_id()),
                 (&h.pid, u64::from(std::process::id())),
                 (&h.total_len, layout.total_len as u64),
                 (&h.frames, 0),

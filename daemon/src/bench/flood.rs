@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 use frametree::ipc::PublisherBuilder;
 use frametree::{At, Se2, Stamp, StampedTransform};
 
-use super::scenarios::{Daemon, frame, measure, query_stamp};
-use super::{Goal, Latency, Options, Report, Throughput};
+use super::harness::{Daemon, frame, measure, query_stamp};
+use super::report::{Goal, Latency, Options, Report, Throughput};
 
 /// Updates per flood batch.
 const BATCH: usize = 64;

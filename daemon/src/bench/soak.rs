@@ -9,8 +9,8 @@ use frametree::ipc::{ClientBuilder, Delivery, PublisherBuilder, PublisherError};
 use frametree::{At, Se2, Stamp, StampedTransform};
 use hdrhistogram::Histogram;
 
-use super::scenarios::{Daemon, frame, histogram, measure, query_stamp};
-use super::{Goal, Latency, Options, Report, Throughput};
+use super::harness::{Daemon, frame, histogram, measure, query_stamp};
+use super::report::{Goal, Latency, Options, Report, Throughput};
 
 const PUBLISHERS: usize = 8;
 const LINKS: usize = 100;

@@ -13,9 +13,9 @@ use anyhow::Context as _;
 use frametree::ipc::names::monotonic_ns;
 use frametree::{At, Buffer};
 
+use super::harness::{Daemon, SAMPLES, frame, histogram, measure, publish_for, query_stamp, uds_peer};
 use super::peers;
-use super::scenarios::{Daemon, SAMPLES, frame, histogram, measure, publish_for, query_stamp, uds_peer};
-use super::{Latency, Options, Report, Throughput};
+use super::report::{Goal, Latency, Options, Report, Throughput};
 use crate::child::ChildProcess;
 
 /// The gaps between lookups, in milliseconds.
@@ -141,11 +141,11 @@ pub fn readers(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyh
     daemon.fill(opts.depth)?;
     step("readers: ingest alone, daemon and publisher real-time");
     let rt = Some(REALTIME_PRIORITY);
-    let solo = super::scenarios::publish_at(&daemon, 1, opts.duration, "solo_rt", rt)?;
+    let solo = super::harness::publish_at(&daemon, 1, opts.duration, "solo_rt", rt)?;
     report.throughputs.push(Throughput { name: format!("{SOLO}{REALTIME}"), ..solo });
     step(&format!("readers: ingest with {READERS} reader processes{REALTIME}"));
     let peers = start_readers(&daemon, opts.depth, false)?;
-    let loaded = super::scenarios::publish_at(&daemon, 1, opts.duration, "readers_rt", rt)?;
+    let loaded = super::harness::publish_at(&daemon, 1, opts.duration, "readers_rt", rt)?;
     drop(peers);
     report.throughputs.push(Throughput { name: loaded_name(REALTIME), ..loaded });
     Ok(())
@@ -203,7 +203,7 @@ pub fn reader_peer(
 }
 
 /// The goals of these scenarios, against the baselines of the same run.
-pub fn judge(report: &Report, goals: &mut Vec<super::Goal>) {
+pub fn judge(report: &Report, goals: &mut Vec<Goal>) {
     let get = |gap: u64, path: &str| report.latency(&name(gap, path));
     let mut ratio =
         |goal: String, a: Option<&Latency>, b: Option<&Latency>, pick: fn(&Latency) -> f64, limit: f64| {

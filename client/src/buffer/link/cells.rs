@@ -55,6 +55,7 @@ impl LinkCells {
     }
 
     /// Makes the sequence odd (writer only): the writes that follow are not seen as stable.
+    #[inline]
     pub(crate) fn begin_write(&self) -> u64 {
         let seq = self.seq.load(Ordering::Relaxed);
         self.seq.store(seq.wrapping_add(1), Ordering::Relaxed);
@@ -63,11 +64,13 @@ impl LinkCells {
     }
 
     /// Makes the sequence even again, publishing the writes since [`LinkCells::begin_write`].
+    #[inline]
     pub(super) fn end_write(&self, seq: u64) {
         self.seq.store(seq.wrapping_add(2), Ordering::Release);
     }
 
     /// Empties the dynamic history (inside a write).
+    #[inline]
     pub(super) fn empty_ring(&self) {
         self.head.store(0, Ordering::Relaxed);
         self.len.store(0, Ordering::Relaxed);
@@ -76,6 +79,7 @@ impl LinkCells {
 }
 
 /// `counter += n` for a counter only the writer changes (no read-modify-write needed).
+#[inline]
 pub(super) fn bump(counter: &AtomicU64, n: u64) {
     counter.store(counter.load(Ordering::Relaxed) + n, Ordering::Relaxed);
 }

@@ -8,6 +8,7 @@ use crate::time::Stamp;
 
 /// `(len - 1) / span`: samples per nanosecond of a ring of `len` samples over `span` ns if they
 /// were evenly spaced (0 when there is no span to guess within).
+#[inline]
 pub(super) fn per_ns(len: usize, span: i64) -> f64 {
     match len >= 2 && span > 0 {
         true => (len - 1) as f64 / span as f64,
@@ -23,9 +24,12 @@ pub(super) fn guess(view: &RingView<'_>, into: i64) -> usize {
     // `into` is `t - oldest`, wrapping: the window keeps a link's span within an i64, so only a
     // read racing a write can overflow it (or find a `per_ns` of another state), and then the
     // guess is merely wrong (clamped, and searched from; the seqlock discards the read). The
-    // cast saturates: a negative product or a NaN (racing reads only) gives 0.
-    let guess = (into as f64 * view.per_ns) as usize;
-    guess.min(view.len - 2)
+    // clamp is a float's (a NaN, which only a racing read can make, goes to 0), so that the
+    // cast of a number in 0..=len - 2 saturates nothing.
+    let guess = into as f64 * view.per_ns;
+    let guess = if guess > 0.0 { guess } else { 0.0 };
+    let last = (view.len as i64 - 2) as f64;
+    (if guess < last { guess } else { last }) as i64 as usize
 }
 
 /// The index of the first sample newer than `t` (in `1..len`, clamped there should a racing

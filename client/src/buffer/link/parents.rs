@@ -15,12 +15,14 @@ use super::slot::RawSample;
 use crate::time::Stamp;
 
 /// Whether the history in `ring` may name more than one parent (writer only).
+#[inline]
 pub(super) fn is_mixed(cells: &LinkCells, ring: &RingView<'_>) -> bool {
     !cells.is_static() && ring.len > 1 && biased(ring.stamp(0)) < cells.mixed_until.load(Ordering::Relaxed)
 }
 
 /// Records where a sample `(stamp, parent)` placed between `older` and `newer` makes the
 /// parent change (writer only, inside a write).
+#[inline]
 pub(super) fn mark_parent_changes(
     cells: &LinkCells,
     (stamp, parent): (Stamp, u32),
@@ -39,6 +41,7 @@ pub(super) fn mark_parent_changes(
 
 /// A stamp as an unsigned number of the same order, [`Stamp::MIN`] being 0 (so that zeroed
 /// cells mean "no change of parent").
+#[inline]
 fn biased(stamp: Stamp) -> u64 {
     (stamp.as_nanos() as u64) ^ (1 << 63)
 }

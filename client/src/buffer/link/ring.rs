@@ -56,6 +56,7 @@ impl<'a> RingView<'a> {
     }
 
     /// An empty ring over `slots` (what a static link's ring holds).
+    #[inline]
     pub(super) fn empty(slots: &'a [Slot]) -> RingView<'a> {
         RingView { slots, head: 0, len: 0, oldest: Stamp::ZERO, newest: Stamp::ZERO, per_ns: 0.0 }
     }
@@ -71,6 +72,7 @@ impl<'a> RingView<'a> {
         stamp_of(self.slot(i))
     }
 
+    #[inline]
     pub(super) fn raw(&self, i: usize) -> RawSample {
         raw(self.slot(i))
     }
@@ -98,6 +100,7 @@ impl<'a> RingView<'a> {
     }
 
     /// The index of the first sample at or after `t` (writer: where a new sample goes).
+    #[inline]
     pub(super) fn first_at_or_after(&self, t: Stamp) -> usize {
         if self.len == 0 || self.stamp(self.len - 1) < t {
             // The common case: a sample newer than all.

@@ -86,6 +86,7 @@ pub(super) fn raw_stamped(slot: &Slot, stamp: Stamp) -> RawSample {
 }
 
 /// Stores a sample (writer only, inside a write).
+#[inline]
 pub(super) fn write_slot(slot: &Slot, stamp: Stamp, parent: u32, value: &Se2) {
     slot.stamp.store(stamp.as_nanos(), Ordering::Relaxed);
     slot.parent.store(parent, Ordering::Relaxed);
@@ -94,6 +95,7 @@ pub(super) fn write_slot(slot: &Slot, stamp: Stamp, parent: u32, value: &Se2) {
 }
 
 /// Copies a sample from one slot to another (writer only).
+#[inline]
 pub(super) fn copy_slot(from: &Slot, to: &Slot) {
     to.stamp.store(from.stamp.load(Ordering::Relaxed), Ordering::Relaxed);
     to.parent.store(from.parent.load(Ordering::Relaxed), Ordering::Relaxed);

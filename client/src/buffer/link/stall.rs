@@ -6,9 +6,10 @@
 //! write, gives up after [`STALL_SPINS`] (see `fixed.rs`).
 
 /// Reads of a write in progress after which a reader of another process's link stops
-/// waiting (yielding between them from the 64th on): far longer than any write, unless the
-/// writer died or stopped.
-pub(super) const STALL_SPINS: u32 = 10_000;
+/// waiting: 64 spins, then 256 yields, far longer than any write unless the writer died or
+/// stopped (the mirror reader then checks that the daemon lives, and tries again until
+/// `STALL_TIMEOUT`).
+pub(super) const STALL_SPINS: u32 = 320;
 
 /// Waits a little after the `spins`-th read in a row that found a write in progress.
 #[inline]

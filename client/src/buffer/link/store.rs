@@ -62,6 +62,7 @@ pub struct Summary {
     pub(crate) pruned: u64,
 }
 
+#[inline]
 fn newest_in(cells: &LinkCells, ring: &RingView<'_>) -> Newest {
     if cells.is_static() {
         return Newest::Static { parent: cells.static_sample.parent.load(Ordering::Relaxed) };
