@@ -12,6 +12,8 @@
 //! - [`odometry`]: differential-drive kinematics and an exact odometry integrator.
 //! - [`ipc`]: the daemon's [`ipc::Client`] and [`ipc::Publisher`] over iceoryx2 shared memory;
 //!   [`TransformSource`] is what a `Buffer` and a `Client` have in common.
+//! - [`velocity`]: tf2's velocity lookup, and [`filter`]: tf2's message filter, both written
+//!   once over [`TransformSource`].
 //! - [`mirror`]: the daemon's tree in read-only shared memory, where a `Client`'s lookups run.
 //!
 //! ```
@@ -39,6 +41,7 @@
 
 mod buffer;
 mod error;
+pub mod filter;
 pub mod frame;
 pub mod ipc;
 pub mod mirror;
@@ -47,18 +50,25 @@ mod se2;
 mod source;
 mod stamped;
 mod time;
+pub mod velocity;
 pub mod wire;
 
 pub use buffer::{Buffer, BufferConfig, LinkInfo, LinkKind};
 pub use error::{Extrapolation, InsertError, LookupError};
+pub use filter::{
+    ChangeSignal, Failure, FailureReason, FilterCounters, MessageFilter, MessageFilterBuilder, Ready,
+};
 pub use frame::{FrameId, FrameIdError, FrameName, MAX_FRAME_LEN};
 pub use nalgebra;
 pub use se2::Se2;
 pub use source::TransformSource;
 pub use stamped::StampedTransform;
 pub use time::{At, Stamp};
+pub use velocity::{StampedVelocity, Velocity, VelocityError, VelocityQuery};
 
 /// The names most programs need: `use frametree::prelude::*;`.
 pub mod prelude {
-    pub use crate::{At, Buffer, InsertError, LookupError, Se2, Stamp, StampedTransform};
+    pub use crate::{
+        At, Buffer, InsertError, LookupError, MessageFilter, Se2, Stamp, StampedTransform, TransformSource,
+    };
 }

@@ -1,10 +1,17 @@
 //! [`TransformSource`]: what the in-process [`Buffer`] and the daemon's
-//! [`Client`](crate::ipc::Client) have in common, so code can be written once against either.
+//! [`Client`](crate::ipc::Client) have in common, so code can be written once against either:
+//! the velocity lookup ([`TransformSource::lookup_velocity`]) and the
+//! [`MessageFilter`](crate::MessageFilter) are.
+
+use std::sync::Arc;
+use std::time::Duration;
 
 use crate::buffer::Buffer;
 use crate::error::LookupError;
+use crate::filter::ChangeSignal;
 use crate::stamped::StampedTransform;
 use crate::time::At;
+use crate::velocity::{self, StampedVelocity, VelocityError, VelocityQuery};
 
 /// Something that answers lookups in a frame tree.
 ///
@@ -39,7 +46,87 @@ pub trait TransformSource {
 
     /// The frames in the tree, sorted.
     fn frames(&self) -> Result<Vec<String>, Self::Error>;
+
+    /// The buffer's own error inside `error`, when it is one (and not, say, a transport error).
+    fn lookup_error(error: &Self::Error) -> Option<&LookupError>;
+
+    /// A signal raised whenever the tree may have changed, if the source has one: a
+    /// [`Client`](crate::ipc::Client) hears the daemon's change announcements. Without one,
+    /// waiting code looks again every few milliseconds.
+    fn changes(&self) -> Option<ChangeSignal> {
+        None
+    }
+
+    /// The velocity of `tracking` seen from `observation` and expressed in it, over a window
+    /// of `interval` at `at`: tf2's `lookupVelocity`; see [`velocity`](crate::velocity) for the
+    /// window and the formulas.
+    ///
+    /// # Errors
+    /// As [`VelocityError`].
+    fn lookup_velocity(
+        &self,
+        tracking: &str,
+        observation: &str,
+        at: At,
+        interval: Duration,
+    ) -> Result<StampedVelocity, VelocityError<Self::Error>> {
+        velocity::lookup_velocity(self, &VelocityQuery::new(tracking, observation, at, interval))
+    }
+
+    /// [`TransformSource::lookup_velocity`] with tf2's options: another reference frame, the
+    /// velocity of another point.
+    ///
+    /// # Errors
+    /// As [`VelocityError`].
+    fn lookup_velocity_with(
+        &self,
+        query: &VelocityQuery<'_>,
+    ) -> Result<StampedVelocity, VelocityError<Self::Error>> {
+        velocity::lookup_velocity(self, query)
+    }
 }
+
+/// Forwards every call, so a filter or a helper can borrow a source or share it.
+macro_rules! forward_source {
+    ($($ty:ty),*) => {$(
+        impl<T: TransformSource + ?Sized> TransformSource for $ty {
+            type Error = T::Error;
+
+            fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, T::Error> {
+                (**self).lookup(target, source, at)
+            }
+
+            fn lookup_between(
+                &self,
+                target: &str,
+                target_at: At,
+                source: &str,
+                source_at: At,
+                fixed: &str,
+            ) -> Result<StampedTransform, T::Error> {
+                (**self).lookup_between(target, target_at, source, source_at, fixed)
+            }
+
+            fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, T::Error> {
+                (**self).can_lookup(target, source, at)
+            }
+
+            fn frames(&self) -> Result<Vec<String>, T::Error> {
+                (**self).frames()
+            }
+
+            fn lookup_error(error: &T::Error) -> Option<&LookupError> {
+                T::lookup_error(error)
+            }
+
+            fn changes(&self) -> Option<ChangeSignal> {
+                (**self).changes()
+            }
+        }
+    )*};
+}
+
+forward_source!(&T, Arc<T>, std::rc::Rc<T>);
 
 impl TransformSource for Buffer {
     type Error = LookupError;
@@ -65,5 +152,9 @@ impl TransformSource for Buffer {
 
     fn frames(&self) -> Result<Vec<String>, LookupError> {
         Ok(Buffer::frames(self))
+    }
+
+    fn lookup_error(error: &LookupError) -> Option<&LookupError> {
+        Some(error)
     }
 }

@@ -12,6 +12,7 @@
 //! publishers and streams are `!Send`.
 
 mod admin;
+mod changes;
 mod client;
 pub mod domain;
 mod error;
@@ -56,5 +57,16 @@ impl crate::source::TransformSource for Client {
 
     fn frames(&self) -> Result<Vec<String>, ClientError> {
         Client::frames(self)
+    }
+
+    fn lookup_error(error: &ClientError) -> Option<&crate::LookupError> {
+        match error {
+            ClientError::Lookup(e) => Some(e),
+            _ => None,
+        }
+    }
+
+    fn changes(&self) -> Option<crate::filter::ChangeSignal> {
+        Some(changes::watch(self.names()))
     }
 }
