@@ -21,6 +21,8 @@ __all__ = [
     "Client",
     "Publisher",
     "PoseStream",
+    "Velocity",
+    "MessageFilter",
     "secs",
     "now_ns",
     "_resolve_future",
@@ -111,6 +113,19 @@ class Buffer:
     def lookup_between(
         self, target: str, target_at: Optional[_Stamp], source: str, source_at: Optional[_Stamp], fixed: str
     ) -> StampedTransform: ...
+    def lookup_velocity(
+        self,
+        tracking: str,
+        observation: str,
+        at: Optional[_Stamp] = None,
+        interval_ns: Optional[_Stamp] = None,
+        reference: Optional[str] = None,
+        point: Optional[tuple[float, float]] = None,
+        point_frame: Optional[str] = None,
+    ) -> Velocity:
+        """The velocity of ``tracking`` seen from ``observation`` over ``interval_ns`` (default
+        100 ms) around ``at``, in ``reference``'s axes; raises ``ExtrapolationError`` past the
+        data (``kind="short_data"`` when the data spans less than the interval)."""
     def can_lookup(self, target: str, source: str, at: Optional[_Stamp] = None) -> bool: ...
     def chain(self, target: str, source: str, at: Optional[_Stamp] = None) -> list[str]: ...
     def latest_common_time(self, target: str, source: str) -> int: ...
@@ -136,6 +151,19 @@ class Client:
     def lookup_between(
         self, target: str, target_at: Optional[_Stamp], source: str, source_at: Optional[_Stamp], fixed: str
     ) -> StampedTransform: ...
+    def lookup_velocity(
+        self,
+        tracking: str,
+        observation: str,
+        at: Optional[_Stamp] = None,
+        interval_ns: Optional[_Stamp] = None,
+        reference: Optional[str] = None,
+        point: Optional[tuple[float, float]] = None,
+        point_frame: Optional[str] = None,
+    ) -> Velocity:
+        """The velocity of ``tracking`` seen from ``observation`` over ``interval_ns`` (default
+        100 ms) around ``at``, in ``reference``'s axes; raises ``ExtrapolationError`` past the
+        data (``kind="short_data"`` when the data spans less than the interval)."""
     def can_lookup(self, target: str, source: str, at: Optional[_Stamp] = None) -> bool: ...
     def chain(self, target: str, source: str, at: Optional[_Stamp] = None) -> list[str]: ...
     def latest_common_time(self, target: str, source: str) -> int: ...
@@ -194,3 +222,56 @@ class PoseStream:
 def _resolve_future(future: object, ok: bool, value: object) -> None: ...
 def _rust_buffer_lookup_ns(buffer: Buffer, target: str, source: str, stamps: Sequence[int], n: int) -> float: ...
 def _rust_client_lookup_ns(client: Client, target: str, source: str, at: Optional[_Stamp], n: int) -> float: ...
+
+@final
+class Velocity:
+    """A velocity lookup's answer: ``vx``, ``vy`` (m/s, in ``reference``'s axes) and ``omega``
+    (rad/s) of ``tracking`` seen from ``observation``, over ``[start_ns, end_ns]`` centred on
+    ``stamp_ns``."""
+
+    @property
+    def vx(self) -> float: ...
+    @property
+    def vy(self) -> float: ...
+    @property
+    def omega(self) -> float: ...
+    @property
+    def stamp_ns(self) -> int: ...
+    @property
+    def start_ns(self) -> int: ...
+    @property
+    def end_ns(self) -> int: ...
+    @property
+    def tracking(self) -> str: ...
+    @property
+    def observation(self) -> str: ...
+    @property
+    def reference(self) -> str: ...
+
+_Reason = Literal["queue_full", "out_the_back", "no_transform", "empty_frame_id", "invalid_frame_id"]
+
+class MessageFilter:
+    """The native filter; ``frametree.MessageFilter`` adds ``async for`` on top."""
+
+    def __new__(
+        cls,
+        source: Union[Buffer, Client],
+        target: str,
+        queue_size: int = 0,
+        timeout_s: Optional[float] = None,
+        tolerance_ns: int = 0,
+    ) -> Self: ...
+    def add(self, frame_id: str, stamp_ns: _Stamp, message: object) -> None: ...
+    def poll(self) -> list[tuple[object, StampedTransform]]:
+        """The messages ready now with ``target <- frame_id`` at their stamp, in the order added."""
+    def wait(self, timeout: float = 1.0) -> list[tuple[object, StampedTransform]]:
+        """As ``poll``, waiting (GIL released) until something is ready or given up."""
+    def failures(self) -> list[tuple[object, _Reason]]:
+        """The messages given up since the last call, with the reason."""
+    def counters(self) -> dict[str, int]: ...
+    @property
+    def waiting(self) -> int: ...
+    def _take_one(self) -> Optional[tuple[object, StampedTransform]]: ...
+    def _generation(self) -> Optional[int]: ...
+    def _next_wait_s(self) -> float: ...
+    def _wait_change(self, seen: int, timeout: float) -> int: ...

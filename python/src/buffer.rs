@@ -111,6 +111,29 @@ impl PyBuffer {
             .map_err(|e| errors::lookup(py, &e))
     }
 
+    /// The velocity of ``tracking`` seen from ``observation`` (tf2's ``lookupVelocity``): the
+    /// finite difference over ``interval_ns`` around ``at``, in ``reference``'s axes (default:
+    /// ``observation``), of the point ``point`` of ``point_frame`` (default: ``tracking``'s
+    /// origin). Raises ``ExtrapolationError`` past the data (``kind="short_data"`` when the
+    /// data spans less than the interval).
+    #[pyo3(signature = (tracking, observation, at = None, interval_ns = None, reference = None, point = None, point_frame = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn lookup_velocity(
+        &self,
+        py: Python<'_>,
+        tracking: &str,
+        observation: &str,
+        at: Option<&Bound<'_, PyAny>>,
+        interval_ns: Option<&Bound<'_, PyAny>>,
+        reference: Option<&str>,
+        point: Option<(f64, f64)>,
+        point_frame: Option<&str>,
+    ) -> PyResult<crate::velocity::PyVelocity> {
+        let a =
+            crate::velocity::Args { tracking, observation, at, interval_ns, reference, point, point_frame };
+        crate::velocity::lookup(py, &self.0, &a, errors::lookup)
+    }
+
     /// Whether ``lookup`` would succeed now (never raises for a failed lookup).
     #[pyo3(signature = (target, source, at = None))]
     fn can_lookup(&self, target: &str, source: &str, at: Option<&Bound<'_, PyAny>>) -> PyResult<bool> {

@@ -98,6 +98,11 @@ impl PyClient {
         self.call(py, f)
     }
 
+    /// The settings every thread's Rust client is made from (for a `MessageFilter`).
+    pub(crate) fn settings(&self) -> &Arc<Settings> {
+        &self.settings
+    }
+
     fn call<R: Send>(
         &self,
         py: Python<'_>,
@@ -172,6 +177,30 @@ impl PyClient {
     }
 
     /// Whether the lookup would succeed now; raises only transport errors.
+    /// The velocity of ``tracking`` seen from ``observation`` (tf2's ``lookupVelocity``): the
+    /// finite difference over ``interval_ns`` around ``at``, in ``reference``'s axes (default:
+    /// ``observation``), of the point ``point`` of ``point_frame`` (default: ``tracking``'s
+    /// origin). Raises ``ExtrapolationError`` past the data (``kind="short_data"`` when the
+    /// data spans less than the interval).
+    #[pyo3(signature = (tracking, observation, at = None, interval_ns = None, reference = None, point = None, point_frame = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn lookup_velocity(
+        &self,
+        py: Python<'_>,
+        tracking: &str,
+        observation: &str,
+        at: Option<&Bound<'_, PyAny>>,
+        interval_ns: Option<&Bound<'_, PyAny>>,
+        reference: Option<&str>,
+        point: Option<(f64, f64)>,
+        point_frame: Option<&str>,
+    ) -> PyResult<crate::velocity::PyVelocity> {
+        let a =
+            crate::velocity::Args { tracking, observation, at, interval_ns, reference, point, point_frame };
+        with_client(&self.settings, |c| Ok(crate::velocity::lookup(py, c, &a, errors::client)))
+            .unwrap_or_else(|e| Err(errors::client(py, &e)))
+    }
+
     #[pyo3(signature = (target, source, at = None))]
     fn can_lookup(
         &self,

@@ -9,17 +9,20 @@
 //!   [`waiter`]: the thread that runs its waits, blocking or asyncio.
 //! - [`publisher`], [`stream`]: `Publisher` and `PoseStream`, bound to the creating thread.
 //! - [`timing`]: Rust-side timing loops for the benchmark script.
+//! - [`velocity`]: `lookup_velocity` of `Buffer` and `Client`; [`filter`]: `MessageFilter`.
 
 mod args;
 mod batch;
 mod buffer;
 mod client;
 mod errors;
+mod filter;
 mod geometry;
 mod publisher;
 mod same_thread;
 mod stream;
 mod timing;
+mod velocity;
 mod waiter;
 
 use pyo3::prelude::*;
@@ -33,6 +36,8 @@ fn frametree_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<client::PyClient>()?;
     m.add_class::<publisher::PyPublisher>()?;
     m.add_class::<stream::PyPoseStream>()?;
+    m.add_class::<velocity::PyVelocity>()?;
+    m.add_class::<filter::PyMessageFilter>()?;
     m.add_function(wrap_pyfunction!(args::secs, m)?)?;
     m.add_function(wrap_pyfunction!(args::now_ns, m)?)?;
     m.add_function(wrap_pyfunction!(waiter::resolve_future, m)?)?;

@@ -192,7 +192,7 @@ pub struct MessageFilter<M, S: TransformSource> {
     spare: VecDeque<Waiting<M>>,
     ready: VecDeque<(u64, Ready<M>)>,
     failures: VecDeque<Failure<M>>,
-    on_failure: Option<Box<dyn FnMut(Failure<M>)>>,
+    on_failure: Option<Box<dyn FnMut(Failure<M>) + Send>>,
     counters: FilterCounters,
     report: DropReport,
     /// The stream's wake-up for the next deadline (or the next look of a source without a
@@ -257,7 +257,7 @@ impl<M, S: TransformSource> MessageFilter<M, S> {
     }
 
     /// Hands every given-up message to `callback` from now on, instead of keeping them.
-    pub fn on_failure(&mut self, callback: impl FnMut(Failure<M>) + 'static) {
+    pub fn on_failure(&mut self, callback: impl FnMut(Failure<M>) + Send + 'static) {
         self.on_failure = Some(Box::new(callback));
     }
 
@@ -332,8 +332,9 @@ impl<M, S: TransformSource> MessageFilter<M, S> {
         self.ready.clear();
     }
 
-    /// The earliest time a waiting message's time is up.
-    fn next_deadline(&self) -> Option<Instant> {
+    /// The earliest time a waiting message's time is up (when a wait should look again even
+    /// if nothing changed).
+    pub fn next_deadline(&self) -> Option<Instant> {
         self.waiting.iter().filter_map(|w| w.deadline).min()
     }
 
