@@ -99,8 +99,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         rt.block_on(async move {
             let context =
                 dds::context(domain, &[IpAddr::V4(Ipv4Addr::LOCALHOST)]).map_err(|e| e.to_string())?;
-            let mut node = dds::node(&context, "odometry").map_err(|e| e.to_string())?;
-            let (tf, _) = dds::tf_topics(&node).map_err(|e| e.to_string())?;
+            let mut node = dds::node(&context, "/", "odometry").map_err(|e| e.to_string())?;
+            let (tf, _) = dds::tf_topics(&node, &dds::TfTopics::default()).map_err(|e| e.to_string())?;
             let publisher =
                 node.create_publisher::<TfMessage>(&tf, Some(TF_QOS)).map_err(|e| format!("{e:?}"))?;
             let spin = node.spinner().map_err(|e| format!("{e:?}"))?.spin();

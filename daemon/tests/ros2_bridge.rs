@@ -2,7 +2,8 @@
 //! process plays the ROS side (DDS on loopback only), publishing `/tf` and `/tf_static` and
 //! subscribing to what the bridge sends. Statics published before the bridge starts reach it
 //! (transient local), tilted transforms are refused and counted, frametree's own links reach
-//! ROS (a late-joining subscriber still gets the statics), and nothing echoes back.
+//! ROS (a late-joining subscriber still gets the statics), nothing echoes back, and a robot
+//! on namespaced topics with a frame prefix keeps to its own part of the tree.
 
 #![cfg(feature = "ros2")]
 
@@ -19,7 +20,7 @@ use std::time::Duration;
 use common::{Daemon, TempDir, client, eventually, unique_root};
 use frametree::ipc::PublisherBuilder;
 use frametree::{At, LookupError, Se2, Stamp, StampedTransform};
-use frametree_daemon::ros2::dds::{self, TF_QOS, TF_STATIC_QOS};
+use frametree_daemon::ros2::dds::{self, TF_QOS, TF_STATIC_QOS, TfTopics};
 use frametree_daemon::ros2::msgs::{Header, Quaternion, TfMessage, Transform, TransformStamped, Vector3};
 use futures::StreamExt;
 use ros2_client::builtin_interfaces::Time;
@@ -63,6 +64,11 @@ struct RosPeer {
 
 impl RosPeer {
     fn start(domain: u16, name: &str) -> RosPeer {
+        RosPeer::on(domain, name, TfTopics::default())
+    }
+
+    /// A peer on the tf topics `topics` (its node in their namespace).
+    fn on(domain: u16, name: &str, topics: TfTopics) -> RosPeer {
         let (say, mut heard) = tokio::sync::mpsc::unbounded_channel();
         let seen: Seen = Arc::default();
         let stop = Arc::new(AtomicBool::new(false));
@@ -72,8 +78,8 @@ impl RosPeer {
             let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().expect("runtime");
             rt.block_on(async move {
                 let context = dds::context(domain, &[LOOPBACK]).expect("ROS 2 context");
-                let mut node = dds::node(&context, &name).expect("node");
-                let (tf, tf_static) = dds::tf_topics(&node).expect("topics");
+                let mut node = dds::node(&context, &topics.namespace, &name).expect("node");
+                let (tf, tf_static) = dds::tf_topics(&node, &topics).expect("topics");
                 let tf_pub = node.create_publisher::<TfMessage>(&tf, Some(TF_QOS)).expect("publisher");
                 let static_pub =
                     node.create_publisher::<TfMessage>(&tf_static, Some(TF_STATIC_QOS)).expect("publisher");
@@ -275,8 +281,15 @@ fn frametree_links_reach_ros_and_nothing_echoes() {
         client.lookup("map", "ros_only", At::Latest).ok()
     });
     assert!(ros_only.is_some(), "ros_only never reached frametree");
-    // Several of the bridge's reads later, still not sent back.
-    std::thread::sleep(Duration::from_millis(300));
+    // A link of frametree's own, stored after ros_only: once it reached ROS, the bridge has read
+    // the links with ros_only among them, and must not have sent it back.
+    let marker = eventually(Duration::from_secs(30), || {
+        let stamp = Stamp::now();
+        publisher.send(&StampedTransform::new("map", "marker", stamp, Se2::identity())).expect("send");
+        std::thread::sleep(Duration::from_millis(20));
+        ros.last(false, "marker")
+    });
+    assert!(marker.is_some(), "the marker never reached ROS");
     assert!(!ros.children_seen().iter().any(|c| c == "ros_only"), "the bridge echoed a ROS link back");
 
     // A late joiner on the ROS side still gets frametree's statics.
@@ -286,4 +299,71 @@ fn frametree_links_reach_ros_and_nothing_echoes() {
 
     let (status, log) = bridge.stop();
     assert!(status.success(), "bridge exit {status:?}:\n{log}");
+}
+
+#[test]
+fn namespaced_topics_and_a_frame_prefix_keep_a_robot_apart() {
+    let root = unique_root("ros2-ns");
+    let _daemon = Daemon::start(&root, &[]);
+    let domain = domain(2);
+    let robot1 = TfTopics { namespace: "/robot1".into(), tf: "tf".into(), tf_static: "tf_static".into() };
+    let ros = RosPeer::on(domain, "robot1_driver", robot1);
+    let outsider = RosPeer::start(domain, "outsider");
+    let client = client(&root);
+    // frametree's own: robot1's place in the shared map, and another robot's.
+    client
+        .insert_static(&StampedTransform::new("map", "robot1/odom", Stamp::now(), Se2::new(5.0, 0.0, 0.0)))
+        .unwrap();
+    client
+        .insert_static(&StampedTransform::new("map", "robot2/odom", Stamp::now(), Se2::new(9.0, 0.0, 0.0)))
+        .unwrap();
+    let mut bridge = Bridge::start(
+        &root,
+        domain,
+        &["--tf-topic", "/robot1/tf", "--tf-static-topic", "/robot1/tf_static", "--frame-prefix", "robot1/"],
+    );
+    let t0 = Stamp::now();
+    let mut publisher = PublisherBuilder::new().service(&root).build().expect("publisher");
+    // On /tf (not the robot's topic): must never reach frametree.
+    outsider.tf(vec![ros_transform("odom", "intruder", t0, [1.0, 0.0, 0.0], [0.0; 3])]);
+    let mut i = 0;
+    let arrived = eventually(Duration::from_secs(30), || {
+        i += 1;
+        let stamp = Stamp::from_nanos(t0.as_nanos() + i * 20_000_000);
+        ros.tf(vec![ros_transform("odom", "base_link", stamp, [1.0, 0.0, 0.0], [0.0; 3])]);
+        publisher
+            .send(&StampedTransform::new(
+                "robot1/base_link",
+                "robot1/arm",
+                Stamp::now(),
+                Se2::new(0.2, 0.0, 0.0),
+            ))
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+        let in_tree = client.lookup("map", "robot1/base_link", At::Latest).ok();
+        in_tree.filter(|_| ros.last(false, "arm").is_some() && ros.last(true, "odom").is_some())
+    });
+    let in_tree = arrived.unwrap_or_else(|| panic!("no round trip; ROS saw {:?}", ros.children_seen()));
+    assert!(in_tree.transform.approx_eq(&Se2::new(6.0, 0.0, 0.0), 1e-9), "{in_tree:?}");
+    // Out: without the prefix, on the robot's topics; the global parent stays global.
+    let arm = ros.last(false, "arm").unwrap();
+    assert_eq!(arm.header.frame_id, "base_link");
+    let odom = ros.last(true, "odom").unwrap();
+    assert_eq!((odom.header.frame_id.as_str(), odom.transform.translation.x), ("map", 5.0));
+    // The other robot's static was in the same /tf_static message set and did not go out; the
+    // outsider's /tf never came in (the round trip above came after it was sent).
+    assert!(!ros.children_seen().iter().any(|c| c.contains("robot2")), "{:?}", ros.children_seen());
+    assert!(!outsider.children_seen().iter().any(|c| c == "arm"), "frametree's links went to /tf too");
+    for frame in ["intruder", "robot1/intruder"] {
+        assert!(
+            matches!(
+                client.lookup("map", frame, At::Latest),
+                Err(frametree::ipc::ClientError::Lookup(LookupError::UnknownFrame { .. }))
+            ),
+            "{frame} came in from the wrong topic"
+        );
+    }
+    let (status, log) = bridge.stop();
+    assert!(status.success(), "bridge exit {status:?}:\n{log}");
+    assert!(log.contains("/robot1/tf"), "the log names the topics:\n{log}");
 }

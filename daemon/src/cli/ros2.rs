@@ -9,6 +9,7 @@ use anyhow::Context as _;
 use clap::Args;
 
 use super::Service;
+use crate::ros2::dds::TfTopics;
 use crate::ros2::{BridgeOptions, Direction, Planar, RosOptions, Transport};
 
 /// Arguments of `frametree ros2`.
@@ -41,6 +42,19 @@ pub struct Ros2Args {
     /// The ROS 2 node's name.
     #[arg(long, default_value = "frametree_bridge", value_name = "NAME")]
     node_name: String,
+    /// The node's namespace; relative topic names resolve in it (`/robot1`: `/robot1/tf`).
+    #[arg(long, default_value = "/", value_name = "NS")]
+    namespace: String,
+    /// The dynamic tf topic (absolute, or relative to --namespace).
+    #[arg(long, default_value = "/tf", value_name = "TOPIC")]
+    tf_topic: String,
+    /// The static tf topic (absolute, or relative to --namespace).
+    #[arg(long, default_value = "/tf_static", value_name = "TOPIC")]
+    tf_static_topic: String,
+    /// Prepended to every frame from ROS (`robot1/`: `odom` is `robot1/odom` in frametree);
+    /// only frametree links whose child has it go to ROS, without it.
+    #[arg(long, default_value = "", value_name = "PREFIX")]
+    frame_prefix: String,
 }
 
 /// Runs the bridge until SIGINT or SIGTERM.
@@ -57,6 +71,20 @@ pub fn run(args: Ros2Args) -> anyhow::Result<()> {
     if !(args.out_rate.is_finite() && args.out_rate > 0.0) {
         anyhow::bail!("--out-rate must be a positive number per second, not {}", args.out_rate);
     }
+    let topics = TfTopics {
+        namespace: args.namespace.clone(),
+        tf: args.tf_topic.clone(),
+        tf_static: args.tf_static_topic.clone(),
+    };
+    for topic in [&topics.tf, &topics.tf_static] {
+        topics.name(topic).with_context(|| {
+            format!("{topic:?} (in namespace {:?}) is not a ROS 2 topic name", topics.namespace)
+        })?;
+    }
+    if !args.frame_prefix.is_empty() {
+        frametree::frame::validate(&args.frame_prefix)
+            .with_context(|| format!("--frame-prefix {:?} cannot start a frame id", args.frame_prefix))?;
+    }
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))
@@ -72,6 +100,12 @@ pub fn run(args: Ros2Args) -> anyhow::Result<()> {
             networks: args.interfaces,
             node_name: args.node_name,
             planar: Planar { tolerance: args.tilt_tolerance, project: args.project },
+            topics: TfTopics {
+                namespace: args.namespace,
+                tf: args.tf_topic,
+                tf_static: args.tf_static_topic,
+            },
+            frame_prefix: args.frame_prefix,
         },
     };
     let counters = crate::ros2::run(options, stop)

@@ -55,6 +55,34 @@ pub fn from_ros(msg: &TransformStamped, planar: Planar) -> Result<StampedTransfo
     Ok(StampedTransform::new(parent, child, Stamp::from_nanos(msg.header.stamp.to_nanos()), value))
 }
 
+/// `t` with `prefix` before both frame names (ROS' `odom` becomes frametree's
+/// `robot1/odom`), checked again: the longer name may not fit.
+///
+/// # Errors
+/// [`Refusal::BadFrame`].
+pub fn with_prefix(t: StampedTransform, prefix: &str) -> Result<StampedTransform, Refusal> {
+    if prefix.is_empty() {
+        return Ok(t);
+    }
+    let (parent, child) = (format!("{prefix}{}", t.parent), format!("{prefix}{}", t.child));
+    for frame in [&parent, &child] {
+        frametree::frame::validate(frame)
+            .map_err(|reason| Refusal::BadFrame { frame: frame.clone(), reason })?;
+    }
+    Ok(StampedTransform::new(&parent, &child, t.stamp, t.transform))
+}
+
+/// A frametree link as it goes out with `prefix`: only a link whose child has the prefix
+/// goes, without it (and without it on the parent, where the parent has it too).
+pub fn without_prefix(t: StampedTransform, prefix: &str) -> Option<StampedTransform> {
+    if prefix.is_empty() {
+        return Some(t);
+    }
+    let child = t.child.strip_prefix(prefix).filter(|c| !c.is_empty())?;
+    let parent = t.parent.strip_prefix(prefix).filter(|p| !p.is_empty()).unwrap_or(&t.parent);
+    Some(StampedTransform::new(parent, child, t.stamp, t.transform))
+}
+
 /// The ROS `TransformStamped` of a frametree link (z = 0, a rotation about z).
 pub fn to_ros(t: &StampedTransform) -> TransformStamped {
     let half = t.transform.theta() / 2.0;
@@ -94,6 +122,23 @@ mod tests {
         assert_eq!(bad.kind(), "bad_frame");
         let tilted = from_ros(&msg("odom", "cam", [0.0, 0.4, 0.0]), Planar::default()).unwrap_err();
         assert_eq!(tilted.kind(), "tilted");
+    }
+
+    #[test]
+    fn a_prefix_goes_on_coming_in_and_off_going_out() {
+        let t = StampedTransform::new("odom", "base_link", Stamp::ZERO, Se2::new(1.0, 0.0, 0.0));
+        let inside = with_prefix(t, "robot1/").unwrap();
+        assert_eq!((inside.parent.as_str(), inside.child.as_str()), ("robot1/odom", "robot1/base_link"));
+        let out = without_prefix(inside, "robot1/").unwrap();
+        assert_eq!((out.parent.as_str(), out.child.as_str()), ("odom", "base_link"));
+        // A global parent stays as it is; another robot's links do not go out.
+        let map = StampedTransform::new("map", "robot1/odom", Stamp::ZERO, Se2::identity());
+        assert_eq!(without_prefix(map, "robot1/").unwrap().parent, "map");
+        let other = StampedTransform::new("map", "robot2/odom", Stamp::ZERO, Se2::identity());
+        assert!(without_prefix(other, "robot1/").is_none());
+        let long =
+            StampedTransform::new("a", &"b".repeat(frametree::MAX_FRAME_LEN), Stamp::ZERO, Se2::identity());
+        assert_eq!(with_prefix(long, "robot1/").unwrap_err().kind(), "bad_frame");
     }
 
     #[test]

@@ -81,23 +81,82 @@ pub fn context(domain: u16, networks: &[IpAddr]) -> Result<Context, JoinError> {
     Context::from_domain_participant(dp).map_err(|e| participant(&e))
 }
 
-/// A node named `name` in the root namespace.
+/// The names of the two tf topics and the namespace they resolve in, as ROS 2 resolves them:
+/// an absolute name (`/robot1/tf`) is itself, a relative one (`tf`) lies in the namespace.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TfTopics {
+    /// The node's namespace (`/`, `/robot1`).
+    pub namespace: String,
+    /// The dynamic topic (`/tf`, tf2's default).
+    pub tf: String,
+    /// The static topic (`/tf_static`).
+    pub tf_static: String,
+}
+
+impl Default for TfTopics {
+    fn default() -> TfTopics {
+        TfTopics { namespace: "/".into(), tf: "/tf".into(), tf_static: "/tf_static".into() }
+    }
+}
+
+impl TfTopics {
+    /// `topic` resolved in the namespace: (namespace, base name) as ros2-client's `Name`
+    /// takes them.
+    ///
+    /// ```
+    /// use frametree_daemon::ros2::dds::TfTopics;
+    /// let t = TfTopics { namespace: "/robot1".into(), ..TfTopics::default() };
+    /// assert_eq!(t.resolve("tf"), ("/robot1".to_owned(), "tf".to_owned()));
+    /// assert_eq!(t.resolve("/robot2/tf"), ("/robot2".to_owned(), "tf".to_owned()));
+    /// assert_eq!(t.resolve("/tf"), ("/".to_owned(), "tf".to_owned()));
+    /// ```
+    pub fn resolve(&self, topic: &str) -> (String, String) {
+        let full = match topic.starts_with('/') {
+            true => topic.to_owned(),
+            false => format!("{}/{topic}", self.namespace.trim_end_matches('/')),
+        };
+        match full.rsplit_once('/') {
+            Some(("", base)) => ("/".to_owned(), base.to_owned()),
+            Some((ns, base)) => (ns.to_owned(), base.to_owned()),
+            None => ("/".to_owned(), full),
+        }
+    }
+
+    /// The resolved names, for logs: (`/robot1/tf`, `/robot1/tf_static`).
+    pub fn full_names(&self) -> (String, String) {
+        let full = |t: &str| {
+            let (ns, base) = self.resolve(t);
+            format!("{}/{base}", ns.trim_end_matches('/'))
+        };
+        (full(&self.tf), full(&self.tf_static))
+    }
+
+    /// ros2-client's `Name` of `topic`.
+    ///
+    /// # Errors
+    /// [`JoinError::Entity`] for a name ROS 2 does not allow.
+    pub fn name(&self, topic: &str) -> Result<Name, JoinError> {
+        let (ns, base) = self.resolve(topic);
+        Name::new(&ns, &base).map_err(failed("topic name"))
+    }
+}
+
+/// A node named `name` in `namespace` (`/` for the root).
 ///
 /// # Errors
 /// [`JoinError::Entity`].
-pub fn node(context: &Context, name: &str) -> Result<Node, JoinError> {
-    let name = NodeName::new("/", name).map_err(failed("node name"))?;
+pub fn node(context: &Context, namespace: &str, name: &str) -> Result<Node, JoinError> {
+    let name = NodeName::new(namespace, name).map_err(failed("node name"))?;
     context.new_node(name, NodeOptions::new()).map_err(failed("node"))
 }
 
-/// The two tf topics of `node`: (`/tf`, `/tf_static`).
+/// The two tf topics of `node`: (dynamic, static).
 ///
 /// # Errors
 /// [`JoinError::Entity`].
-pub fn tf_topics(node: &Node) -> Result<(Topic, Topic), JoinError> {
+pub fn tf_topics(node: &Node, topics: &TfTopics) -> Result<(Topic, Topic), JoinError> {
     let topic = |name: &str, qos: &QosProfile| {
-        let name = Name::new("/", name).map_err(failed("topic name"))?;
-        node.create_topic(&name, TfMessage::type_name(), qos).map_err(failed("topic"))
+        node.create_topic(&topics.name(name)?, TfMessage::type_name(), qos).map_err(failed("topic"))
     };
-    Ok((topic("tf", &TF_QOS)?, topic("tf_static", &TF_STATIC_QOS)?))
+    Ok((topic(&topics.tf, &TF_QOS)?, topic(&topics.tf_static, &TF_STATIC_QOS)?))
 }

@@ -1,6 +1,10 @@
 //! `frametree ros2`: a bridge between a ROS 2 graph and a frametree daemon, with no ROS
 //! installation (ros2-client on RustDDS, pure Rust).
 //!
+//! - **Topics**: `/tf` and `/tf_static` by default; `--tf-topic`, `--tf-static-topic` and
+//!   `--namespace` name them as ROS 2 resolves names (`--namespace /robot1` makes them
+//!   `/robot1/tf`...), and `--frame-prefix robot1/` keeps one robot's frames apart in a shared
+//!   tree ([`convert::with_prefix`]).
 //! - **In**: `/tf` and `/tf_static` (`tf2_msgs/msg/TFMessage`, with tf2_ros' QoS) become
 //!   frametree updates through one [`Publisher`](frametree::ipc::Publisher): parent =
 //!   `header.frame_id`, child = `child_frame_id` (leading `/` stripped, as tf2 does), stamp,
@@ -82,6 +86,11 @@ pub struct RosOptions {
     pub node_name: String,
     /// The planar check.
     pub planar: Planar,
+    /// The node's namespace and the tf topics' names.
+    pub topics: dds::TfTopics,
+    /// Prepended to every frame name from ROS; frametree's links go out only when their child
+    /// has it, without it (`robot1/`: ROS' `odom` is frametree's `robot1/odom`).
+    pub frame_prefix: String,
 }
 
 /// Everything `frametree ros2` is asked to do.
@@ -125,7 +134,7 @@ const QUEUE: usize = 4096;
 pub fn run(options: BridgeOptions, stop: Arc<AtomicBool>) -> Result<Snapshot, BridgeError> {
     let counters = Arc::new(Counters::default());
     // The daemon first: without it there is nothing to bridge.
-    let mut tree = TreeSide::connect(&options.root, counters.clone())?;
+    let mut tree = TreeSide::connect(&options.root, counters.clone(), &options.ros.frame_prefix)?;
     let (to_tree, from_ros) = std::sync::mpsc::sync_channel(QUEUE);
     let (to_ros, from_tree) = tokio::sync::mpsc::channel(64);
     let (ready_tx, ready) = std::sync::mpsc::channel();
@@ -149,10 +158,14 @@ pub fn run(options: BridgeOptions, stop: Arc<AtomicBool>) -> Result<Snapshot, Br
         }
         Err(_) => return Err(BridgeError::RosThread),
     }
+    let (tf, tf_static) = options.ros.topics.full_names();
     tracing::info!(
         root = %options.root,
         domain = options.ros.domain,
         direction = ?options.direction,
+        tf,
+        tf_static,
+        frame_prefix = options.ros.frame_prefix,
         publisher = format!("{:#x}", tree.publisher_id()),
         "bridging ROS 2 and frametree"
     );

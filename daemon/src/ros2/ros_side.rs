@@ -70,13 +70,14 @@ impl Reported {
 fn take(
     msg: TfMessage,
     planar: Planar,
+    prefix: &str,
     counters: &Counters,
     reported: &mut Reported,
 ) -> Vec<StampedTransform> {
     Counters::add(&counters.received, msg.transforms.len() as u64);
     let mut taken = Vec::with_capacity(msg.transforms.len());
     for t in &msg.transforms {
-        match convert::from_ros(t, planar) {
+        match convert::from_ros(t, planar).and_then(|st| convert::with_prefix(st, prefix)) {
             Ok(st) => taken.push(st),
             Err(refusal) => {
                 let counter = match refusal {
@@ -202,8 +203,9 @@ impl RosThread {
     async fn serve_dds(mut self, ready: Sender<Result<(), JoinError>>) {
         let joined = (|| {
             let context = dds::context(self.options.domain, &dds::networks(&self.options.networks))?;
-            let mut node = dds::node(&context, &self.options.node_name)?;
-            let (tf, tf_static) = dds::tf_topics(&node)?;
+            let topics = &self.options.topics;
+            let mut node = dds::node(&context, &topics.namespace, &self.options.node_name)?;
+            let (tf, tf_static) = dds::tf_topics(&node, topics)?;
             let (subs, pubs) = tf_ports!(node, tf, tf_static, self.direction.takes_in());
             let spinner = node.spinner().map_err(dds::failed("node spinner"))?;
             Ok((context, node, subs, pubs, spinner))
@@ -224,15 +226,15 @@ impl RosThread {
                 Context::with_options(ContextOptions::new().domain_id(self.options.domain)).map_err(|e| {
                     JoinError::Participant { domain: self.options.domain, detail: format!("{e:?}") }
                 })?;
-            let name =
-                ros2_client::NodeName::new("/", &self.options.node_name).map_err(dds::failed("node name"))?;
+            let topics = &self.options.topics;
+            let name = ros2_client::NodeName::new(&topics.namespace, &self.options.node_name)
+                .map_err(dds::failed("node name"))?;
             let node =
                 context.new_node(name, ros2_client::NodeOptions::new()).map_err(dds::failed("node"))?;
             let topic = |name: &str, qos: &ros2_client::QosProfile| {
-                let name = ros2_client::Name::new("/", name).map_err(dds::failed("topic name"))?;
-                Ok::<_, JoinError>(node.create_topic(&name, TfMessage::type_name(), qos))
+                Ok::<_, JoinError>(node.create_topic(&topics.name(name)?, TfMessage::type_name(), qos))
             };
-            let (tf, tf_static) = (topic("tf", &TF_QOS)?, topic("tf_static", &TF_STATIC_QOS)?);
+            let (tf, tf_static) = (topic(&topics.tf, &TF_QOS)?, topic(&topics.tf_static, &TF_STATIC_QOS)?);
             let (subs, pubs) = tf_ports!(node, tf, tf_static, self.direction.takes_in());
             Ok((context, node, subs, pubs))
         })();
@@ -291,7 +293,7 @@ impl RosThread {
             if own.contains(&info.publisher_gid()) {
                 continue;
             }
-            let taken = take(msg, planar, &self.counters, &mut reported);
+            let taken = take(msg, planar, &self.options.frame_prefix, &self.counters, &mut reported);
             if taken.is_empty() {
                 continue;
             }

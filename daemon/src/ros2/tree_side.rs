@@ -52,6 +52,8 @@ pub(super) struct TreeSide {
     statics_sent_at: Instant,
     /// frametree's own dynamic links as last sent: child -> (newest stamp, inserts then).
     dynamic_sent: HashMap<FrameName, (Stamp, u64)>,
+    /// The `--frame-prefix`: only links whose child has it go out, without it.
+    prefix: String,
 }
 
 impl TreeSide {
@@ -59,7 +61,11 @@ impl TreeSide {
     ///
     /// # Errors
     /// When no daemon serves `root`, or its services cannot be opened.
-    pub(super) fn connect(root: &str, counters: Arc<Counters>) -> Result<TreeSide, BridgeError> {
+    pub(super) fn connect(
+        root: &str,
+        counters: Arc<Counters>,
+        prefix: &str,
+    ) -> Result<TreeSide, BridgeError> {
         let client = ClientBuilder::new().service(root).build()?;
         client.hello()?;
         let publisher = PublisherBuilder::new().service(root).name("frametree ros2").build()?;
@@ -77,6 +83,7 @@ impl TreeSide {
             static_repeat: None,
             statics_sent_at: Instant::now(),
             dynamic_sent: HashMap::new(),
+            prefix: prefix.to_owned(),
         })
     }
 
@@ -228,6 +235,9 @@ impl TreeSide {
             if link.publisher_id == self.publisher.id() || self.from_ros.contains(&info.child) {
                 continue;
             }
+            if !self.prefix.is_empty() && !info.child.starts_with(self.prefix.as_str()) {
+                continue;
+            }
             match info.kind {
                 LinkKind::Static => {
                     statics.insert(info.child, (info.parent, info.value));
@@ -247,7 +257,9 @@ impl TreeSide {
                         stamp: info.newest,
                         transform: info.value,
                     };
-                    tf.transforms.push(convert::to_ros(&t));
+                    if let Some(t) = convert::without_prefix(t, &self.prefix) {
+                        tf.transforms.push(convert::to_ros(&t));
+                    }
                     self.dynamic_sent.insert(info.child, (info.newest, info.inserts));
                 }
             }
@@ -275,13 +287,14 @@ impl TreeSide {
                 transforms: self
                     .statics_sent
                     .iter()
-                    .map(|(child, (parent, value))| {
-                        convert::to_ros(&StampedTransform {
+                    .filter_map(|(child, (parent, value))| {
+                        let t = StampedTransform {
                             parent: parent.clone(),
                             child: child.clone(),
                             stamp,
                             transform: *value,
-                        })
+                        };
+                        convert::without_prefix(t, &self.prefix).map(|t| convert::to_ros(&t))
                     })
                     .collect(),
             };
