@@ -367,3 +367,53 @@ fn namespaced_topics_and_a_frame_prefix_keep_a_robot_apart() {
     assert!(status.success(), "bridge exit {status:?}:\n{log}");
     assert!(log.contains("/robot1/tf"), "the log names the topics:\n{log}");
 }
+
+/// Publishes `odom -> base_link` on /tf every 20 ms until frametree answers it.
+fn drive_until_seen(
+    ros: &RosPeer,
+    client: &frametree::ipc::Client,
+    t0: Stamp,
+    i: &mut i64,
+) -> Option<StampedTransform> {
+    eventually(Duration::from_secs(30), || {
+        *i += 1;
+        let stamp = Stamp::from_nanos(t0.as_nanos() + *i * 20_000_000);
+        ros.tf(vec![ros_transform("odom", "base_link", stamp, [1.0, 0.0, 0.0], [0.0; 3])]);
+        std::thread::sleep(Duration::from_millis(20));
+        client.lookup("odom", "base_link", At::Latest).ok().filter(|t| t.stamp == stamp)
+    })
+}
+
+#[test]
+fn the_bridge_rides_out_a_daemon_restart() {
+    let root = unique_root("ros2-restart");
+    let mut daemon = Daemon::start(&root, &[]);
+    let domain = domain(3);
+    let ros = RosPeer::start(domain, "driver");
+    let mut bridge = Bridge::start(&root, domain, &["--direction", "in"]);
+    let client = client(&root);
+    let (t0, mut i) = (Stamp::now(), 0);
+    assert!(drive_until_seen(&ros, &client, t0, &mut i).is_some(), "nothing reached the first daemon");
+    daemon.kill9();
+    // While the daemon is away, /tf keeps coming; then a new daemon on the same root.
+    for _ in 0..10 {
+        i += 1;
+        let stamp = Stamp::from_nanos(t0.as_nanos() + i * 20_000_000);
+        ros.tf(vec![ros_transform("odom", "base_link", stamp, [1.0, 0.0, 0.0], [0.0; 3])]);
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    daemon.restart();
+    assert!(
+        drive_until_seen(&ros, &client, t0, &mut i).is_some(),
+        "the bridge did not go on with the new daemon"
+    );
+    let (status, log) = bridge.stop();
+    assert!(status.success(), "bridge exit {status:?}:\n{log}");
+    assert!(
+        log.contains("updates from ROS are not delivered") && log.contains("the daemon takes updates again"),
+        "the outage and the recovery are reported:\n{log}"
+    );
+    assert!(log.contains("bridge stopped: from ROS: received"), "the last counters:\n{log}");
+    assert!(!log.contains("ERROR"), "a normal stop logs no errors:\n{log}");
+    assert!(!log.contains("ROS_DISTRO") && !log.contains("Broken pipe"), "no dependency chatter:\n{log}");
+}

@@ -177,6 +177,8 @@ pub fn run(options: BridgeOptions, stop: Arc<AtomicBool>) -> Result<Snapshot, Br
         tree.static_repeat = Some(Duration::from_secs(1));
     }
     tree.run(&from_ros, to_ros, options.out_period, &stop);
+    // Stopping: RustDDS and ros2-client log errors while they tear down.
+    crate::logging::quiet_dependencies();
     stop.store(true, Ordering::Relaxed);
     let _ = ros_thread.join();
     Ok(counters.snapshot())

@@ -285,7 +285,11 @@ impl RosThread {
                     None
                 }
                 _ = tick.tick() => {
-                    if self.stop.load(Ordering::Relaxed) { break }
+                    if self.stop.load(Ordering::Relaxed) {
+                        // RustDDS and ros2-client log errors while they tear down.
+                        crate::logging::quiet_dependencies();
+                        break
+                    }
                     None
                 }
             };
