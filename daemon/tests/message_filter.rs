@@ -1,12 +1,12 @@
 //! The message filter and the velocity lookup over a `Client` of a real daemon process: the
-//! same answers as over an in-process buffer, and waits that wake on the daemon's change
-//! announcements (blocking and as a tokio stream).
+//! same answers as over an in-process buffer, waits that wake on the daemon's change
+//! announcements (blocking and as a tokio stream), and `frametree echo --velocity`.
 
 mod common;
 
 use std::time::Duration;
 
-use common::{Daemon, client, eventually, unique_root};
+use common::{Daemon, client, eventually, run, unique_root};
 use frametree::ipc::{ClientError, PublisherBuilder};
 use frametree::{
     At, Buffer, FailureReason, LookupError, MessageFilter, Se2, Stamp, StampedTransform, TransformSource,
@@ -27,15 +27,11 @@ fn a_client_filter_hands_back_messages_as_the_daemon_gets_their_transforms() {
     let client = client(&daemon.root);
     client.insert(&odom_base(0.0)).unwrap();
     client.insert(&odom_base(0.1)).unwrap();
-    let mut filter = MessageFilter::builder(client.clone(), "odom")
-        .queue_size(2)
-        .timeout(Duration::from_millis(300))
-        .build::<&str>();
+    let mut filter = MessageFilter::builder(client.clone(), "odom").queue_size(2).build::<&str>();
     assert!(filter.change_signal().is_some(), "a client hears the daemon's changes");
     filter.add("base_link", s(0.5), "waits for 1 s");
     filter.add("", s(0.5), "no frame");
     filter.add("base_link", s(-1.0), "before the data");
-    filter.add("laser", s(0.5), "laser never comes");
 
     let root = daemon.root.clone();
     let writer = std::thread::spawn(move || {
@@ -50,23 +46,21 @@ fn a_client_filter_hands_back_messages_as_the_daemon_gets_their_transforms() {
     writer.join().unwrap();
     assert_eq!(ready[0].message, "waits for 1 s");
     assert!(ready[0].transform().transform.approx_eq(&Se2::new(0.5, 0.0, 0.0), 1e-9));
-
-    // The laser's message is given up when its 300 ms are up; `wait` returns then.
-    let gave_up = eventually(Duration::from_secs(30), || {
-        filter.wait(Duration::from_secs(1));
-        (filter.counters().no_transform == 1).then_some(())
-    });
-    assert!(gave_up.is_some());
-    let mut reasons: Vec<_> = filter.failures().iter().map(|f| (f.message, f.reason)).collect();
-    reasons.sort_by_key(|(m, _)| *m);
+    let reasons: Vec<_> = filter.failures().iter().map(|f| (f.message, f.reason)).collect();
     assert_eq!(
         reasons,
-        [
-            ("before the data", FailureReason::OutTheBack),
-            ("laser never comes", FailureReason::NoTransform),
-            ("no frame", FailureReason::EmptyFrameId),
-        ]
+        [("no frame", FailureReason::EmptyFrameId), ("before the data", FailureReason::OutTheBack)]
     );
+
+    // A frame that never comes is given up when its time is up; `wait` returns then.
+    let mut timed = MessageFilter::builder(client.clone(), "odom").timeout(Duration::from_millis(50)).build();
+    timed.add("laser", s(0.5), "laser never comes");
+    let gave_up = eventually(Duration::from_secs(30), || {
+        timed.wait(Duration::from_secs(1));
+        (timed.counters().no_transform == 1).then_some(())
+    });
+    assert!(gave_up.is_some());
+    assert_eq!(timed.failures()[0].message, "laser never comes");
     filter.add("base_link", s(2.0), "a");
     filter.add("base_link", s(3.0), "b");
     filter.add("base_link", s(4.0), "c");
@@ -137,4 +131,61 @@ fn a_velocity_through_the_daemon_equals_the_in_process_one() {
         matches!(e, Err(VelocityError::Lookup(ClientError::Lookup(LookupError::Extrapolation { .. })))),
         "{e:?}"
     );
+}
+
+#[test]
+fn echo_prints_velocities_and_says_when_a_pose_is_static() {
+    let daemon = Daemon::start(&unique_root("echo-velocity"), &[]);
+    let client = client(&daemon.root);
+    client
+        .insert_static(&StampedTransform::new("map", "odom", Stamp::ZERO, Se2::new(0.0, 0.0, 1.5708)))
+        .unwrap();
+    for i in 0..=100 {
+        let t = i as f64 * 0.01;
+        client
+            .insert(&StampedTransform::new("odom", "base_link", s(t), Se2::new(0.5 * t, 0.0, 0.0)))
+            .unwrap();
+    }
+    let root = daemon.root.as_str();
+    let out = run(&[
+        "echo",
+        "map",
+        "base_link",
+        "--velocity",
+        "--interval",
+        "0.2",
+        "--at",
+        "0.5",
+        "--once",
+        "--json",
+        "--service",
+        root,
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (v["target"].as_str(), v["source"].as_str(), v["stamp_ns"].as_i64()),
+        (Some("map"), Some("base_link"), Some(500_000_000))
+    );
+    // 0.5 m/s along odom's x, which is map's y (the static turns by 1.5708 rad).
+    assert!(
+        (v["vx"].as_f64().unwrap()).abs() < 1e-3 && (v["vy"].as_f64().unwrap() - 0.5).abs() < 1e-6,
+        "{v}"
+    );
+    let text = run(&["echo", "odom", "base_link", "--velocity", "--once", "--service", root]);
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert!(
+        text.starts_with(
+            "At time 0.950000000 (over 0.900000000 to 1.000000000)\n- Linear: [0.500, 0.000] m/s in odom"
+        ),
+        "{text}"
+    );
+    let beyond = run(&["echo", "odom", "base_link", "--velocity", "--at", "5", "--once", "--service", root]);
+    assert!(!beyond.status.success());
+    assert!(String::from_utf8_lossy(&beyond.stderr).contains("no velocity of \"base_link\" in \"odom\""));
+    let pose = String::from_utf8(run(&["echo", "map", "odom", "--once", "--service", root]).stdout).unwrap();
+    assert!(pose.starts_with("At any time (static)\n"), "{pose}");
+    let json = String::from_utf8(run(&["echo", "map", "odom", "--once", "--json", "--service", root]).stdout)
+        .unwrap();
+    assert!(json.contains(r#""theta":1.5708}"#), "{json}");
 }
