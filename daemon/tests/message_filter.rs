@@ -133,12 +133,15 @@ fn a_velocity_through_the_daemon_equals_the_in_process_one() {
     );
 }
 
+/// The static's angle in the echo test: a value whose arithmetic leaves noise in the last bits.
+const TURN: f64 = 1.2345678;
+
 #[test]
 fn echo_prints_velocities_and_says_when_a_pose_is_static() {
     let daemon = Daemon::start(&unique_root("echo-velocity"), &[]);
     let client = client(&daemon.root);
     client
-        .insert_static(&StampedTransform::new("map", "odom", Stamp::ZERO, Se2::new(0.0, 0.0, 1.5708)))
+        .insert_static(&StampedTransform::new("map", "odom", Stamp::ZERO, Se2::new(0.0, 0.0, TURN)))
         .unwrap();
     for i in 0..=100 {
         let t = i as f64 * 0.01;
@@ -167,11 +170,9 @@ fn echo_prints_velocities_and_says_when_a_pose_is_static() {
         (v["target"].as_str(), v["source"].as_str(), v["stamp_ns"].as_i64()),
         (Some("map"), Some("base_link"), Some(500_000_000))
     );
-    // 0.5 m/s along odom's x, which is map's y (the static turns by 1.5708 rad).
-    assert!(
-        (v["vx"].as_f64().unwrap()).abs() < 1e-3 && (v["vy"].as_f64().unwrap() - 0.5).abs() < 1e-6,
-        "{v}"
-    );
+    // 0.5 m/s along odom's x, turned by the static's angle in map.
+    let (vx, vy) = (v["vx"].as_f64().unwrap(), v["vy"].as_f64().unwrap());
+    assert!((vx - 0.5 * TURN.cos()).abs() < 1e-6 && (vy - 0.5 * TURN.sin()).abs() < 1e-6, "{v}");
     let text = run(&["echo", "odom", "base_link", "--velocity", "--once", "--service", root]);
     let text = String::from_utf8(text.stdout).unwrap();
     assert!(
@@ -187,5 +188,5 @@ fn echo_prints_velocities_and_says_when_a_pose_is_static() {
     assert!(pose.starts_with("At any time (static)\n"), "{pose}");
     let json = String::from_utf8(run(&["echo", "map", "odom", "--once", "--json", "--service", root]).stdout)
         .unwrap();
-    assert!(json.contains(r#""theta":1.5708}"#), "{json}");
+    assert!(json.contains(r#""theta":1.2345678}"#), "no floating-point noise: {json}");
 }
