@@ -10,6 +10,7 @@
 //! - [`publisher`], [`stream`]: `Publisher` and `PoseStream`, bound to the creating thread.
 //! - [`bag`]: `load_bag`, a ROS 2 bag (MCAP) into a `Buffer`.
 //! - [`timing`]: Rust-side timing loops for the benchmark script.
+//! - [`velocity`]: `lookup_velocity` of `Buffer` and `Client`; [`filter`]: `MessageFilter`.
 
 mod args;
 mod bag;
@@ -17,11 +18,13 @@ mod batch;
 mod buffer;
 mod client;
 mod errors;
+mod filter;
 mod geometry;
 mod publisher;
 mod same_thread;
 mod stream;
 mod timing;
+mod velocity;
 mod waiter;
 
 use pyo3::prelude::*;
@@ -36,6 +39,8 @@ fn frametree_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<publisher::PyPublisher>()?;
     m.add_class::<stream::PyPoseStream>()?;
     m.add_function(wrap_pyfunction!(bag::load_bag, m)?)?;
+    m.add_class::<velocity::PyVelocity>()?;
+    m.add_class::<filter::PyMessageFilter>()?;
     m.add_function(wrap_pyfunction!(args::secs, m)?)?;
     m.add_function(wrap_pyfunction!(args::now_ns, m)?)?;
     m.add_function(wrap_pyfunction!(waiter::resolve_future, m)?)?;
