@@ -21,6 +21,17 @@ pub(super) fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds")
 }
 
+/// The longest a measurement of events goes on past its duration while it has seen none (a
+/// loaded machine may deliver the first one late; a report of no samples says nothing).
+pub(super) const FIRST_SAMPLE_GRACE: Duration = Duration::from_secs(10);
+
+/// Whether a measurement of events that began at `start` goes on: for `duration`, and then
+/// until it has a sample, at most [`FIRST_SAMPLE_GRACE`] longer.
+pub(super) fn still_measuring(start: Instant, duration: Duration, samples: &Histogram<u64>) -> bool {
+    let elapsed = start.elapsed();
+    elapsed < duration || (samples.is_empty() && elapsed < duration + FIRST_SAMPLE_GRACE)
+}
+
 /// A stamp between two stored samples, varying over the history.
 pub(super) fn query_stamp(i: u64) -> Stamp {
     Stamp::from_nanos(5_000_000 + (i % (SAMPLES as u64 - 2)) as i64 * 10_000_000)

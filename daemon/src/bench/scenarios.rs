@@ -14,7 +14,9 @@ use frametree::{At, Buffer, Stamp};
 use hdrhistogram::Histogram;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::harness::{Daemon, SAMPLES, frame, histogram, measure, publish_for, query_stamp, uds_peer};
+use super::harness::{
+    Daemon, SAMPLES, frame, histogram, measure, publish_for, query_stamp, still_measuring, uds_peer,
+};
 use super::peers::{self, chain_at};
 use super::report::{Latency, Options, Report, Throughput};
 use crate::child::ChildProcess;
@@ -186,7 +188,7 @@ fn streams(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
     };
     let mut h = histogram();
     let start = Instant::now();
-    while start.elapsed() < opts.duration {
+    while still_measuring(start, opts.duration, &h) {
         if stream.wait_next(Duration::from_millis(200)).is_ok() && stream.latest_cause_sent_ns() > 0 {
             h.record((monotonic_ns() - stream.latest_cause_sent_ns()).max(1) as u64)?;
         }
@@ -239,7 +241,7 @@ fn mirror_stream(daemon: &Daemon, opts: &Options) -> anyhow::Result<(Histogram<u
     let (leaf, mut last) = (frame(opts.depth), Stamp::ZERO);
     let mut h = histogram();
     let start = Instant::now();
-    while start.elapsed() < opts.duration {
+    while still_measuring(start, opts.duration, &h) {
         listener.timed_wait(|_| {}, Duration::from_millis(200)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
         let Ok(t) = client.lookup("f0", &leaf, At::Latest) else { continue };
         if t.stamp > last {
