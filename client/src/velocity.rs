@@ -50,6 +50,7 @@ use crate::error::{Extrapolation, LookupError};
 use crate::frame::FrameName;
 use crate::se2::Se2;
 use crate::source::TransformSource;
+use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 
 /// A planar velocity: the linear velocity `(vx, vy)` in m/s and the turn rate `omega` in rad/s.
@@ -193,7 +194,7 @@ pub fn lookup_velocity<S: TransformSource + ?Sized>(
         .filter(|n| *n > 0)
         .ok_or(VelocityError::BadInterval { interval: query.interval })?;
     let (obs, track) = (query.observation, query.tracking);
-    let lookup = |t: Stamp| source.lookup(obs, track, At::Stamp(t)).map(|s| s.transform);
+    let lookup = |t: Stamp| source.lookup(obs, track, At::Stamp(t));
     let (start, end, first, last) = window(source, query, length, lookup)?;
     let dt = end.nanos_since(start) as f64 * 1e-9;
     let centre = Stamp::from_nanos(start.as_nanos() + end.nanos_since(start) / 2);
@@ -205,17 +206,22 @@ pub fn lookup_velocity<S: TransformSource + ?Sized>(
         Some(frame) if frame != track => at_centre(track, frame)? * query.point,
         _ => query.point,
     };
-    let moved: Vector2<f64> = (last * point - first * point) / dt;
-    let omega = first.inv_mul(&last).theta() / dt;
+    let moved: Vector2<f64> = (last.transform * point - first * point) / dt;
+    let omega = first.inv_mul(&last.transform).theta() / dt;
     let reference = query.reference_frame();
     let moved = match reference == obs {
         true => moved,
         false => at_centre(reference, obs)?.transform_vector(moved),
     };
+    // The answer's names are the lookup's (`observation_from_tracking`), not made anew.
+    let reference = match reference == obs {
+        true => last.parent.clone(),
+        false => FrameName::new(reference),
+    };
     Ok(StampedVelocity {
-        tracking: FrameName::new(track),
-        observation: FrameName::new(obs),
-        reference: FrameName::new(reference),
+        tracking: last.child,
+        observation: last.parent,
+        reference,
         stamp: centre,
         start,
         end,
@@ -245,8 +251,8 @@ fn window<S: TransformSource + ?Sized>(
     source: &S,
     query: &VelocityQuery<'_>,
     length: i64,
-    lookup: impl Fn(Stamp) -> Result<Se2, S::Error>,
-) -> Result<(Stamp, Stamp, Se2, Se2), VelocityError<S::Error>> {
+    lookup: impl Fn(Stamp) -> Result<StampedTransform, S::Error>,
+) -> Result<(Stamp, Stamp, Se2, StampedTransform), VelocityError<S::Error>> {
     let (wanted, mut start) = match query.at {
         At::Stamp(t) => (t, t.as_nanos().saturating_sub(length / 2)),
         At::Latest => {
@@ -262,7 +268,7 @@ fn window<S: TransformSource + ?Sized>(
     for _ in 0..MAX_SHIFTS {
         let end = start.saturating_add(length);
         let ends = lookup(Stamp::from_nanos(end))
-            .and_then(|last| lookup(Stamp::from_nanos(start)).map(|first| (first, last)));
+            .and_then(|last| lookup(Stamp::from_nanos(start)).map(|first| (first.transform, last)));
         let error = match ends {
             Ok((first, last)) => return Ok((Stamp::from_nanos(start), Stamp::from_nanos(end), first, last)),
             Err(e) => e,

@@ -27,6 +27,9 @@ pub const UPDATES_PER_PASS: usize = 48;
 /// Requests one pass of the loop answers at most.
 pub const REQUESTS_PER_PASS: usize = 32;
 
+/// How often the loop looks whether the saver finished, while an answer waits for it.
+const SAVE_POLL: Duration = Duration::from_millis(1);
+
 /// The longest housekeeping goes without looking for dead processes.
 const CLEANUP_EVERY: Duration = Duration::from_secs(30);
 
@@ -62,7 +65,10 @@ impl Server {
             }
             // Until housekeeping is due: SIGINT/SIGTERM interrupt the wait, and peers wake it (a
             // new publisher as it connects, so that the loop's pass connects its port).
+            // A static insert is answered once its save is on disk, which the saver thread does
+            // not announce: while one waits, look again every SAVE_POLL.
             let wait = next_housekeeping.saturating_duration_since(now);
+            let wait = if self.core.waiting.is_empty() { wait } else { wait.min(SAVE_POLL) };
             match self.io.woken.timed_wait(|_| {}, wait) {
                 // Woken by a peer: spin again for what follows.
                 Ok(woken) if woken > 0 => idle_since = None,
