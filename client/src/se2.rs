@@ -141,6 +141,7 @@ impl Se2 {
     /// let t = Se2::new(1.0, -2.0, 0.3);
     /// assert_eq!(Se2::identity() * t, t);
     /// ```
+    #[inline]
     pub fn identity() -> Se2 {
         Se2 { iso: Isometry2::identity(), theta: 0.0 }
     }
@@ -176,42 +177,50 @@ impl Se2 {
     /// the wire's parts, after its check that they agree). Not checked here: a read racing a
     /// write may mix two samples' parts, and the link's seqlock then discards whatever was
     /// computed from them.
+    #[inline]
     pub(crate) fn from_stored_parts(x: f64, y: f64, cos: f64, sin: f64, theta: f64) -> Se2 {
         let rotation = UnitComplex::new_unchecked(nalgebra::Complex::new(cos, sin));
         Se2 { iso: Isometry2::from_parts(Translation2::new(x, y), rotation), theta }
     }
 
     /// The underlying nalgebra isometry.
+    #[inline]
     pub fn as_isometry(&self) -> &Isometry2<f64> {
         &self.iso
     }
 
     /// The x component of the translation `d`.
+    #[inline]
     pub fn x(&self) -> f64 {
         self.iso.translation.x
     }
 
     /// The y component of the translation `d`.
+    #[inline]
     pub fn y(&self) -> f64 {
         self.iso.translation.y
     }
 
     /// The translation `d` as a vector.
+    #[inline]
     pub fn translation(&self) -> Vector2<f64> {
         self.iso.translation.vector
     }
 
     /// The rotation `R` as a unit complex number `(cos θ, sin θ)`.
+    #[inline]
     pub fn rotation(&self) -> UnitComplex<f64> {
         self.iso.rotation
     }
 
     /// `cos θ`, read from the stored rotation (no trigonometry).
+    #[inline]
     pub fn cos(&self) -> f64 {
         self.iso.rotation.re
     }
 
     /// `sin θ`, read from the stored rotation (no trigonometry).
+    #[inline]
     pub fn sin(&self) -> f64 {
         self.iso.rotation.im
     }
@@ -224,6 +233,7 @@ impl Se2 {
     /// assert_eq!(Se2::new(0.0, 0.0, -PI).theta(), PI);
     /// assert!((Se2::new(0.0, 0.0, 3.0 * PI / 2.0).theta() + PI / 2.0).abs() < 1e-12);
     /// ```
+    #[inline]
     pub fn theta(&self) -> f64 {
         self.theta
     }
@@ -235,6 +245,7 @@ impl Se2 {
     /// let a_from_b = Se2::new(4.0, 8.0, 0.7);
     /// assert!((a_from_b * a_from_b.inverse()).approx_eq(&Se2::identity(), 1e-12));
     /// ```
+    #[inline]
     pub fn inverse(&self) -> Se2 {
         Se2 { iso: self.iso.inverse(), theta: wrap(-self.theta) }
     }
@@ -246,6 +257,7 @@ impl Se2 {
     /// let (a, b) = (Se2::new(1.0, 2.0, 0.3), Se2::new(-1.0, 0.5, -2.9));
     /// assert!(a.inv_mul(&b).approx_eq(&(a.inverse() * b), 1e-12));
     /// ```
+    #[inline]
     pub fn inv_mul(&self, rhs: &Se2) -> Se2 {
         Se2 { iso: self.iso.inv_mul(&rhs.iso), theta: wrap(rhs.theta - self.theta) }
     }
@@ -381,6 +393,7 @@ pub(crate) fn sinc(x: f64) -> f64 {
 }
 
 impl Default for Se2 {
+    #[inline]
     fn default() -> Se2 {
         Se2::identity()
     }
@@ -399,6 +412,7 @@ impl Mul for Se2 {
 impl Mul<&Se2> for &Se2 {
     type Output = Se2;
 
+    #[inline]
     fn mul(self, rhs: &Se2) -> Se2 {
         *self * *rhs
     }

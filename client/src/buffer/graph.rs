@@ -8,6 +8,7 @@
 //! stamp (lookup), the newest stamps (latest common time), or visited frames (the chain).
 
 use std::cell::Cell;
+use std::ptr::NonNull;
 use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering};
 use std::sync::{Arc, OnceLock};
 
@@ -43,6 +44,18 @@ pub(crate) struct Entry<E> {
     name: FrameName,
     link: E,
 }
+
+/// Where the link of a frame is, kept by a remembered path ([`Graph::hint`]): for a buffer, its
+/// frame's entry, so that following the path skips the frame table; empty for a graph with no
+/// faster way than its lookup by id.
+#[derive(Clone, Copy)]
+pub(crate) struct Hint(Option<NonNull<()>>);
+
+// SAFETY: a hint is an address only; it is dereferenced by `Graph::hinted_link`, whose caller
+// promises that the graph it came from is the one reading it (and so still alive).
+unsafe impl Send for Hint {}
+// SAFETY: as for `Send`: nothing is reachable through a shared hint without that promise.
+unsafe impl Sync for Hint {}
 
 impl<E: Default> Default for Table<E> {
     fn default() -> Table<E> {
@@ -135,6 +148,8 @@ impl<E: Default> Table<E> {
 /// publishes a new frame (in place, or in a larger table) before any link names it, so the
 /// current table always covers every id a reader can have read from a link.
 pub(crate) struct Frames<'g, S: Storage> {
+    /// The buffer's id ([`Graph::owner`]).
+    owner: u64,
     current: &'g Atomic<Table<S::Entry>>,
     storage: &'g S,
     guard: &'g Guard,
@@ -142,14 +157,15 @@ pub(crate) struct Frames<'g, S: Storage> {
 }
 
 impl<'g, S: Storage> Frames<'g, S> {
-    /// The frames of a buffer as published now.
+    /// The frames of buffer `owner` (its id) as published now.
     #[inline]
     pub(crate) fn load(
+        owner: u64,
         current: &'g Atomic<Table<S::Entry>>,
         storage: &'g S,
         guard: &'g Guard,
     ) -> Frames<'g, S> {
-        Frames { current, storage, guard, table: Cell::new(load(current, guard)) }
+        Frames { owner, current, storage, guard, table: Cell::new(load(current, guard)) }
     }
 
     /// The table this view started from: what `id` and `iter` see.
@@ -203,6 +219,10 @@ pub(crate) trait Graph {
     where
         Self: 'a;
 
+    /// Which graph this is, for the path cache: an id no other graph the same cache serves
+    /// has (a buffer's id, unique in the process; a mirror reader's cache serves it alone).
+    fn owner(&self) -> u64;
+
     /// Frames known to this view (every id below it has a name and a link).
     fn frame_count(&self) -> usize;
     /// The id of `name`, if known.
@@ -211,6 +231,22 @@ pub(crate) trait Graph {
     fn name(&self, id: u32) -> FrameName;
     /// The link whose child is `id`, or `None` for an id this graph does not know.
     fn link(&self, id: FrameId) -> Option<Self::Link<'_>>;
+
+    /// What a remembered path keeps to find the link of `id` (a frame this graph knows) again
+    /// without a lookup by id.
+    fn hint(&self, _id: FrameId) -> Hint {
+        Hint(None)
+    }
+
+    /// The link whose child is `id`, through `hint`: [`Graph::link`] when the hint is empty.
+    ///
+    /// # Safety
+    /// `hint` is what [`Graph::hint`] gave for `id` in a view of this same graph (one with
+    /// the same [`Graph::owner`]).
+    #[inline(always)]
+    unsafe fn hinted_link(&self, id: FrameId, _hint: Hint) -> Option<Self::Link<'_>> {
+        self.link(id)
+    }
 
     /// The most steps a walk can take without repeating a frame.
     fn max_steps(&self) -> usize {
@@ -230,6 +266,11 @@ impl<'g, S: Storage> Graph for Frames<'g, S> {
     where
         Self: 'a;
 
+    #[inline]
+    fn owner(&self) -> u64 {
+        self.owner
+    }
+
     fn frame_count(&self) -> usize {
         self.table.get().len()
     }
@@ -247,6 +288,22 @@ impl<'g, S: Storage> Graph for Frames<'g, S> {
     fn link(&self, id: FrameId) -> Option<S::Link<'g>> {
         // Ids from links are always covered; an identity query may carry no id at all.
         self.entry(id.0).map(|e| self.link_of(id, &e.link))
+    }
+
+    fn hint(&self, id: FrameId) -> Hint {
+        Hint(self.entry(id.0).map(|e| NonNull::from(e).cast()))
+    }
+
+    #[inline(always)]
+    unsafe fn hinted_link(&self, id: FrameId, hint: Hint) -> Option<S::Link<'g>> {
+        let Some(entry) = hint.0 else { return Graph::link(self, id) };
+        // SAFETY: `hint` is `self.hint(id)` of a view of this buffer (the caller's promise: the
+        // same owner, and an owner is one buffer's id, never reused), so it points at the
+        // `Entry<S::Entry>` of `id` in its frame table. An entry lives as long as its buffer,
+        // which outlives this view: tables only grow, each sharing (`Arc`) every entry of the
+        // one it replaces, so the table published now holds it.
+        let entry: &'g Entry<S::Entry> = unsafe { entry.cast().as_ref() };
+        Some(self.link_of(id, &entry.link))
     }
 
     #[inline]
@@ -435,6 +492,7 @@ impl Accumulator for AtStamp {
     type Acc = Se2;
     type Error = MissingAt;
 
+    #[inline]
     fn start(&self) -> Se2 {
         Se2::identity()
     }
@@ -464,6 +522,7 @@ impl Accumulator for NewestStamps {
     type Acc = Stamp;
     type Error = std::convert::Infallible;
 
+    #[inline]
     fn start(&self) -> Stamp {
         Stamp::MAX
     }
@@ -494,6 +553,7 @@ impl<A: Accumulator> Accumulator for Visits<A> {
     type Acc = A::Acc;
     type Error = A::Error;
 
+    #[inline]
     fn start(&self) -> A::Acc {
         self.inner.start()
     }

@@ -208,7 +208,7 @@ impl<S: Storage> Buffer<S> {
     }
 
     fn view<'g>(&'g self, guard: &'g Guard) -> Frames<'g, S> {
-        Frames::load(&self.table, &self.storage, guard)
+        Frames::load(self.id, &self.table, &self.storage, guard)
     }
 
     /// Stores a dynamic sample of `parent_from_child`.
@@ -421,7 +421,7 @@ impl<S: Storage> Buffer<S> {
     /// [`LookupError`]: an invalid or unknown frame, frames in different trees, a link on the
     /// path without data at the time (never extrapolated), or a loop in old history.
     pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
-        reader::with(|guard, paths| query::lookup(&self.view(guard), (paths, self.id), target, source, at))
+        reader::with(|guard, paths| query::lookup(&self.view(guard), paths, target, source, at))
     }
 
     /// tf2's time-travel lookup: the pose at `source_at` of `source`, in `target` as it was at
@@ -453,15 +453,7 @@ impl<S: Storage> Buffer<S> {
         fixed: &str,
     ) -> Result<StampedTransform, LookupError> {
         reader::with(|guard, paths| {
-            query::lookup_between(
-                &self.view(guard),
-                (paths, self.id),
-                target,
-                target_at,
-                source,
-                source_at,
-                fixed,
-            )
+            query::lookup_between(&self.view(guard), paths, target, target_at, source, source_at, fixed)
         })
     }
 

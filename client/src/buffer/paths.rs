@@ -11,15 +11,19 @@
 //!   outcome (another parent, no data, an extrapolation) drops the guess, and the plain walk
 //!   answers, errors included.
 //!
+//! Each step keeps the graph's hint to its link ([`Graph::hint`]: for a buffer, where the
+//! frame's entry is), so that following it skips the frame table (BENCHMARKS.md, "One tree in
+//! one place"). A hint is only valid in the graph it came from, which is why a path is
+//! followed only there (the owner checks of [`Paths::get`] and [`walk_path`]).
+//!
 //! So a cached answer is the walk's answer bit for bit: the same links, read by the same
-//! accumulator steps in the same order. A path is frame ids, meaningful only in the graph it
-//! was found in: it is followed only there (the owner check of [`Paths::get`]).
+//! accumulator steps in the same order.
 
 use std::cell::Cell;
 
 use smallvec::SmallVec;
 
-use super::graph::{Accumulator, End, Graph, NewestStamps, Side, Visits, Walked, hash, walk};
+use super::graph::{Accumulator, End, Graph, Hint, NewestStamps, Side, Visits, Walked, hash, walk};
 use crate::frame::{FrameId, FrameName, same_name};
 
 /// How many pairs one cache remembers (a power of two; direct-mapped by the pair's hash).
@@ -44,23 +48,29 @@ pub(crate) struct Path {
     used: Cell<bool>,
 }
 
-/// One link of a remembered path: its child frame, and the parent it leads to.
+/// One link of a remembered path: its child frame, the graph's hint to its link, and the
+/// parent it leads to.
 #[derive(Clone, Copy)]
 pub(crate) struct Step {
     frame: FrameId,
+    link: Hint,
     parent: FrameId,
 }
 
 /// The steps through the first `n` frames of a side's visits (each frame's parent being the
 /// next one visited, the last one's the ancestor).
-fn steps(visits: &[FrameId], n: usize, ancestor: FrameId) -> SmallVec<[Step; 8]> {
+fn steps<G: Graph>(frames: &G, visits: &[FrameId], n: usize, ancestor: FrameId) -> SmallVec<[Step; 8]> {
     (0..n)
-        .map(|i| Step { frame: visits[i], parent: visits.get(i + 1).copied().unwrap_or(ancestor) })
+        .map(|i| Step {
+            frame: visits[i],
+            link: frames.hint(visits[i]),
+            parent: visits.get(i + 1).copied().unwrap_or(ancestor),
+        })
         .collect()
 }
 
 /// Remembered paths, one per slot, each for the graph its `owner` names: a path is followed
-/// only in the graph it was found in.
+/// only in the graph it was found in (what makes its hints safe to follow).
 pub(crate) struct Paths {
     slots: [Option<Path>; SLOTS],
     /// The slot of the path followed last, tried before hashing the names: a node that looks
@@ -88,15 +98,18 @@ impl Paths {
     /// The path remembered for `(target, source)` in `owner`'s graph.
     #[inline]
     pub(crate) fn get(&self, owner: u64, target: &str, source: &str) -> Option<&Path> {
-        let is = |p: &&Path| {
+        let is = |p: &Path| {
             p.owner == owner && same_name(p.target.as_str(), target) && same_name(p.source.as_str(), source)
         };
         let last = self.last.get() % SLOTS;
-        let path = match self.slots[last].as_ref().filter(is) {
-            Some(path) => path,
-            None => {
+        let path = match &self.slots[last] {
+            Some(path) if is(path) => path,
+            _ => {
                 let slot = slot_of(owner, target, source);
-                let path = self.slots[slot].as_ref().filter(is)?;
+                let path = self.slots[slot].as_ref()?;
+                if !is(path) {
+                    return None;
+                }
                 self.last.set(slot);
                 path
             }
@@ -108,10 +121,11 @@ impl Paths {
     /// Finds and remembers the path between two distinct known frames, as the walk over the
     /// newest parents finds it (the shape at every stamp while the history is uniform; nothing
     /// is remembered while it is not).
-    pub(crate) fn record<G: Graph>(&mut self, frames: &G, owner: u64, (target, source): (FrameId, FrameId)) {
+    pub(crate) fn record<G: Graph>(&mut self, frames: &G, (target, source): (FrameId, FrameId)) {
         if target == source || !frames.uniform_history() {
             return;
         }
+        let owner = frames.owner();
         let (target_name, source_name) = (frames.name(target.0), frames.name(source.0));
         let slot = slot_of(owner, target_name.as_str(), source_name.as_str());
         if let Some(other) = &self.slots[slot]
@@ -128,21 +142,26 @@ impl Paths {
             source: source_name,
             end: walked.end,
             ancestor: walked.ancestor,
-            source_side: steps(&visits.source, walked.source_steps, walked.ancestor),
-            target_side: steps(&visits.target, down, walked.ancestor),
+            source_side: steps(frames, &visits.source, walked.source_steps, walked.ancestor),
+            target_side: steps(frames, &visits.target, down, walked.ancestor),
             used: Cell::new(true),
         });
     }
 }
 
 /// The walk along a remembered path: what the one walk would give, or `None` when a step does
-/// not lead where the path says (the caller then walks).
+/// not lead where the path says (the caller then walks), or when `path` was found in another
+/// graph.
 #[inline]
 pub(crate) fn walk_path<G: Graph, A: Accumulator>(
     frames: &G,
     acc: &mut A,
     path: &Path,
 ) -> Option<Walked<A::Acc>> {
+    // Its hints are valid in the graph it was found in only.
+    if path.owner != frames.owner() {
+        return None;
+    }
     let mut side = |side: Side, steps: &[Step]| match steps.is_empty() {
         true => Some(acc.start()),
         false => follow(frames, acc, side, steps),
@@ -163,8 +182,10 @@ pub(crate) fn walk_path<G: Graph, A: Accumulator>(
 #[inline(never)]
 fn follow<G: Graph, A: Accumulator>(frames: &G, acc: &mut A, side: Side, steps: &[Step]) -> Option<A::Acc> {
     let mut value = acc.start();
-    for &Step { frame, parent: next } in steps {
-        let link = frames.link(frame)?;
+    for &Step { frame, link, parent: next } in steps {
+        // SAFETY: `link` is the hint `frames.hint(frame)` gave when the path was recorded, in
+        // the graph of the path's owner, which is this one (`walk_path` checked).
+        let link = unsafe { frames.hinted_link(frame, link) }?;
         match acc.step(side, frame, &link, value) {
             Ok(Some((parent, up))) if parent == next => value = up,
             _ => return None,

@@ -16,21 +16,21 @@ use crate::time::{At, Stamp};
 const LATEST_RETRIES: u32 = 8;
 
 /// `target_from_source` at `at`, as [`Buffer::lookup`](crate::Buffer::lookup) documents it:
-/// along the path `paths` remembers for the pair in `owner`'s graph when it still holds, else
+/// along the path `paths` remembers for the pair in this graph when it still holds, else
 /// by the walk (remembering the path it found).
 #[inline]
 pub(crate) fn lookup<G: Graph>(
     frames: &G,
-    (paths, owner): (&mut Paths, u64),
+    paths: &mut Paths,
     target: &str,
     source: &str,
     at: At,
 ) -> Result<StampedTransform, LookupError> {
-    if let Some(found) = lookup_remembered(frames, paths, owner, target, source, at) {
+    if let Some(found) = lookup_remembered(frames, paths, target, source, at) {
         return Ok(found);
     }
     let (found, ids) = lookup_by_walk(frames, target, source, at)?;
-    paths.record(frames, owner, ids);
+    paths.record(frames, ids);
     Ok(found)
 }
 
@@ -41,7 +41,6 @@ pub(crate) fn lookup<G: Graph>(
 pub(crate) fn lookup_remembered<G: Graph>(
     frames: &G,
     paths: &Paths,
-    owner: u64,
     target: &str,
     source: &str,
     at: At,
@@ -49,7 +48,7 @@ pub(crate) fn lookup_remembered<G: Graph>(
     if !frames.uniform_history() {
         return None;
     }
-    let path = paths.get(owner, target, source)?;
+    let path = paths.get(frames.owner(), target, source)?;
     let (stamp, transform) = lookup_on_path(frames, path, at)?;
     // The path's names are the ones asked (`get` compared them): copies of a fixed size.
     Some(StampedTransform { parent: path.target.clone(), child: path.source.clone(), stamp, transform })
@@ -123,15 +122,15 @@ fn lookup_walking<G: Graph>(
 /// tf2's time-travel lookup, as [`Buffer::lookup_between`](crate::Buffer::lookup_between).
 pub(crate) fn lookup_between<G: Graph>(
     frames: &G,
-    (paths, owner): (&mut Paths, u64),
+    paths: &mut Paths,
     target: &str,
     target_at: At,
     source: &str,
     source_at: At,
     fixed: &str,
 ) -> Result<StampedTransform, LookupError> {
-    let fixed_from_source = lookup(frames, (paths, owner), fixed, source, source_at)?;
-    let target_from_fixed = lookup(frames, (paths, owner), target, fixed, target_at)?;
+    let fixed_from_source = lookup(frames, paths, fixed, source, source_at)?;
+    let target_from_fixed = lookup(frames, paths, target, fixed, target_at)?;
     Ok(StampedTransform {
         parent: target_from_fixed.parent,
         child: fixed_from_source.child,
@@ -395,15 +394,15 @@ mod tests {
                     };
                     let guard = crossbeam_epoch::pin();
                     let view = buffer.view(&guard);
-                    let walked = query::lookup(&view, (&mut Paths::new(), 7), &target, &source, at);
+                    let walked = query::lookup(&view, &mut Paths::new(), &target, &source, at);
                     if walked.is_ok() && target != source && view.uniform_history() {
                         answered += 1;
                     }
-                    if let Some(found) = query::lookup_remembered(&view, &warm, 7, &target, &source, at) {
+                    if let Some(found) = query::lookup_remembered(&view, &warm, &target, &source, at) {
                         assert_eq!(bits(&Ok(found)), bits(&walked), "{target} <- {source} at {at:?}");
                         followed += 1;
                     }
-                    let cached = query::lookup(&view, (&mut warm, 7), &target, &source, at);
+                    let cached = query::lookup(&view, &mut warm, &target, &source, at);
                     assert_eq!(bits(&cached), bits(&walked), "{target} <- {source} at {at:?}");
                     compared += 1;
                 }
@@ -431,26 +430,28 @@ mod tests {
         }
         // Two pairs that share a slot.
         let pairs: Vec<(String, String)> = (1..200).map(|i| ("f0".to_owned(), format!("f{i}"))).collect();
-        let slot = |p: &(String, String)| slot_of(1, &p.0, &p.1);
-        let a = &pairs[0];
-        let b = pairs[1..].iter().find(|p| slot(p) == slot(a)).expect("two pairs of one slot among 199");
+        let slot = |p: &(String, String)| slot_of(buffer.id, &p.0, &p.1);
+        // 199 pairs in 64 slots: some two share one.
+        let (a, b) = (0..pairs.len())
+            .find_map(|i| pairs[i + 1..].iter().find(|p| slot(p) == slot(&pairs[i])).map(|b| (&pairs[i], b)))
+            .expect("two pairs of one slot among 199");
         let guard = crossbeam_epoch::pin();
         let view = buffer.view(&guard);
         let mut paths = Paths::new();
         let ask = |paths: &mut Paths, (t, s): &(String, String)| {
-            query::lookup(&view, (paths, 1), t, s, At::Latest).unwrap();
+            query::lookup(&view, paths, t, s, At::Latest).unwrap();
         };
         ask(&mut paths, a);
         // `a` is asked (a hit, through `get`) between every two lookups of `b`: it keeps the
         // slot, and `b` walks.
         for _ in 0..5 {
             ask(&mut paths, b);
-            assert!(paths.get(1, &a.0, &a.1).is_some(), "a kept its slot");
+            assert!(paths.get(buffer.id, &a.0, &a.1).is_some(), "a kept its slot");
         }
         // Once `a` is no longer asked, `b` takes the slot on its second miss.
         ask(&mut paths, b);
         ask(&mut paths, b);
-        assert!(paths.get(1, &b.0, &b.1).is_some() && paths.get(1, &a.0, &a.1).is_none());
+        assert!(paths.get(buffer.id, &b.0, &b.1).is_some() && paths.get(buffer.id, &a.0, &a.1).is_none());
     }
 
     #[test]
@@ -466,15 +467,15 @@ mod tests {
         let guard = crossbeam_epoch::pin();
         let mut paths = Paths::new();
         let view = buffer.view(&guard);
-        query::lookup(&view, (&mut paths, 1), "map", "base", At::Latest).unwrap();
-        assert_eq!(paths.get(1, "map", "base").unwrap().source_side.len(), 2);
+        query::lookup(&view, &mut paths, "map", "base", At::Latest).unwrap();
+        assert_eq!(paths.get(buffer.id, "map", "base").unwrap().source_side.len(), 2);
         // The base docks: from now on its parent is the dock. Its history names two parents,
         // so no remembered path is followed until the old parent's samples are gone.
         buffer.insert(StampedTransform::new("dock", "base", s(20), Se2::new(0.5, 0.0, 0.0))).unwrap();
         assert!(!view.uniform_history());
-        let t = query::lookup(&view, (&mut paths, 1), "map", "base", At::Stamp(s(20))).unwrap();
+        let t = query::lookup(&view, &mut paths, "map", "base", At::Stamp(s(20))).unwrap();
         assert!(t.transform.approx_eq(&Se2::new(1.5, 0.0, 0.0), 1e-12));
-        let t = query::lookup(&view, (&mut paths, 1), "map", "base", At::Stamp(s(10))).unwrap();
+        let t = query::lookup(&view, &mut paths, "map", "base", At::Stamp(s(10))).unwrap();
         assert!(t.transform.approx_eq(&Se2::new(2.0, 0.0, 0.0), 1e-12));
         // Once the old sample is pruned the history is uniform again, and the new path is
         // remembered.
@@ -482,8 +483,8 @@ mod tests {
             .insert(StampedTransform::new("dock", "base", s(20 + 11_000_000_000), Se2::identity()))
             .unwrap();
         assert!(view.uniform_history());
-        query::lookup(&view, (&mut paths, 1), "map", "base", At::Latest).unwrap();
-        let path = paths.get(1, "map", "base").unwrap();
+        query::lookup(&view, &mut paths, "map", "base", At::Latest).unwrap();
+        let path = paths.get(buffer.id, "map", "base").unwrap();
         assert_eq!(path.source_side.len(), 2);
         assert_eq!(path.ancestor, view.id("map").unwrap());
     }

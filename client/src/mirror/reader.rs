@@ -247,7 +247,7 @@ impl MirrorReader {
     /// [`ReadError`].
     #[inline]
     pub fn lookup(&mut self, target: &str, source: &str, at: At) -> Result<StampedTransform, ReadError> {
-        self.query(|g, paths| query::lookup(g, (paths, 0), target, source, at))
+        self.query(|g, paths| query::lookup(g, paths, target, source, at))
     }
 
     /// As [`Buffer::lookup_between`](crate::Buffer::lookup_between).
@@ -262,9 +262,7 @@ impl MirrorReader {
         source_at: At,
         fixed: &str,
     ) -> Result<StampedTransform, ReadError> {
-        self.query(|g, paths| {
-            query::lookup_between(g, (paths, 0), target, target_at, source, source_at, fixed)
-        })
+        self.query(|g, paths| query::lookup_between(g, paths, target, target_at, source, source_at, fixed))
     }
 
     /// As [`Buffer::latest_common_time`](crate::Buffer::latest_common_time).
@@ -305,6 +303,11 @@ impl Graph for Snapshot<'_> {
         = FixedLink<'b>
     where
         Self: 'b;
+
+    /// A reader's path cache serves its own mirror only.
+    fn owner(&self) -> u64 {
+        0
+    }
 
     fn frame_count(&self) -> usize {
         self.names.len()

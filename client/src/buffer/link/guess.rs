@@ -25,11 +25,15 @@ pub(super) fn guess(view: &RingView<'_>, into: i64) -> usize {
     // read racing a write can overflow it (or find a `per_ns` of another state), and then the
     // guess is merely wrong (clamped, and searched from; the seqlock discards the read). The
     // clamp is a float's (a NaN, which only a racing read can make, goes to 0), so that the
-    // cast of a number in 0..=len - 2 saturates nothing.
+    // number cast is in 0..=len - 2.
     let guess = into as f64 * view.per_ns;
     let guess = if guess > 0.0 { guess } else { 0.0 };
     let last = (view.len as i64 - 2) as f64;
-    (if guess < last { guess } else { last }) as i64 as usize
+    let guess = if guess < last { guess } else { last };
+    // SAFETY: `guess` is a number in 0..=len - 2 (not NaN: the comparisons above send a NaN to
+    // 0), so it fits in an i64. (Unchecked, the cast is one instruction; a checked `as` adds the
+    // six of its saturation at every step of a lookup: BENCHMARKS.md, "One tree in one place".)
+    unsafe { guess.to_int_unchecked::<i64>() as usize }
 }
 
 /// The index of the first sample newer than `t` (in `1..len`, clamped there should a racing
