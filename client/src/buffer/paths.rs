@@ -48,6 +48,17 @@ pub(crate) struct Path {
     used: Cell<bool>,
 }
 
+impl Path {
+    /// Whether this is the path of `(target, source)` in `owner`'s graph. Inlined: out of line
+    /// it is a call on every lookup.
+    #[inline(always)]
+    fn is(&self, owner: u64, target: &str, source: &str) -> bool {
+        self.owner == owner
+            && same_name(self.target.as_str(), target)
+            && same_name(self.source.as_str(), source)
+    }
+}
+
 /// One link of a remembered path: its child frame, the graph's hint to its link, and the
 /// parent it leads to.
 #[derive(Clone, Copy)]
@@ -98,16 +109,13 @@ impl Paths {
     /// The path remembered for `(target, source)` in `owner`'s graph.
     #[inline]
     pub(crate) fn get(&self, owner: u64, target: &str, source: &str) -> Option<&Path> {
-        let is = |p: &Path| {
-            p.owner == owner && same_name(p.target.as_str(), target) && same_name(p.source.as_str(), source)
-        };
         let last = self.last.get() % SLOTS;
         let path = match &self.slots[last] {
-            Some(path) if is(path) => path,
+            Some(path) if path.is(owner, target, source) => path,
             _ => {
                 let slot = slot_of(owner, target, source);
                 let path = self.slots[slot].as_ref()?;
-                if !is(path) {
+                if !path.is(owner, target, source) {
                     return None;
                 }
                 self.last.set(slot);
