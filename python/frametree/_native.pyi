@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from typing import Iterator, Literal, Optional, Sequence, SupportsIndex, Union, final
 
-from typing_extensions import Self
+from typing_extensions import Self, disjoint_base
 
 import numpy as np
 import numpy.typing as npt
@@ -256,6 +256,7 @@ class Velocity:
 
 _Reason = Literal["queue_full", "out_the_back", "no_transform", "empty_frame_id", "invalid_frame_id"]
 
+@disjoint_base
 class MessageFilter:
     """The native filter; ``frametree.MessageFilter`` adds ``async for`` on top."""
 
