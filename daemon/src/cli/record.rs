@@ -349,22 +349,12 @@ fn foxglove_channel(writer: &mut BagWriter) -> anyhow::Result<frametree::bag::Ch
 /// The links as Foxglove sees them: through the web view's own mapping.
 #[cfg(feature = "web")]
 fn foxglove_message(links: &[StampedTransform]) -> Vec<u8> {
-    use crate::web::view::{LinkRow, Pose};
+    use crate::web::view::LinkRow;
     use foxglove::Encode as _;
     let rows: Vec<LinkRow> = links
         .iter()
-        .map(|t| LinkRow {
-            parent: t.parent.to_string(),
-            child: t.child.to_string(),
-            kind: "dynamic",
-            rate_hz: None,
-            delay_avg_ms: None,
-            delay_max_ms: None,
-            publisher: None,
-            lost: None,
-            refused: None,
-            newest_ns: t.stamp.as_nanos(),
-            pose: Pose { x: t.transform.x(), y: t.transform.y(), theta: t.transform.theta() },
+        .map(|t| {
+            LinkRow::bare(t.parent.as_str(), t.child.as_str(), "dynamic", t.transform, t.stamp.as_nanos())
         })
         .collect();
     let mut out = Vec::new();

@@ -56,9 +56,8 @@ pub struct LinkRow {
     pub pose: Pose,
 }
 
-#[cfg(test)]
 impl LinkRow {
-    /// A row with only what tests set: no rates, delays or publisher.
+    /// A row of a link's value alone: no rates, delays or publisher (tests, recordings).
     pub(crate) fn bare(parent: &str, child: &str, kind: &'static str, pose: Se2, newest_ns: i64) -> LinkRow {
         LinkRow {
             parent: parent.into(),
