@@ -7,6 +7,8 @@
 //! `ros2`), `web` (the live view in the browser and in Foxglove, cargo feature `web`; both on
 //! by default), and [`cli`] (the subcommands of the `frametree` binary).
 
+#![warn(missing_docs)]
+
 pub mod bench;
 pub mod child;
 pub mod cli;

@@ -18,9 +18,17 @@ pub enum RealtimeError {
     /// The priority is not within 1..=99.
     Priority(u8),
     /// The kernel refused (no `CAP_SYS_NICE` and an `RLIMIT_RTPRIO` below the priority).
-    NotPermitted { priority: u8 },
+    NotPermitted {
+        /// The priority asked for.
+        priority: u8,
+    },
     /// Any other refusal, with its errno.
-    Os { priority: u8, errno: i32 },
+    Os {
+        /// The priority asked for.
+        priority: u8,
+        /// The kernel's error number.
+        errno: i32,
+    },
 }
 
 impl fmt::Display for RealtimeError {

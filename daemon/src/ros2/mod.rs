@@ -9,7 +9,7 @@
 //!   frametree updates through one [`Publisher`](frametree::ipc::Publisher): parent =
 //!   `header.frame_id`, child = `child_frame_id` (leading `/` stripped, as tf2 does), stamp,
 //!   x, y and the yaw of the quaternion. z is dropped; a rotation rolled or pitched beyond the
-//!   tolerance is refused for that link, counted and reported once ([`planar`]).
+//!   tolerance is refused for that link, counted and reported once ([`frametree::planar`]).
 //! - **Out**: frametree's own links (not received from ROS, so nothing echoes) go to `/tf`
 //!   (dynamic: each newest sample, read at `--out-rate`) and `/tf_static` (every static link in
 //!   one message, transient local, as tf2's static broadcaster does).
@@ -17,8 +17,8 @@
 //!   logged every few seconds when they change, and at exit. The daemon shows the bridge as
 //!   one more publisher in `frametree frames` and `monitor`.
 //!
-//! Two threads: the caller's owns the iceoryx2 ports ([`tree_side`]), another runs the ROS 2
-//! node on a small tokio runtime ([`ros_side`]); channels join them.
+//! Two threads: the caller's owns the iceoryx2 ports (`tree_side`), another runs the ROS 2
+//! node on a small tokio runtime (`ros_side`); channels join them.
 
 pub mod convert;
 pub mod counters;
