@@ -3,7 +3,8 @@
 //! [`streams`], [`stats`], [`persist`] (the state file), [`mirror`] (the tree in read-only shared memory), [`feed`] (odometry sources), [`svg`]
 //! (plots drawn without other programs), [`bench`](mod@bench) (the latency harness), [`child`] (child
 //! processes that never outlive us), [`planar`] (3-D transforms made planar), [`realtime`] (SCHED_FIFO for the loop), [`static_links`]
-//! (sets of statics from a URDF or a TOML list), `ros2` (the ROS 2 bridge, cargo feature
+//! (sets of statics from a URDF or a TOML list), [`frame_rows`] (the tree as rows, for `frames`,
+//! `monitor` and the web view), `ros2` (the ROS 2 bridge, cargo feature
 //! `ros2`), `web` (the live view in the browser and in Foxglove, cargo feature `web`; both on
 //! by default), and [`cli`] (the subcommands of the `frametree` binary).
 
@@ -13,6 +14,7 @@ pub mod bench;
 pub mod child;
 pub mod cli;
 pub mod feed;
+pub mod frame_rows;
 pub mod handler;
 pub mod ingest;
 pub mod logging;

@@ -14,7 +14,7 @@ use frametree::wire::PublisherRecord;
 use frametree::{At, LinkKind, Stamp};
 
 use super::Service;
-use super::frames::publisher_name;
+use crate::frame_rows::publisher_name;
 use frametree::ipc::LinkOwner;
 
 /// Arguments of `frametree monitor`.
@@ -47,7 +47,7 @@ pub struct Chain {
 
 /// A stamp in UTC, as `frames` prints it (`t = … s` when it is no wall-clock time).
 fn utc(t: Stamp) -> String {
-    let when = super::frames::when(t.as_nanos(), t);
+    let when = crate::frame_rows::when(t.as_nanos(), t);
     when.split(", ").next().unwrap_or_default().to_owned()
 }
 

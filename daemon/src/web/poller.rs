@@ -17,7 +17,7 @@ use frametree::{At, Stamp};
 use tokio::sync::watch;
 
 use super::view::{self, Lookup, Pair, Snapshot};
-use crate::cli::frames;
+use crate::frame_rows;
 
 /// The most pairs the pages may make this thread watch: each costs a lookup every period, and
 /// a page is not trusted to bound them.
@@ -195,7 +195,7 @@ fn read(client: &Client, pairs: &[Pair], previous: &watch::Sender<Arc<Snapshot>>
         Err(e) => return Snapshot::unavailable(client.root(), e.to_string()),
     };
     let now = Stamp::now();
-    let rows = frames::rows(&links, now);
+    let rows = frame_rows::rows(&links, now);
     let tree_svg = view::tree_svg(&format!("frames of {}", client.root()), &rows);
     // Reuse the previous picture's allocation when it did not change, so pages can tell cheaply.
     let tree_svg = {

@@ -16,7 +16,7 @@ use frametree::wire::PublisherRecord;
 use frametree::{LinkKind, Se2, Stamp};
 use serde::Serialize;
 
-use crate::cli::frames::{FrameRow, publisher_name};
+use crate::frame_rows::{FrameRow, publisher_name};
 use crate::svg;
 
 /// Whether the daemon answered the last poll.
@@ -415,7 +415,7 @@ mod tests {
 
     #[test]
     fn the_default_fixed_frame_is_the_root_of_the_largest_tree() {
-        let rows = crate::cli::frames::rows(
+        let rows = crate::frame_rows::rows(
             &[
                 link("a", "b", LinkKind::Static, 0),
                 link("map", "odom", LinkKind::Static, 0),
