@@ -143,6 +143,7 @@ enum Repr {
 
 impl FrameName {
     /// Copies `name` (inline when it fits, which every valid frame id does).
+    #[inline]
     pub fn new(name: &str) -> FrameName {
         if name.len() <= MAX_FRAME_LEN {
             // Built in place and then filled, so that no filled array is copied into the enum
@@ -165,8 +166,9 @@ impl FrameName {
                 let bytes = &bytes[..*len as usize];
                 debug_assert!(std::str::from_utf8(bytes).is_ok());
                 // SAFETY: `new` is the only constructor of `Inline`; it copied these bytes from a
-                // `&str`, all of it (`len` is its length), so they are valid UTF-8. Checking
-                // again on every use cost a fifth of an insert.
+                // `&str`, all of it (`len` is its length), so they are valid UTF-8. Not checked
+                // again: names are read on every insert and lookup, and the check's cost is
+                // measured in BENCHMARKS.md ("Velocity lookups and the message filter").
                 unsafe { std::str::from_utf8_unchecked(bytes) }
             }
             Repr::Heap(s) => s,

@@ -9,8 +9,9 @@ use std::time::Duration;
 use crate::buffer::Buffer;
 use crate::error::LookupError;
 use crate::filter::ChangeSignal;
+use crate::se2::Se2;
 use crate::stamped::StampedTransform;
-use crate::time::At;
+use crate::time::{At, Stamp};
 use crate::velocity::{self, StampedVelocity, VelocityError, VelocityQuery};
 
 /// Something that answers lookups in a frame tree.
@@ -41,6 +42,14 @@ pub trait TransformSource {
         fixed: &str,
     ) -> Result<StampedTransform, Self::Error>;
 
+    /// `target_from_source` at each of two stamps: the transforms two
+    /// [`TransformSource::lookup`]s answer, or the first failing one's error. A [`Buffer`]
+    /// finds the pair's path once for both (the velocity lookup makes this call).
+    fn lookup_pair(&self, target: &str, source: &str, stamps: [Stamp; 2]) -> Result<[Se2; 2], Self::Error> {
+        let [first, second] = stamps.map(At::Stamp);
+        Ok([self.lookup(target, source, first)?.transform, self.lookup(target, source, second)?.transform])
+    }
+
     /// Whether `lookup` would succeed now.
     fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, Self::Error>;
 
@@ -61,6 +70,22 @@ pub trait TransformSource {
     /// of `interval` at `at`: tf2's `lookupVelocity`; see [`velocity`](crate::velocity) for the
     /// window and the formulas.
     ///
+    /// ```
+    /// use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
+    /// use std::time::Duration;
+    /// let buffer = Buffer::new();
+    /// for i in 0..=10 {
+    ///     // Turning at 0.5 rad/s on the spot, sampled every 0.1 s.
+    ///     let t = Stamp::from_secs_f64(i as f64 * 0.1);
+    ///     buffer.insert(StampedTransform::new("odom", "base", t, Se2::new(0.0, 0.0, i as f64 * 0.05)))?;
+    /// }
+    /// let at = At::Stamp(Stamp::from_secs_f64(0.5));
+    /// let v = buffer.lookup_velocity("base", "odom", at, Duration::from_millis(400))?;
+    /// assert!((v.velocity.omega - 0.5).abs() < 1e-9 && v.velocity.vx.abs() < 1e-9);
+    /// assert_eq!((v.start, v.end), (Stamp::from_secs_f64(0.3), Stamp::from_secs_f64(0.7)));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
     /// # Errors
     /// As [`VelocityError`].
     fn lookup_velocity(
@@ -75,6 +100,24 @@ pub trait TransformSource {
 
     /// [`TransformSource::lookup_velocity`] with tf2's options: another reference frame, the
     /// velocity of another point.
+    ///
+    /// ```
+    /// use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource, VelocityQuery};
+    /// use std::time::Duration;
+    /// let buffer = Buffer::new();
+    /// for i in 0..=10 {
+    ///     // Turning at 1 rad/s on the spot.
+    ///     let t = Stamp::from_secs_f64(i as f64 * 0.1);
+    ///     buffer.insert(StampedTransform::new("odom", "base", t, Se2::new(0.0, 0.0, i as f64 * 0.1)))?;
+    /// }
+    /// // A point 2 m ahead of the base moves sideways at 2 m/s, seen in the base's own axes.
+    /// let q = VelocityQuery::new("base", "odom", At::Stamp(Stamp::from_secs_f64(0.5)), Duration::from_millis(200))
+    ///     .reference("base")
+    ///     .point(2.0, 0.0, "base");
+    /// let v = buffer.lookup_velocity_with(&q)?.velocity;
+    /// assert!(v.vx.abs() < 1e-2 && (v.vy - 2.0).abs() < 1e-2 && (v.omega - 1.0).abs() < 1e-9);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
     ///
     /// # Errors
     /// As [`VelocityError`].
@@ -105,6 +148,15 @@ macro_rules! forward_source {
                 fixed: &str,
             ) -> Result<StampedTransform, T::Error> {
                 (**self).lookup_between(target, target_at, source, source_at, fixed)
+            }
+
+            fn lookup_pair(
+                &self,
+                target: &str,
+                source: &str,
+                stamps: [Stamp; 2],
+            ) -> Result<[Se2; 2], T::Error> {
+                (**self).lookup_pair(target, source, stamps)
             }
 
             fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, T::Error> {
@@ -144,6 +196,10 @@ impl TransformSource for Buffer {
         fixed: &str,
     ) -> Result<StampedTransform, LookupError> {
         Buffer::lookup_between(self, target, target_at, source, source_at, fixed)
+    }
+
+    fn lookup_pair(&self, target: &str, source: &str, stamps: [Stamp; 2]) -> Result<[Se2; 2], LookupError> {
+        Buffer::lookup_pair(self, target, source, stamps)
     }
 
     fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, LookupError> {

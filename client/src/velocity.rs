@@ -50,7 +50,6 @@ use crate::error::{Extrapolation, LookupError};
 use crate::frame::FrameName;
 use crate::se2::Se2;
 use crate::source::TransformSource;
-use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 
 /// A planar velocity: the linear velocity `(vx, vy)` in m/s and the turn rate `omega` in rad/s.
@@ -194,8 +193,7 @@ pub fn lookup_velocity<S: TransformSource + ?Sized>(
         .filter(|n| *n > 0)
         .ok_or(VelocityError::BadInterval { interval: query.interval })?;
     let (obs, track) = (query.observation, query.tracking);
-    let lookup = |t: Stamp| source.lookup(obs, track, At::Stamp(t));
-    let (start, end, first, last) = window(source, query, length, lookup)?;
+    let (start, end, [first, last]) = window(source, query, length)?;
     let dt = end.nanos_since(start) as f64 * 1e-9;
     let centre = Stamp::from_nanos(start.as_nanos() + end.nanos_since(start) / 2);
     let at_centre = |target: &str, from: &str| {
@@ -206,21 +204,18 @@ pub fn lookup_velocity<S: TransformSource + ?Sized>(
         Some(frame) if frame != track => at_centre(track, frame)? * query.point,
         _ => query.point,
     };
-    let moved: Vector2<f64> = (last.transform * point - first * point) / dt;
-    let omega = first.inv_mul(&last.transform).theta() / dt;
-    let reference = query.reference_frame();
-    let moved = match reference == obs {
-        true => moved,
-        false => at_centre(reference, obs)?.transform_vector(moved),
-    };
-    // The answer's names are the lookup's (`observation_from_tracking`), not made anew.
-    let reference = match reference == obs {
-        true => last.parent.clone(),
-        false => FrameName::new(reference),
+    let moved: Vector2<f64> = (last * point - first * point) / dt;
+    let omega = first.inv_mul(&last).theta() / dt;
+    let observation = FrameName::new(obs);
+    let (reference, moved) = match query.reference {
+        Some(reference) if reference != obs => {
+            (FrameName::new(reference), at_centre(reference, obs)?.transform_vector(moved))
+        }
+        _ => (observation.clone(), moved),
     };
     Ok(StampedVelocity {
-        tracking: last.child,
-        observation: last.parent,
+        tracking: FrameName::new(track),
+        observation,
         reference,
         stamp: centre,
         start,
@@ -251,8 +246,7 @@ fn window<S: TransformSource + ?Sized>(
     source: &S,
     query: &VelocityQuery<'_>,
     length: i64,
-    lookup: impl Fn(Stamp) -> Result<StampedTransform, S::Error>,
-) -> Result<(Stamp, Stamp, Se2, StampedTransform), VelocityError<S::Error>> {
+) -> Result<(Stamp, Stamp, [Se2; 2]), VelocityError<S::Error>> {
     let (wanted, mut start) = match query.at {
         At::Stamp(t) => (t, t.as_nanos().saturating_sub(length / 2)),
         At::Latest => {
@@ -267,10 +261,9 @@ fn window<S: TransformSource + ?Sized>(
     let (mut oldest, mut newest) = (i64::MIN, i64::MAX);
     for _ in 0..MAX_SHIFTS {
         let end = start.saturating_add(length);
-        let ends = lookup(Stamp::from_nanos(end))
-            .and_then(|last| lookup(Stamp::from_nanos(start)).map(|first| (first.transform, last)));
-        let error = match ends {
-            Ok((first, last)) => return Ok((Stamp::from_nanos(start), Stamp::from_nanos(end), first, last)),
+        let (start_at, end_at) = (Stamp::from_nanos(start), Stamp::from_nanos(end));
+        let error = match source.lookup_pair(query.observation, query.tracking, [end_at, start_at]) {
+            Ok([last, first]) => return Ok((start_at, end_at, [first, last])),
             Err(e) => e,
         };
         match edge(S::lookup_error(&error)) {

@@ -424,6 +424,20 @@ impl<S: Storage> Buffer<S> {
         reader::with(|guard, paths| query::lookup(&self.view(guard), paths, target, source, at))
     }
 
+    /// `target_from_source` at each of two stamps: the transforms of two [`Buffer::lookup`]s, in
+    /// one read that finds the pair's path once for both (what a velocity lookup makes).
+    ///
+    /// # Errors
+    /// As [`Buffer::lookup`]: the first failing lookup's error.
+    pub(crate) fn lookup_pair(
+        &self,
+        target: &str,
+        source: &str,
+        stamps: [Stamp; 2],
+    ) -> Result<[Se2; 2], LookupError> {
+        reader::with(|guard, paths| query::lookup_pair(&self.view(guard), paths, target, source, stamps))
+    }
+
     /// tf2's time-travel lookup: the pose at `source_at` of `source`, in `target` as it was at
     /// `target_at`, assuming `fixed` does not move between the two times:
     /// `target_from_fixed(target_at) * fixed_from_source(source_at)`. The result carries the

@@ -54,6 +54,32 @@ pub(crate) fn lookup_remembered<G: Graph>(
     Some(StampedTransform { parent: path.target.clone(), child: path.source.clone(), stamp, transform })
 }
 
+/// `target_from_source` at each of two stamps, as two [`lookup`]s answer (the first failing
+/// one's error): the pair's remembered path is found once and followed at both stamps; when
+/// it does not hold at either, the two lookups answer.
+#[inline]
+pub(crate) fn lookup_pair<G: Graph>(
+    frames: &G,
+    paths: &mut Paths,
+    target: &str,
+    source: &str,
+    stamps: [Stamp; 2],
+) -> Result<[Se2; 2], LookupError> {
+    if frames.uniform_history()
+        && let Some(path) = paths.get(frames.owner(), target, source)
+    {
+        let at = |stamp| walk_path(frames, &mut AtStamp { stamp }, path).map(|walked| compose(&walked));
+        if let Some(both) = at(stamps[0]).and_then(|first| Some([first, at(stamps[1])?])) {
+            return Ok(both);
+        }
+    }
+    let [first, second] = stamps.map(At::Stamp);
+    Ok([
+        lookup(frames, paths, target, source, first)?.transform,
+        lookup(frames, paths, target, source, second)?.transform,
+    ])
+}
+
 /// The lookup along `path`.
 #[inline]
 pub(crate) fn lookup_on_path<G: Graph>(frames: &G, path: &Path, at: At) -> Option<(Stamp, Se2)> {
@@ -405,6 +431,22 @@ mod tests {
                     let cached = query::lookup(&view, &mut warm, &target, &source, at);
                     assert_eq!(bits(&cached), bits(&walked), "{target} <- {source} at {at:?}");
                     compared += 1;
+                    // Two stamps at once answer as two walked lookups, the first error first.
+                    let other = Stamp::from_nanos(stamp - rng.below(14_000) as i64);
+                    if let At::Stamp(first) = at {
+                        let pair = query::lookup_pair(&view, &mut warm, &target, &source, [first, other]);
+                        let second =
+                            query::lookup(&view, &mut Paths::new(), &target, &source, At::Stamp(other));
+                        let both = walked.clone().and_then(|a| second.map(|b| [a.transform, b.transform]));
+                        let as_bits = |r: Result<[Se2; 2], LookupError>| {
+                            r.map(|p| p.map(|v| [v.x(), v.y(), v.cos(), v.sin()].map(f64::to_bits)))
+                        };
+                        assert_eq!(
+                            as_bits(pair),
+                            as_bits(both),
+                            "{target} <- {source} at {first:?}, {other:?}"
+                        );
+                    }
                 }
             }
         }

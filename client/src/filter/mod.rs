@@ -178,6 +178,28 @@ impl<S: TransformSource> MessageFilterBuilder<S> {
 }
 
 /// Holds messages until their transforms can be looked up; see the [module docs](self).
+///
+/// ```
+/// use frametree::{Buffer, FailureReason, MessageFilter, Se2, Stamp, StampedTransform};
+/// use std::time::Duration;
+/// let buffer = Buffer::new();
+/// buffer.insert_static(StampedTransform::new("map", "odom", Stamp::ZERO, Se2::new(1.0, 0.0, 0.0)))?;
+/// for ns in [100, 200] {
+///     buffer.insert(StampedTransform::new("odom", "laser", Stamp::from_nanos(ns), Se2::identity()))?;
+/// }
+/// // Each message comes back with one transform per target frame, in the order given.
+/// let mut filter = MessageFilter::builder(&buffer, "odom").target("map").queue_size(1).build();
+/// filter.add("laser", Stamp::from_nanos(150), 1);
+/// filter.add("laser", Stamp::from_nanos(300), 2);
+/// filter.add("laser", Stamp::from_nanos(400), 3);
+/// let ready = filter.poll();
+/// assert_eq!((ready.len(), ready[0].message), (1, 1));
+/// assert_eq!(ready[0].transforms[1].parent, "map");
+/// assert!(ready[0].transforms[1].transform.approx_eq(&Se2::new(1.0, 0.0, 0.0), 1e-12));
+/// // A queue of one: the message at 300 ns made room for the one at 400 ns.
+/// assert_eq!((filter.waiting(), filter.failures()[0].reason), (1, FailureReason::QueueFull));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub struct MessageFilter<M, S: TransformSource> {
     source: S,
     targets: Vec<FrameName>,
