@@ -176,7 +176,6 @@ impl PyClient {
             .map(PyStampedTransform)
     }
 
-    /// Whether the lookup would succeed now; raises only transport errors.
     /// The velocity of ``tracking`` seen from ``observation`` (tf2's ``lookupVelocity``): the
     /// finite difference over ``interval_ns`` around ``at``, in ``reference``'s axes (default:
     /// ``observation``), of the point ``point`` of ``point_frame`` (default: ``tracking``'s
@@ -201,6 +200,8 @@ impl PyClient {
             .unwrap_or_else(|e| Err(errors::client(py, &e)))
     }
 
+    /// Whether ``lookup`` would succeed now: never raises for a failed lookup, only a
+    /// ``DaemonError`` when the daemon cannot be asked.
     #[pyo3(signature = (target, source, at = None))]
     fn can_lookup(
         &self,
