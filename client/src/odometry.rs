@@ -164,6 +164,26 @@ impl Encoders {
 }
 
 /// Integrates wheel motion into `odom_from_base`.
+///
+/// A robot on an arc (0.5 m/s, 0.3 rad/s) publishing its odometry at 100 Hz into a buffer: a
+/// velocity lookup gives back the twist, in the robot's own axes.
+///
+/// ```
+/// use frametree::odometry::{DiffDrive, Odometry};
+/// use frametree::{At, Buffer, Stamp, StampedTransform, TransformSource, VelocityQuery};
+/// use std::time::Duration;
+/// let (buffer, mut odometry) = (Buffer::new(), Odometry::new(DiffDrive::new(0.05, 0.4)?));
+/// for i in 1..=100 {
+///     odometry.integrate(0.5, 0.3, 0.01)?;
+///     let stamp = Stamp::from_nanos(i * 10_000_000);
+///     buffer.insert(StampedTransform::new("odom", "base_link", stamp, odometry.pose()))?;
+/// }
+/// let at = At::Stamp(Stamp::from_nanos(500_000_000));
+/// let query = VelocityQuery::new("base_link", "odom", at, Duration::from_millis(100)).reference("base_link");
+/// let v = buffer.lookup_velocity_with(&query)?.velocity;
+/// assert!((v.vx - 0.5).abs() < 1e-3 && v.vy.abs() < 1e-9 && (v.omega - 0.3).abs() < 1e-9);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 #[derive(Clone, Debug)]
 pub struct Odometry {
     drive: DiffDrive,
