@@ -1,6 +1,6 @@
 """Type stubs of the native module ``frametree._native`` (re-exported by ``frametree``).
 
-_Stamps are int nanoseconds (``secs(1.5) == 1_500_000_000``); ``at=None`` means the latest time
+Stamps are int nanoseconds (``secs(1.5) == 1_500_000_000``); ``at=None`` means the latest time
 the whole path has data for. Timeouts are seconds. A float where a stamp is expected raises
 ``TypeError``.
 """
