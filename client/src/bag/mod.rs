@@ -2,7 +2,7 @@
 //! `tf2_msgs/msg/TFMessage` in CDR) and what Foxglove opens.
 //!
 //! - [`BagWriter`]: writes a ROS 2 bag (profile `ros2`, the full message definition,
-//!   `offered_qos_profiles`, zstd chunks with an index).
+//!   `offered_qos_profiles`, zstd, lz4 or uncompressed chunks with an index).
 //! - [`BagReader`]: reads the `TFMessage`s of a bag written by anyone, each made planar by the
 //!   [`planar`](crate::planar) rule; every problem names the file and the offset.
 //! - [`metadata_yaml`]: the `metadata.yaml` of a ROS 2 bag directory around a bag.
@@ -39,7 +39,7 @@ pub use metadata::metadata_yaml;
 pub use reader::{
     BagInfo, BagMessage, BagReader, MessageError, Messages, Place, ReadError, ReadOptions, ReadStats,
 };
-pub use writer::{BagWriter, Channel, TF, TF_STATIC, WriteError, WriteSummary};
+pub use writer::{BagWriter, Channel, Compression, TF, TF_STATIC, WriteError, WriteSummary};
 
 use crate::{Buffer, BufferConfig, InsertError, LinkKind};
 

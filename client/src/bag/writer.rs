@@ -1,7 +1,7 @@
 //! Writing the tree as a ROS 2 bag: an MCAP file of profile `ros2` with `/tf` and `/tf_static`
 //! (`tf2_msgs/msg/TFMessage`, its full `ros2msg` definition, CDR messages), each channel with
 //! the `offered_qos_profiles` ROS 2's readers need (`/tf_static` transient local), in
-//! zstd-compressed chunks with the index and summary, so a large file seeks. Other channels
+//! compressed chunks (zstd by default, or lz4, or none) with the index and summary, so a large file seeks. Other channels
 //! (a Foxglove schema, say) can be added raw.
 
 use std::collections::BTreeMap;
@@ -112,29 +112,72 @@ impl std::fmt::Debug for BagWriter {
 /// zstd preset; 1 MiB is close, and seeks land within a few milliseconds of a 2 kHz bag).
 const CHUNK_SIZE: u64 = 1 << 20;
 
+/// How a bag's chunks are compressed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Compression {
+    /// zstd: what ROS 2's recorder writes by default.
+    #[default]
+    Zstd,
+    /// lz4: faster, larger.
+    Lz4,
+    /// Uncompressed chunks.
+    None,
+}
+
+impl Compression {
+    fn mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+            Compression::None => None,
+        }
+    }
+}
+
 impl BagWriter {
-    /// Creates (or truncates) `path` and writes the header, schema and both channels.
+    /// Creates (or truncates) `path` and writes the header, schema and both channels; zstd
+    /// chunks.
     ///
     /// # Errors
     /// [`WriteError`].
     pub fn create(path: &Path) -> Result<BagWriter, WriteError> {
+        BagWriter::create_with(path, Compression::Zstd)
+    }
+
+    /// As [`BagWriter::create`], with chunks compressed as `compression` says.
+    ///
+    /// # Errors
+    /// [`WriteError`].
+    pub fn create_with(path: &Path, compression: Compression) -> Result<BagWriter, WriteError> {
         let file =
             File::create(path).map_err(|source| WriteError::Create { path: path.to_owned(), source })?;
-        BagWriter::new(path, BufWriter::with_capacity(1 << 16, file))
+        BagWriter::with_compression(path, BufWriter::with_capacity(1 << 16, file), compression)
     }
 }
 
 impl<W: Write + Seek> BagWriter<W> {
-    /// A bag written to `out`; `path` only names it in errors.
+    /// A bag written to `out` in zstd chunks; `path` only names it in errors.
     ///
     /// # Errors
     /// [`WriteError::Write`].
     pub fn new(path: &Path, out: W) -> Result<BagWriter<W>, WriteError> {
+        BagWriter::with_compression(path, out, Compression::Zstd)
+    }
+
+    /// A bag written to `out` with chunks compressed as `compression` says.
+    ///
+    /// # Errors
+    /// [`WriteError::Write`].
+    pub fn with_compression(
+        path: &Path,
+        out: W,
+        compression: Compression,
+    ) -> Result<BagWriter<W>, WriteError> {
         let failed = |e: mcap::McapError| WriteError::Write { path: path.to_owned(), detail: e.to_string() };
         let mut writer = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("frametree ", env!("CARGO_PKG_VERSION")))
-            .compression(Some(mcap::Compression::Zstd))
+            .compression(compression.mcap())
             .chunk_size(Some(CHUNK_SIZE))
             .create(out)
             .map_err(failed)?;

@@ -32,7 +32,7 @@ mod storage;
 mod write;
 
 pub(crate) use self::graph::Graph;
-pub(crate) use self::link::{FixedLink, LinkCells, Slot, Store};
+pub(crate) use self::link::{FixedLink, LinkCells, RawSample, Slot, Store, TailMark, TailRead, TailState};
 pub(crate) use self::storage::Sealed;
 pub use self::storage::{Heap, Storage};
 pub(crate) use self::write::WriteToken;

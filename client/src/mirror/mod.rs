@@ -6,6 +6,8 @@
 //!   region, so each accepted change is written once, where readers read it.
 //! - [`MirrorReader`] (client): maps it read-only and answers `lookup`, `lookup_between`,
 //!   `latest_common_time`, `chain` and `frames` with the buffer's own query code.
+//! - [`MirrorTail`] (a recorder): takes every sample written since its last visit, and counts
+//!   those the rings dropped before it got to them.
 //!
 //! The file lives on tmpfs at [`Names::mirror_path`](crate::ipc::names::Names::mirror_path),
 //! one per root. Its layout is versioned ([`LAYOUT_VERSION`]).
@@ -27,12 +29,14 @@
 
 mod layout;
 mod reader;
+mod tail;
 mod writer;
 
 use std::path::PathBuf;
 
 pub use layout::LAYOUT_VERSION;
 pub use reader::{LIVENESS_PERIOD, MirrorReader, ReadError, STALL_TIMEOUT};
+pub use tail::{MirrorTail, TailFrom, Visit};
 pub use writer::{Capacity, MirrorWriter};
 
 /// The daemon's buffer: its links live in the mirror.

@@ -27,7 +27,7 @@ use rustc_hash::FxHashMap;
 use super::MirrorError;
 use super::layout::{Header, LAYOUT_VERSION, Layout, MAGIC, Region, STATE_SERVING, STATE_STOPPED, load};
 use crate::buffer::paths::Paths;
-use crate::buffer::{FixedLink, Graph, query};
+use crate::buffer::{FixedLink, Graph, RawSample, Store, TailMark, TailRead, TailState, query};
 use crate::error::LookupError;
 use crate::frame::{FrameId, FrameName};
 use crate::host::monotonic_ns;
@@ -237,6 +237,47 @@ impl MirrorReader {
             let since = *stalled_since.get_or_insert_with(monotonic_ns);
             if monotonic_ns() - since >= STALL_TIMEOUT.as_nanos() as i64 {
                 return Err(ReadError::Unavailable(MirrorError::Stuck { path: self.path.clone() }));
+            }
+        }
+    }
+
+    /// The liveness check when due, and the names of the frames published now (what a
+    /// [`MirrorTail`](super::MirrorTail) visit begins with).
+    pub(super) fn refresh(&mut self) -> Result<&[FrameName], MirrorError> {
+        self.prepare()?;
+        Ok(&self.names)
+    }
+
+    /// The names read by the last [`MirrorReader::refresh`].
+    pub(super) fn names(&self) -> &[FrameName] {
+        &self.names
+    }
+
+    /// A recorder's read of the link of frame `index` (below the names of the last
+    /// [`MirrorReader::refresh`]): the samples since `mark` into `out`, through the same stall
+    /// checks as a query.
+    pub(super) fn read_tail(
+        &mut self,
+        index: usize,
+        mark: TailMark,
+        out: &mut Vec<RawSample>,
+    ) -> Result<TailState, MirrorError> {
+        let mut stalled_since = None;
+        loop {
+            let stalled = AtomicBool::new(false);
+            let link = self.region.link(index, Some(&stalled)).ok_or_else(|| MirrorError::Corrupt {
+                path: self.path.clone(),
+                detail: format!("frame {index} is past its capacity"),
+            })?;
+            let state = link.read(TailRead { mark, out: std::cell::RefCell::new(&mut *out) });
+            if !stalled.load(Ordering::Relaxed) {
+                return Ok(state);
+            }
+            self.check_now()?;
+            let since = *stalled_since.get_or_insert_with(monotonic_ns);
+            if monotonic_ns() - since >= STALL_TIMEOUT.as_nanos() as i64 {
+                out.clear();
+                return Err(MirrorError::Stuck { path: self.path.clone() });
             }
         }
     }

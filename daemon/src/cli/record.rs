@@ -1,22 +1,25 @@
 //! `frametree record FILE.mcap`: record the daemon's tree as a ROS 2 bag until SIGINT or
 //! `--seconds`: its statics on `/tf_static` at the start (and again whenever they change), every
-//! new sample of its dynamic links on `/tf`, and with `--foxglove` a `foxglove.FrameTransforms`
-//! channel too. A recording is a reader like any client: it reads the daemon's mirror (no
-//! request per sample, never slowing a publisher), and counts the samples it missed (those a
-//! link took between two of its reads) from the daemon's insert counters.
+//! sample its dynamic links take on `/tf`, and with `--foxglove` a `foxglove.FrameTransforms`
+//! channel too. A recording is a reader like any client: it walks the daemon's mirror
+//! ([`MirrorTail`]), taking every sample each link's ring took since the last visit, and
+//! counts those the rings dropped before it got to them; it never sends the daemon a request,
+//! so it never slows a publisher. The bag is encoded and compressed by a thread of its own, so
+//! the walk keeps its pace.
 
-use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write as _};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use clap::Args;
-use frametree::bag::BagWriter;
-use frametree::ipc::{Client, ClientBuilder, ClientError};
-use frametree::{At, FrameName, LinkInfo, LinkKind, Stamp, StampedTransform};
+use frametree::bag::{BagWriter, WriteSummary};
+use frametree::ipc::names::Names;
+use frametree::mirror::{MirrorError, MirrorTail, TailFrom};
+use frametree::{Stamp, StampedTransform};
 
 use super::Service;
 
@@ -37,14 +40,39 @@ pub struct RecordArgs {
     /// Leave out the links with one of these frames as child or parent.
     #[arg(long, value_delimiter = ',', value_name = "FRAME,...")]
     exclude: Vec<String>,
-    /// Reads of the mirror per second (each sees every link's newest sample).
+    /// Visits of the mirror per second. Each takes every sample since the last; a link that
+    /// takes more than the daemon's `--max-samples` between two visits loses the oldest.
     #[arg(long, default_value_t = 2000.0, value_name = "HZ")]
     poll: f64,
+    /// Chunk compression of the bag.
+    #[arg(long, value_enum, default_value_t = Compression::Zstd)]
+    compression: Compression,
     /// Also write a `foxglove.FrameTransforms` channel (protobuf, topic /foxglove/tf), which
     /// Foxglove shows without a ROS message definition.
     #[cfg(feature = "web")]
     #[arg(long)]
     foxglove: bool,
+}
+
+/// The chunk compressions `record` writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Compression {
+    /// zstd (what ROS 2's recorder writes).
+    Zstd,
+    /// lz4 (faster, larger).
+    Lz4,
+    /// None.
+    None,
+}
+
+impl From<Compression> for frametree::bag::Compression {
+    fn from(c: Compression) -> frametree::bag::Compression {
+        match c {
+            Compression::Zstd => frametree::bag::Compression::Zstd,
+            Compression::Lz4 => frametree::bag::Compression::Lz4,
+            Compression::None => frametree::bag::Compression::None,
+        }
+    }
 }
 
 /// Which links a recording takes.
@@ -61,98 +89,24 @@ impl Choice {
     }
 }
 
-/// A dynamic link being recorded.
-#[derive(Debug)]
-struct Tracked {
-    parent: FrameName,
-    /// The newest stamp recorded.
-    last: Option<Stamp>,
-    /// The daemon's insert count of the link when the recording began (or it appeared).
-    inserts_at_start: u64,
-    /// The daemon's newest insert count.
-    inserts: u64,
-    /// Samples recorded that the daemon inserted after the recording began.
-    recorded: u64,
-    /// Whether the link appeared after the recording began (so its first sample is new).
-    new: bool,
+/// What the walk hands the bag's thread: one `/tf` message of the samples of a visit, or the
+/// statics as they are now, logged at the visit's time.
+enum Batch {
+    Dynamic(Stamp, Vec<StampedTransform>),
+    Statics(Stamp, Vec<StampedTransform>),
 }
 
-impl Tracked {
-    /// Samples the daemon took that the recording did not see.
-    fn missed(&self) -> u64 {
-        (self.inserts - self.inserts_at_start).saturating_sub(self.recorded)
-    }
-}
+/// Visits the bag's thread may lag behind the walk before the walk waits for it (and its
+/// waits show as missed samples, never as a slower daemon).
+const QUEUED_VISITS: usize = 8192;
 
-/// What a recording holds and missed.
+/// What a recording took and missed.
 #[derive(Debug, Default)]
-struct Recording {
-    dynamic: BTreeMap<FrameName, Tracked>,
-    statics: BTreeMap<FrameName, StampedTransform>,
+struct Counts {
     updates: u64,
-    static_messages: u64,
-    /// Whether the daemon's links were listed before.
-    listed: bool,
-}
-
-impl Recording {
-    /// Takes the daemon's list of links: new and changed statics (whether any changed), new
-    /// dynamic links, and the insert counters the missed samples are counted from.
-    fn on_links(&mut self, links: &[LinkInfo], choice: &Choice) -> bool {
-        let mut statics_changed = false;
-        let new = std::mem::replace(&mut self.listed, true);
-        for l in links.iter().filter(|l| choice.takes(&l.parent, &l.child)) {
-            match l.kind {
-                LinkKind::Static => {
-                    let t = StampedTransform::new(&l.parent, &l.child, l.newest, l.value);
-                    if self.statics.get(&l.child) != Some(&t) {
-                        self.statics.insert(l.child.clone(), t);
-                        statics_changed = true;
-                    }
-                }
-                LinkKind::Dynamic => {
-                    let tracked = self.dynamic.entry(l.child.clone()).or_insert(Tracked {
-                        parent: l.parent.clone(),
-                        last: None,
-                        // A link that appeared during the recording: every insert is new.
-                        inserts_at_start: if new { 0 } else { l.inserts },
-                        inserts: l.inserts,
-                        recorded: 0,
-                        new,
-                    });
-                    tracked.parent = l.parent.clone();
-                    tracked.inserts = tracked.inserts.max(l.inserts);
-                }
-            }
-        }
-        statics_changed
-    }
-
-    fn missed(&self) -> u64 {
-        self.dynamic.values().map(Tracked::missed).sum()
-    }
-
-    /// The samples newer than what was recorded, read from the mirror.
-    fn poll(&mut self, client: &Client, out: &mut Vec<StampedTransform>) -> Result<(), ClientError> {
-        for (child, tracked) in &mut self.dynamic {
-            let t = match client.lookup(&tracked.parent, child, At::Latest) {
-                Ok(t) => t,
-                // Removed or re-parented meanwhile: the next list of links says how it is.
-                Err(ClientError::Lookup(_)) => continue,
-                Err(e) => return Err(e),
-            };
-            if tracked.last.is_some_and(|last| t.stamp <= last) {
-                continue;
-            }
-            // The sample a link held when the recording began is not one it missed.
-            if tracked.last.is_some() || tracked.new {
-                tracked.recorded += 1;
-            }
-            tracked.last = Some(t.stamp);
-            out.push(t);
-        }
-        Ok(())
-    }
+    missed: u64,
+    dynamic_links: usize,
+    statics: usize,
 }
 
 /// Records until the time is up or a signal comes; a summary at the end.
@@ -162,84 +116,83 @@ impl Recording {
 pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     anyhow::ensure!(
         args.poll.is_finite() && args.poll > 0.0,
-        "--poll must be a positive number of reads per second"
+        "--poll must be a positive number of visits per second"
     );
     let until = match args.seconds {
         Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
         Some(s) => anyhow::bail!("--seconds must be a positive number, not {s}"),
         None => None,
     };
-    let client = ClientBuilder::new().service(&args.service.root).timeout(Duration::from_secs(1)).build()?;
-    client.hello().context("cannot record")?;
+    let mirror = Names::new(&args.service.root)?.mirror_path();
+    let mut tail = Some(MirrorTail::open(&mirror, TailFrom::Now).context("cannot record")?);
     let layout = Layout::of(&args.file)?;
-    let mut writer = BagWriter::create(&layout.mcap)?;
+    let mut writer = BagWriter::create_with(&layout.mcap, args.compression.into())?;
     #[cfg(feature = "web")]
     let foxglove = args.foxglove.then(|| foxglove_channel(&mut writer)).transpose()?;
     #[cfg(not(feature = "web"))]
     let foxglove = None;
+    let (to_bag, batches) = mpsc::sync_channel(QUEUED_VISITS);
+    let bag = std::thread::Builder::new()
+        .name("frametree-record-bag".into())
+        .spawn(move || write_bag(writer, foxglove, batches))
+        .context("cannot start the bag's thread")?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))
             .context("cannot install the signal handlers")?;
     }
     let choice = Choice { frames: args.frames.clone(), exclude: args.exclude.clone() };
+    let takes = |parent: &str, child: &str| choice.takes(parent, child);
     let period = Duration::from_secs_f64(1.0 / args.poll);
     let live = std::io::stderr().is_terminal();
-    let mut rec = Recording::default();
-    let mut batch = Vec::new();
+    let mut counts = Counts::default();
     let began = Instant::now();
-    let (mut listed, mut shown) = (None::<Instant>, Instant::now());
-    let mut gone = false;
-    let mut known_frames = 0;
-    while !stop.load(Ordering::Relaxed) && until.is_none_or(|u| began.elapsed() < u) {
+    let mut shown = Instant::now();
+    let mut last_attempt = Instant::now();
+    let mut bag_open = true;
+    loop {
+        // Once more after the stop, so that the newest sample of every link is in the bag.
+        let last = stop.load(Ordering::Relaxed) || until.is_some_and(|u| began.elapsed() >= u);
         let now = Instant::now();
-        // A new frame (read from the mirror, no request) is a new link: listed at once, so
-        // that its first samples are not missed; statics and counters every 200 ms.
-        let frames = client.frames().map_or(known_frames, |f| f.len());
-        if listed.is_none_or(|l| now.duration_since(l) >= Duration::from_millis(200))
-            || frames != known_frames
-        {
-            known_frames = frames;
-            listed = Some(now);
-            match client.links() {
-                Ok(links) => {
-                    let links: Vec<LinkInfo> = links.into_iter().map(|l| l.info).collect();
-                    if rec.on_links(&links, &choice) {
-                        let statics: Vec<_> = rec.statics.values().cloned().collect();
-                        writer.write_static(Stamp::now(), &statics)?;
-                        rec.static_messages += 1;
-                    }
-                    gone = false;
-                }
-                Err(e) if e.is_transport() => gone = true,
-                Err(e) => return Err(anyhow::anyhow!(e).context("cannot list the daemon's links")),
-            }
+        if tail.is_none() && (last || now.duration_since(last_attempt) >= Duration::from_millis(100)) {
+            last_attempt = now;
+            // A daemon that came back: everything it took since its start is new.
+            tail = MirrorTail::open(&mirror, TailFrom::DaemonStart).ok();
         }
-        if !gone {
-            match rec.poll(&client, &mut batch) {
-                Ok(()) => {}
-                Err(e) if e.is_transport() => gone = true,
+        if let Some(t) = tail.as_mut() {
+            let mut samples = Vec::new();
+            match t.visit(takes, &mut samples) {
+                Ok(visit) => {
+                    counts.updates += visit.taken;
+                    counts.missed += visit.missed;
+                    counts.dynamic_links = t.dynamic_links();
+                    let at = Stamp::now();
+                    if visit.statics_changed {
+                        let statics = t.statics();
+                        counts.statics = statics.len();
+                        bag_open &= to_bag.send(Batch::Statics(at, statics)).is_ok();
+                    }
+                    if !samples.is_empty() {
+                        bag_open &= to_bag.send(Batch::Dynamic(at, samples)).is_ok();
+                    }
+                }
+                Err(e) if gone(&e) => tail = None,
                 Err(e) => return Err(anyhow::anyhow!(e).context("cannot read the daemon's mirror")),
             }
         }
-        write_batch(&mut writer, foxglove, &mut batch, &mut rec)?;
+        if last || !bag_open {
+            break;
+        }
         if live && now.duration_since(shown) >= Duration::from_millis(500) {
             shown = now;
-            let state = if gone { " (the daemon is gone; waiting for it)" } else { "" };
-            eprint!("\r\x1b[K{}{state}", live_line(&layout.mcap, &rec, began.elapsed()));
+            let state = if tail.is_none() { " (the daemon is gone; waiting for it)" } else { "" };
+            eprint!("\r\x1b[K{}{state}", live_line(&layout.mcap, &counts, began.elapsed()));
             let _ = std::io::stderr().flush();
         }
         std::thread::sleep(period.saturating_sub(now.elapsed()));
     }
-    // A last read, so the newest sample of every link at the stop is in the bag; and the last
-    // counts, so that what was missed up to the end is said.
-    if let Ok(links) = client.links() {
-        rec.on_links(&links.into_iter().map(|l| l.info).collect::<Vec<_>>(), &choice);
-    }
-    if rec.poll(&client, &mut batch).is_ok() {
-        write_batch(&mut writer, foxglove, &mut batch, &mut rec)?;
-    }
-    let written = writer.finish()?;
+    drop(to_bag);
+    let written = bag.join().map_err(|_| anyhow::anyhow!("the bag's thread panicked"))??;
     layout.finish(&written)?;
     if live {
         eprintln!();
@@ -247,23 +200,51 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     println!(
         "recorded {}: {} updates of {} dynamic links and {} statics in {:.1} s, {} messages, {}; {} missed",
         args.file.display(),
-        rec.updates,
-        rec.dynamic.len(),
-        rec.statics.len(),
+        counts.updates,
+        counts.dynamic_links,
+        counts.statics,
         began.elapsed().as_secs_f64(),
         written.messages,
         megabytes(&layout.mcap),
-        rec.missed()
+        counts.missed
     );
-    if rec.missed() > 0 {
+    if counts.missed > 0 {
         eprintln!(
-            "frametree record: {} samples were taken by the daemon between two reads of the mirror \
-             (links faster than --poll {}); raise --poll to keep more",
-            rec.missed(),
-            args.poll
+            "frametree record: {} samples were dropped by the daemon's rings before the recording \
+             read them (more than its --max-samples between two visits); raise --poll (now {}) \
+             or the daemon's --max-samples",
+            counts.missed, args.poll
         );
     }
     Ok(())
+}
+
+/// Whether the mirror cannot be read because its daemon is gone or stuck (waited out).
+fn gone(e: &MirrorError) -> bool {
+    e.is_unavailable() || matches!(e, MirrorError::Stuck { .. })
+}
+
+/// The bag's thread: writes what the walk hands it until the walk ends, then finishes the bag.
+fn write_bag(
+    mut writer: BagWriter,
+    foxglove: Option<frametree::bag::Channel>,
+    batches: mpsc::Receiver<Batch>,
+) -> anyhow::Result<WriteSummary> {
+    for batch in batches {
+        match batch {
+            Batch::Statics(at, statics) => writer.write_static(at, &statics)?,
+            Batch::Dynamic(at, samples) => {
+                writer.write_dynamic(at, &samples)?;
+                #[cfg(feature = "web")]
+                if let Some(channel) = foxglove {
+                    writer.write_raw(channel, at, &foxglove_message(&samples))?;
+                }
+            }
+        }
+    }
+    #[cfg(not(feature = "web"))]
+    let _ = foxglove;
+    Ok(writer.finish()?)
 }
 
 /// Where a recording goes: the `.mcap`, and for a bag directory its `metadata.yaml`.
@@ -290,42 +271,19 @@ impl Layout {
     }
 }
 
-/// Writes what a read found as one `/tf` message (and one Foxglove message), and empties it.
-fn write_batch(
-    writer: &mut BagWriter,
-    foxglove: Option<frametree::bag::Channel>,
-    batch: &mut Vec<StampedTransform>,
-    rec: &mut Recording,
-) -> anyhow::Result<()> {
-    if batch.is_empty() {
-        return Ok(());
-    }
-    let at = Stamp::now();
-    writer.write_dynamic(at, batch)?;
-    #[cfg(feature = "web")]
-    if let Some(channel) = foxglove {
-        writer.write_raw(channel, at, &foxglove_message(batch))?;
-    }
-    #[cfg(not(feature = "web"))]
-    let _ = foxglove;
-    rec.updates += batch.len() as u64;
-    batch.clear();
-    Ok(())
-}
-
 fn megabytes(path: &Path) -> String {
     std::fs::metadata(path).map_or_else(|_| "? MB".to_owned(), |m| format!("{:.2} MB", m.len() as f64 / 1e6))
 }
 
-fn live_line(file: &Path, rec: &Recording, took: Duration) -> String {
+fn live_line(file: &Path, counts: &Counts, took: Duration) -> String {
     format!(
         "recording {}: {:.0} s, {} updates, {} links, {}, {} missed",
         file.display(),
         took.as_secs_f64(),
-        rec.updates,
-        rec.dynamic.len() + rec.statics.len(),
+        counts.updates,
+        counts.dynamic_links + counts.statics,
         megabytes(file),
-        rec.missed()
+        counts.missed
     )
 }
 
@@ -366,21 +324,6 @@ fn foxglove_message(links: &[StampedTransform]) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use frametree::Se2;
-
-    fn link(parent: &str, child: &str, kind: LinkKind, inserts: u64) -> LinkInfo {
-        LinkInfo {
-            child: child.into(),
-            parent: parent.into(),
-            kind,
-            samples: 1,
-            oldest: None,
-            newest: Stamp::from_nanos(5),
-            value: Se2::new(1.0, 0.0, 0.0),
-            inserts,
-            pruned: 0,
-        }
-    }
 
     #[test]
     fn frames_and_exclusions_choose_links() {
@@ -389,22 +332,5 @@ mod tests {
         assert!(!choice.takes("base_link", "laser"));
         assert!(!choice.takes("map", "odom"));
         assert!(Choice::default().takes("map", "odom"));
-    }
-
-    #[test]
-    fn statics_are_written_when_they_change_and_misses_are_counted_from_inserts() {
-        let mut rec = Recording::default();
-        let links = [link("base", "laser", LinkKind::Static, 1), link("odom", "base", LinkKind::Dynamic, 10)];
-        assert!(rec.on_links(&links, &Choice::default()));
-        assert!(!rec.on_links(&links, &Choice::default()), "unchanged");
-        let tracked = rec.dynamic.get_mut(&FrameName::new("base")).unwrap();
-        tracked.last = Some(Stamp::from_nanos(5));
-        tracked.recorded = 3;
-        assert_eq!(rec.missed(), 0);
-        rec.on_links(&[link("odom", "base", LinkKind::Dynamic, 17)], &Choice::default());
-        assert_eq!(rec.missed(), 4, "7 inserted, 3 recorded");
-        // A link that appears later: all of its inserts were made during the recording.
-        rec.on_links(&[link("odom", "wheel", LinkKind::Dynamic, 6)], &Choice::default());
-        assert_eq!(rec.missed(), 4 + 6);
     }
 }

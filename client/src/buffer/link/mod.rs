@@ -16,7 +16,8 @@
 //! - `guess.rs`: where a stamp falls in the ring; `interpolate.rs`: the value at a stamp;
 //!   `parents.rs`: where the history changes parent; `stall.rs`: what a reader does while a
 //!   write is in progress;
-//! - `store.rs`: every read and write of a link, written once over [`Store`];
+//! - `store.rs`: every read and write of a link, written once over [`Store`]; `tail.rs`: a
+//!   recorder's read of what came since its last visit;
 //! - `heap.rs` ([`Link`], with reclamation through the epoch) and `fixed.rs` ([`FixedLink`],
 //!   a link in a mapped region): the two stores, laid out alike, so that the same code
 //!   writes the in-process buffer and the daemon's mirror.
@@ -31,10 +32,13 @@ mod ring;
 mod slot;
 mod stall;
 mod store;
+mod tail;
 
 pub use cells::LinkCells;
 pub use fixed::FixedLink;
 pub use heap::{HeapLink, Link};
 pub use ring::Missing;
+pub use slot::RawSample;
 pub use slot::Slot;
 pub use store::{Newest, Store};
+pub use tail::{TailMark, TailRead, TailState};
