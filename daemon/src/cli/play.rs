@@ -169,12 +169,11 @@ impl Sender<'_> {
         for link in &links {
             self.statics.insert(link.child.clone(), link.clone());
         }
-        self.played.statics += links.len() as u64;
         self.deliver(&links, LinkKind::Static)
     }
 
-    /// Sends a batch; while the daemon is gone (a restart), waits for it and then sends the
-    /// statics again before the batch. Ends early (Ok) at SIGINT.
+    /// Sends a batch (counted once sent); while the daemon is gone (a restart), waits for it
+    /// and then sends the statics again before the batch. Ends early (Ok, not sent) at SIGINT.
     fn deliver(&mut self, batch: &[StampedTransform], kind: LinkKind) -> anyhow::Result<()> {
         let mut waiting_since: Option<Instant> = None;
         loop {
@@ -187,6 +186,10 @@ impl Sender<'_> {
             };
             match sent {
                 Ok(()) => {
+                    match kind {
+                        LinkKind::Dynamic => self.played.links += batch.len() as u64,
+                        LinkKind::Static => self.played.statics += batch.len() as u64,
+                    }
                     if waiting_since.is_some() {
                         self.played.restarts += 1;
                         say(self.bar, "frametree play: the daemon is back; statics sent again");
@@ -341,7 +344,6 @@ fn play_pass(
                     sender.flush_batch()?;
                     std::thread::sleep(wait);
                 }
-                sender.played.links += links.len() as u64;
                 sender.batch.extend(links);
                 if pace.rate != Rate::Max || sender.batch.len() >= MAX_BATCH {
                     sender.flush_batch()?;
