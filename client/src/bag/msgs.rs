@@ -245,21 +245,36 @@ fn frame_name(ros: &str) -> &str {
     ros.strip_prefix('/').unwrap_or(ros)
 }
 
+/// The frametree link of a `TransformStamped`'s parts: names as tf2 reads them, the planar
+/// rule.
+///
+/// # Errors
+/// [`Refusal`]: tilted, not rigid (non-finite numbers), or a bad frame name.
+pub(crate) fn to_stamped(
+    frame_id: &str,
+    child_frame_id: &str,
+    stamp: Time,
+    transform: &Transform,
+    planar: Planar,
+) -> Result<StampedTransform, Refusal> {
+    let (parent, child) = (frame_name(frame_id), frame_name(child_frame_id));
+    for (given, frame) in [(frame_id, parent), (child_frame_id, child)] {
+        crate::frame::validate(frame)
+            .map_err(|reason| Refusal::BadFrame { frame: given.to_owned(), reason })?;
+    }
+    let Transform { translation: Vector3 { x, y, z }, rotation: q } = *transform;
+    let value = planar::to_se2([x, y, z], [q.x, q.y, q.z, q.w], planar)
+        .map_err(|error| Refusal::Planar { child: child_frame_id.to_owned(), error })?;
+    Ok(StampedTransform::new(parent, child, stamp.stamp(), value))
+}
+
 impl TransformStamped {
     /// The frametree link it stands for: names as tf2 reads them, the planar rule.
     ///
     /// # Errors
     /// [`Refusal`]: tilted, not rigid (non-finite numbers), or a bad frame name.
     pub fn to_stamped(&self, planar: Planar) -> Result<StampedTransform, Refusal> {
-        let (parent, child) = (frame_name(&self.header.frame_id), frame_name(&self.child_frame_id));
-        for (given, frame) in [(&self.header.frame_id, parent), (&self.child_frame_id, child)] {
-            crate::frame::validate(frame)
-                .map_err(|reason| Refusal::BadFrame { frame: given.clone(), reason })?;
-        }
-        let Transform { translation: Vector3 { x, y, z }, rotation: q } = self.transform;
-        let value = planar::to_se2([x, y, z], [q.x, q.y, q.z, q.w], planar)
-            .map_err(|error| Refusal::Planar { child: self.child_frame_id.clone(), error })?;
-        Ok(StampedTransform::new(parent, child, self.header.stamp.stamp(), value))
+        to_stamped(&self.header.frame_id, &self.child_frame_id, self.header.stamp, &self.transform, planar)
     }
 
     /// The ROS transform of a frametree link (z = 0, a rotation about z).

@@ -15,7 +15,8 @@ use std::sync::Arc;
 
 use mcap::records::{Record, op};
 
-use super::msgs::{CDR, CdrError, Refusal, TF_MESSAGE, TfMessage};
+use super::in_place;
+use super::msgs::{CDR, CdrError, Refusal, TF_MESSAGE, to_stamped};
 use crate::planar::Planar;
 use crate::{LinkKind, Stamp, StampedTransform};
 
@@ -404,23 +405,19 @@ impl<'a> Messages<'a> {
             topic: topic.to_owned(),
             detail: Box::new(detail),
         };
-        let msg = match TfMessage::decode(data) {
-            Ok(msg) => msg,
-            Err(e) => {
-                self.stats.failed += 1;
-                return Err(failed(e.into(), &channel.topic));
-            }
-        };
-        let (mut links, mut tilted) = (Vec::with_capacity(msg.transforms.len()), Vec::new());
-        for (index, t) in msg.transforms.iter().enumerate() {
-            match t.to_stamped(self.options.planar) {
+        let (mut links, mut tilted) = (Vec::new(), Vec::new());
+        let planar = self.options.planar;
+        let read = in_place::each_transform(data, |index, t| {
+            match to_stamped(t.frame_id, t.child_frame_id, t.stamp, &t.transform, planar) {
                 Ok(link) => links.push(link),
                 Err(refusal) if refusal.is_tilt() => tilted.push(refusal),
-                Err(refusal) => {
-                    self.stats.failed += 1;
-                    return Err(failed(MessageError::Transform { index, refusal }, &channel.topic));
-                }
+                Err(refusal) => return Err(MessageError::Transform { index, refusal }),
             }
+            Ok(())
+        });
+        if let Err(e) = read {
+            self.stats.failed += 1;
+            return Err(failed(e, &channel.topic));
         }
         self.stats.messages += 1;
         self.stats.transforms += links.len() as u64;
