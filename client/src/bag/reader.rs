@@ -3,7 +3,7 @@
 //! `tf2_msgs/msg/TFMessage` messages of the chosen topics, in file order, each made planar.
 //!
 //! The records are walked one by one (their framing read here, each record parsed by the
-//! `mcap` crate), so every problem names the file and the byte offset where it is, and a
+//! `mcap` crate; a chunk decompressed whole, see `chunk.rs`), so every problem names the file and the byte offset where it is, and a
 //! problem costs only what it touches: a message that does not decode is skipped whole (none
 //! of its transforms is used), a chunk that cannot be decompressed is skipped whole, and
 //! reading goes on after both; only a file cut short ends it.
@@ -15,8 +15,8 @@ use std::sync::Arc;
 
 use mcap::records::{Record, op};
 
-use super::in_place;
 use super::msgs::{CDR, CdrError, Refusal, TF_MESSAGE, to_stamped};
+use super::{chunk, in_place};
 use crate::planar::Planar;
 use crate::{LinkKind, Stamp, StampedTransform};
 
@@ -280,6 +280,8 @@ impl BagReader {
             options: options.clone(),
             pos: mcap::MAGIC.len(),
             chunk: None,
+            records: Vec::new(),
+            zstd: None,
             schemas: HashMap::new(),
             channels: HashMap::new(),
             done: false,
@@ -302,14 +304,25 @@ struct ChannelState {
     reported: bool,
 }
 
+/// Where in a chunk reading is: the chunk's offset, the next record's place in its records,
+/// and that record's index.
+struct ChunkAt {
+    offset: u64,
+    pos: usize,
+    index: u32,
+}
+
 /// The iterator of [`BagReader::messages`].
 pub struct Messages<'a> {
     reader: &'a BagReader,
     options: ReadOptions,
     /// Offset of the next top-level record.
     pos: usize,
-    /// The chunk being read: its offset, its records, the index of the next.
-    chunk: Option<(u64, mcap::read::ChunkReader<'a>, u32)>,
+    /// The chunk being read (its records are in `records`).
+    chunk: Option<ChunkAt>,
+    /// The current chunk's records, decompressed (the buffer is kept for the next chunk).
+    records: Vec<u8>,
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
     schemas: HashMap<u16, (String, String)>,
     channels: HashMap<u16, ChannelState>,
     done: bool,
@@ -328,21 +341,35 @@ impl<'a> Messages<'a> {
 
     /// A record inside the current chunk, or `None` when it is done (or broke: an error).
     fn next_in_chunk(&mut self) -> Option<Result<Option<BagMessage>, ReadError>> {
-        let (offset, records, index) = self.chunk.as_mut()?;
-        let (offset, place) = (*offset, Place { offset: *offset, in_chunk: Some(*index) });
-        *index += 1;
-        match records.next() {
+        let at = self.chunk.as_mut()?;
+        let (offset, pos, place) = (at.offset, at.pos, Place { offset: at.offset, in_chunk: Some(at.index) });
+        at.index += 1;
+        // Taken out while its record is used (the record borrows it), then put back for the
+        // next chunk.
+        let records = std::mem::take(&mut self.records);
+        let broken = |this: &mut Self, detail: String| {
+            this.chunk = None;
+            this.stats.chunks_skipped += 1;
+            Err(ReadError::Chunk { path: this.path(), offset, detail: format!("{place}: {detail}") })
+        };
+        let step = match chunk::record_at(&records, pos) {
             None => {
                 self.chunk = None;
-                Some(Ok(None))
+                Ok(None)
             }
-            Some(Err(e)) => {
-                self.chunk = None;
-                self.stats.chunks_skipped += 1;
-                Some(Err(ReadError::Chunk { path: self.path(), offset, detail: format!("{place}: {e}") }))
-            }
-            Some(Ok(record)) => Some(self.on_record(record, place)),
-        }
+            Some(Err(detail)) => broken(self, detail),
+            Some(Ok((opcode, body, next))) => match mcap::read::parse_record(opcode, body) {
+                Ok(record) => {
+                    if let Some(at) = self.chunk.as_mut() {
+                        at.pos = next;
+                    }
+                    self.on_record(record, place)
+                }
+                Err(e) => broken(self, e.to_string()),
+            },
+        };
+        self.records = records;
+        Some(step)
     }
 
     /// A channel as its record (or the summary) declares it; a channel declared again (the
@@ -471,20 +498,15 @@ impl<'a> Messages<'a> {
             ReadError::Record { path: self.reader.path.clone(), place, detail: e.to_string() }
         })?;
         match record {
-            Record::Chunk { header, .. } => {
-                // The compressed records follow the chunk's header fields (their length checked
-                // by the parser); taken from the file's bytes, so the chunk reader borrows
-                // them for the whole read.
-                let at = 8 + 8 + 8 + 4 + 4 + header.compression.len() + 8;
-                let records = &body[at..at + header.compressed_size as usize];
-                match mcap::read::ChunkReader::new(header, records) {
-                    Ok(records) => self.chunk = Some((offset as u64, records, 0)),
-                    Err(e) => {
+            Record::Chunk { header, data } => {
+                match chunk::decompress(&header, &data, &mut self.records, &mut self.zstd) {
+                    Ok(()) => self.chunk = Some(ChunkAt { offset: offset as u64, pos: 0, index: 0 }),
+                    Err(detail) => {
                         self.stats.chunks_skipped += 1;
                         return Err(ReadError::Chunk {
                             path: self.reader.path.clone(),
                             offset: offset as u64,
-                            detail: e.to_string(),
+                            detail,
                         });
                     }
                 }

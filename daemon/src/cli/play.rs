@@ -59,6 +59,10 @@ pub struct PlayArgs {
     /// The name the daemon shows for this publisher.
     #[arg(long, default_value = "frametree-play")]
     name: String,
+    /// Dynamic transforms sent in one batch at `--rate max` (one zero-copy sample, one
+    /// wake-up of the daemon).
+    #[arg(long, default_value_t = MAX_BATCH, value_name = "N")]
+    batch: usize,
     /// Seconds to wait for the daemon to take a batch, and to confirm the last ones.
     #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
     timeout: f64,
@@ -127,7 +131,7 @@ impl Pace {
     }
 }
 
-/// Dynamic links sent in one batch at `--rate max` (one zero-copy sample, one wake-up).
+/// Dynamic links sent in one batch at `--rate max` by default.
 const MAX_BATCH: usize = 1024;
 
 /// What a play did.
@@ -147,6 +151,8 @@ struct Played {
 struct Sender<'a> {
     publisher: Publisher,
     batch: Vec<StampedTransform>,
+    /// Transforms per batch at `--rate max`.
+    batch_len: usize,
     statics: BTreeMap<FrameName, StampedTransform>,
     stop: &'a AtomicBool,
     bar: &'a ProgressBar,
@@ -229,6 +235,7 @@ pub fn run(args: PlayArgs) -> anyhow::Result<()> {
     };
     let (start, end) = (seconds("--start", args.start)?, args.end.map(|e| seconds("--end", e)).transpose()?);
     anyhow::ensure!(end.is_none_or(|end| end >= start), "--end must not be before --start");
+    anyhow::ensure!(args.batch > 0, "--batch must be at least 1");
     anyhow::ensure!(
         args.tilt_tolerance.is_finite() && args.tilt_tolerance >= 0.0,
         "--tilt-tolerance must be a non-negative number of radians"
@@ -263,7 +270,8 @@ pub fn run(args: PlayArgs) -> anyhow::Result<()> {
     let mut played = Played::default();
     let mut sender = Sender {
         publisher,
-        batch: Vec::with_capacity(MAX_BATCH),
+        batch: Vec::with_capacity(args.batch),
+        batch_len: args.batch,
         statics: BTreeMap::new(),
         stop: &stop,
         bar: &bar,
@@ -307,6 +315,7 @@ fn play_pass(
     sender: &mut Sender<'_>,
 ) -> anyhow::Result<()> {
     let began = Instant::now();
+    let mut shown_ms = u64::MAX;
     for item in reader.messages(options) {
         if sender.stop.load(Ordering::Relaxed) {
             return Ok(());
@@ -345,14 +354,18 @@ fn play_pass(
                     std::thread::sleep(wait);
                 }
                 sender.batch.extend(links);
-                if pace.rate != Rate::Max || sender.batch.len() >= MAX_BATCH {
+                if pace.rate != Rate::Max || sender.batch.len() >= sender.batch_len {
                     sender.flush_batch()?;
                 }
             }
         }
         sender.played.messages += 1;
-        if let Step::At(due) = step {
-            sender.bar.set_position(due.as_millis() as u64);
+        // The bar shows the bag's time played (at `max` too), redrawn once per millisecond of
+        // it rather than per message.
+        let played_ms = (msg.log_time.nanos_since(pace.origin) - pace.start).max(0) as u64 / 1_000_000;
+        if played_ms != shown_ms {
+            shown_ms = played_ms;
+            sender.bar.set_position(played_ms);
         }
     }
     sender.flush_batch()
