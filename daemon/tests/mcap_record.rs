@@ -71,17 +71,19 @@ fn publish(root: &str, n: i64, batch: usize) -> Vec<Stamp> {
     samples.iter().map(|s| s.stamp).collect()
 }
 
-/// The dynamic samples of a bag (which must read cleanly).
-fn recorded(path: &std::path::Path) -> Vec<StampedTransform> {
+/// The dynamic samples of a bag (which must read cleanly), and its `/tf` messages (one per
+/// visit that found something).
+fn recorded(path: &std::path::Path) -> (Vec<StampedTransform>, usize) {
     let reader = BagReader::open(path).expect("open the bag");
-    let mut samples = Vec::new();
+    let (mut samples, mut messages) = (Vec::new(), 0);
     for msg in reader.messages(&ReadOptions::default()) {
         let msg = msg.expect("a clean bag");
         if msg.kind == LinkKind::Dynamic {
             samples.extend(msg.links);
+            messages += 1;
         }
     }
-    samples
+    (samples, messages)
 }
 
 #[test]
@@ -96,9 +98,10 @@ fn a_recording_holds_every_update_of_a_publisher_as_fast_as_it_goes() {
     assert_eq!(missed(&summary), 0, "{summary}{stderr}");
     assert!(summary.contains("60000 updates of 1 dynamic links"), "{summary}");
 
-    let samples = recorded(&path);
+    let (samples, visits) = recorded(&path);
     let stamps: Vec<Stamp> = samples.iter().map(|s| s.stamp).collect();
     assert_eq!(stamps, sent, "every acknowledged update, once, in order");
+    assert!(visits > 1, "taken over several visits, joined without a gap: {visits}");
     for (i, s) in samples.iter().enumerate() {
         assert_eq!(s.transform.x(), i as f64 * 1e-3);
     }
@@ -118,7 +121,7 @@ fn a_recording_that_falls_behind_counts_exactly_what_its_bag_lacks() {
     assert!(missed > 0, "{summary}");
     assert!(stderr.contains("dropped by the daemon's rings"), "{stderr}");
 
-    let samples = recorded(&path);
+    let (samples, _) = recorded(&path);
     let stamps: BTreeSet<Stamp> = samples.iter().map(|s| s.stamp).collect();
     assert_eq!(stamps.len(), samples.len(), "no sample twice");
     assert!(stamps.is_subset(&sent), "only what was sent");
