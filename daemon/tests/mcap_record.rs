@@ -1,6 +1,7 @@
 //! `frametree record` against a publisher as fast as it goes: the bag holds every update the
-//! daemon acknowledged, and a recording that cannot keep up (a ring of 8 samples, two visits a
-//! second) counts exactly what is absent from its bag.
+//! daemon acknowledged, a recording that cannot keep up (a ring of 8 samples, two visits a
+//! second) counts exactly what is absent from its bag, and one that meets a restarted daemon
+//! takes what the new one took.
 
 mod common;
 
@@ -132,4 +133,35 @@ fn a_recording_that_falls_behind_counts_exactly_what_its_bag_lacks() {
     let summary = mcap::Summary::read(&bytes).expect("summary").expect("a finished bag");
     assert!(!summary.chunk_indexes.is_empty());
     assert!(summary.chunk_indexes.iter().all(|c| c.compression == "lz4"), "{:?}", summary.chunk_indexes);
+}
+
+#[test]
+fn a_recording_rides_out_a_daemon_restart_and_takes_what_the_new_daemon_took() {
+    let dir = TempDir::new("mcap-record-restart");
+    let path = dir.0.join("restart.mcap");
+    let mut d = Daemon::start(&unique_root("mcap-rec-restart"), &[]);
+    let root = d.root.clone();
+    let laser = ["static", "-q", "--service", &root, "base_link", "laser", "0.2", "0", "0"];
+    common::stdout(&laser);
+    let recorder = start_recorder(&path, &d.root, &[]);
+    let mut sent = publish(&d.root, 1_000, 100);
+    d.restart();
+    // The new daemon (no state file) learns the static again, then takes more samples: the
+    // recording takes them from the new mirror, counted from the new daemon's start.
+    common::stdout(&laser);
+    sent.extend(publish(&d.root, 1_000, 100));
+    let (summary, stderr) = stop_recorder(recorder);
+    assert_eq!(missed(&summary), 0, "{summary}{stderr}");
+
+    let reader = BagReader::open(&path).expect("open the bag");
+    let (mut stamps, mut static_messages) = (Vec::new(), 0);
+    for msg in reader.messages(&ReadOptions::default()) {
+        let msg = msg.expect("a clean bag");
+        match msg.kind {
+            LinkKind::Dynamic => stamps.extend(msg.links.iter().map(|l| l.stamp)),
+            LinkKind::Static => static_messages += 1,
+        }
+    }
+    assert_eq!(stamps, sent, "both daemons' samples, each once");
+    assert!(static_messages >= 2, "the statics again from the new daemon: {static_messages}");
 }
