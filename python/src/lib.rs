@@ -1,16 +1,16 @@
 //! The native module `frametree._native` of the Python package `frametree`: thin pyo3
 //! wrappers of the Rust crate `frametree` (no frame-tree logic lives here).
 //!
-//! - [`args`]: how Python values become stamps, times and timeouts (a float stamp is refused).
-//! - [`errors`]: Rust errors to the exception classes of `frametree/_errors.py`.
-//! - [`geometry`]: `Se2` and `StampedTransform`.
-//! - [`buffer`]: the in-process `Buffer`, with `lookup_many` over numpy stamps.
-//! - [`client`]: `Client`, usable from any Python thread (one Rust client per thread);
-//!   [`waiter`]: the thread that runs its waits, blocking or asyncio.
-//! - [`publisher`], [`stream`]: `Publisher` and `PoseStream`, bound to the creating thread.
-//! - [`bag`]: `load_bag`, a ROS 2 bag (MCAP) into a `Buffer`.
-//! - [`timing`]: Rust-side timing loops for the benchmark script.
-//! - [`velocity`]: `lookup_velocity` of `Buffer` and `Client`; [`filter`]: `MessageFilter`.
+//! - `args`: how Python values become stamps, times and timeouts (a float stamp is refused).
+//! - `errors`: Rust errors to the exception classes of `frametree/_errors.py`.
+//! - `geometry`: `Se2` and `StampedTransform`.
+//! - `buffer`: the in-process `Buffer`, with `lookup_many` over numpy stamps.
+//! - `client`: `Client`, usable from any Python thread (one Rust client per thread);
+//!   `waiter`: the thread that runs its waits, blocking or asyncio.
+//! - `publisher`, `stream`: `Publisher` and `PoseStream`, bound to the creating thread.
+//! - `bag`: `load_bag`, a ROS 2 bag (MCAP) into a `Buffer`.
+//! - `timing`: Rust-side timing loops for the benchmark script.
+//! - `velocity`: `lookup_velocity` of `Buffer` and `Client`; `filter`: `MessageFilter`.
 
 mod args;
 mod bag;

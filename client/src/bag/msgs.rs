@@ -1,7 +1,7 @@
 //! `tf2_msgs/msg/TFMessage` as a ROS 2 bag holds it: the message laid out field for field
 //! (CDR through serde, the `cdr-encoding` crate RustDDS uses), its `ros2msg` definition with
 //! every dependency (what a bag's schema record carries), and the mapping to and from
-//! frametree's [`StampedTransform`] under the [`planar`](crate::planar) rule.
+//! frametree's [`StampedTransform`] under the [`crate::planar`] rule.
 //!
 //! Field order is the wire format: serde serialises fields in declaration order, exactly as
 //! the `.msg` files declare them, so these must not be reordered.
