@@ -1,5 +1,5 @@
 //! The frametree daemon and its tools, as a library so that tests and benchmarks can run them
-//! in process: [`server`] (the one iceoryx2 thread), [`handler`] (pure request handling),
+//! in process: [`server`] (the owner of the tree), [`gateway`] (its iceoryx2 side, a supervised child), [`handler`] (pure request handling),
 //! [`streams`], [`stats`], [`persist`] (the state file), [`mirror`] (the tree in read-only shared memory), [`feed`] (odometry sources), [`svg`]
 //! (plots drawn without other programs), [`bench`](mod@bench) (the latency harness), [`child`] (child
 //! processes that never outlive us), [`planar`] (3-D transforms made planar), [`realtime`] (SCHED_FIFO for the loop), [`static_links`]
@@ -11,6 +11,7 @@ pub mod bench;
 pub mod child;
 pub mod cli;
 pub mod feed;
+pub mod gateway;
 pub mod handler;
 pub mod ingest;
 pub mod logging;

@@ -255,7 +255,7 @@ pub struct LinkRecord {
 /// element's publisher).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::Record.v3")]
+#[type_name("frametree::wire::Record.v4")]
 pub struct Record {
     /// A link, or the transform a lookup answers.
     pub link: LinkRecord,
@@ -285,7 +285,7 @@ pub struct StreamSample {
 /// The daemon's counters (`Stats` answer, one record).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::DaemonStats.v3")]
+#[type_name("frametree::wire::DaemonStats.v4")]
 pub struct DaemonStats {
     /// Update batches received.
     pub batches: u64,
@@ -317,6 +317,10 @@ pub struct DaemonStats {
     pub save_failures: u64,
     /// Answers refused (`Exhausted`) because the answer memory was taken.
     pub answers_refused: u64,
+    /// Gateways (the daemon's iceoryx2 child) that died or were ended, and were restarted.
+    pub gateway_restarts: u64,
+    /// Answers lost with a gateway that died while they waited (for a save).
+    pub gateway_lost_answers: u64,
 }
 
 /// One publisher's counters, as the daemon reports them.

@@ -5,6 +5,7 @@ mod clear;
 mod demo;
 mod echo;
 pub(crate) mod frames;
+mod gateway;
 mod gc;
 mod monitor;
 mod odometry;
@@ -95,6 +96,9 @@ pub enum Command {
     /// The server side of a benchmark baseline (used by `bench`).
     #[command(hide = true)]
     BenchPeer(bench::PeerArgs),
+    /// The daemon's iceoryx2 side (started by `serve`).
+    #[command(hide = true, name = "__gateway")]
+    Gateway(gateway::GatewayArgs),
     /// The whole system in one command: daemon, statics, a simulated robot, a pose stream.
     Demo(demo::DemoArgs),
     /// A live view of the frame tree in the browser (and in Foxglove with --foxglove).
@@ -107,7 +111,7 @@ impl Command {
     /// The other commands print for a reader, and end quietly when the reader goes away.
     pub fn is_server(&self) -> bool {
         match self {
-            Command::Serve(_) | Command::BenchPeer(_) => true,
+            Command::Serve(_) | Command::BenchPeer(_) | Command::Gateway(_) => true,
             #[cfg(feature = "ros2")]
             Command::Ros2(_) => true,
             #[cfg(feature = "web")]
@@ -141,6 +145,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Ros2(args) => ros2::run(args),
         Command::Bench(args) => bench::run(args),
         Command::BenchPeer(args) => bench::peer(args),
+        Command::Gateway(args) => gateway::run(args),
         #[cfg(feature = "web")]
         Command::Web(args) => web::run(args),
     }

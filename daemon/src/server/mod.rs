@@ -1,11 +1,16 @@
-//! The server: the one thread that owns every iceoryx2 port of the daemon.
+//! The server: the owner of the tree. It holds the buffer (whose storage is the shared-memory
+//! mirror clients read), the state file and its saver thread, the rules of what goes in, the
+//! pose streams' logic and the counters; it never maps an iceoryx2 file. Every iceoryx2 port
+//! is held by its [`gateway`](crate::gateway) child, which hands it update batches and
+//! requests over a private channel and sends out what the server answers; when the gateway
+//! dies (iceoryx2 can panic or fault on a damaged file), the server starts another and the
+//! tree never stops answering.
 //!
-//! Its loop drains update batches into the buffer, answers requests through the pure
-//! [`handler`], publishes the pose streams that changed, and does its
-//! housekeeping (dead-node cleanup, rates, idle streams, log of refusals and gaps) once a
-//! second. When idle it spins for a bounded budget, then blocks on its wake-up event
-//! (publishers and clients notify it) with a timeout, so an idle daemon costs about nothing and
-//! a busy one answers in microseconds.
+//! Its loop applies update batches to the buffer, answers requests through the pure
+//! [`handler`], publishes the pose streams that changed, and does its housekeeping (rates,
+//! the log of refusals and gaps, the gateway's health) once a period. It spins only while
+//! spinning pays, and otherwise blocks on the channel with a timeout, so an idle daemon costs
+//! about nothing and a busy one answers in microseconds.
 //!
 //! No one peer holds the loop: every pass takes at most [`UPDATES_PER_PASS`] updates
 //! and [`REQUESTS_PER_PASS`] requests, so a publisher sending flat out cannot delay answers,
@@ -17,10 +22,9 @@
 //! same root is refused with [`ServeError::AlreadyServed`].
 
 mod pass;
-mod ports;
 mod statics;
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::HashMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -28,7 +32,6 @@ use frametree::BufferConfig;
 use frametree::ipc::domain;
 use frametree::ipc::names::{self, Limits, Names};
 use frametree::mirror::MirrorBuffer;
-use iceoryx2::prelude::*;
 use tracing::info;
 
 use crate::ingest::{Ingest, Rules};
@@ -36,8 +39,8 @@ use crate::persist::{self, StateError};
 use crate::stats::Stats;
 use crate::streams::Streams;
 
+use crate::gateway::{Gateway, Launch};
 pub use pass::{REQUESTS_PER_PASS, UPDATES_PER_PASS};
-use ports::{AckPort, ClientWake, Io, StreamPorts, UpdateSample};
 use statics::{Saver, Waiting};
 
 /// How the daemon runs.
@@ -62,6 +65,8 @@ pub struct ServeOptions {
     /// The group whose members may read the tree, and perhaps publish (`serve --group`);
     /// `None`: the daemon's user only.
     pub group: Option<Group>,
+    /// The `frametree` binary that runs the gateway (`None`: this process's own binary).
+    pub gateway_exe: Option<PathBuf>,
 }
 
 /// A group given access to the daemon (`serve --group NAME [--group-write]`).
@@ -91,6 +96,7 @@ impl ServeOptions {
             rules: Rules::default(),
             max_frames: crate::mirror::DEFAULT_MAX_FRAMES,
             group: None,
+            gateway_exe: None,
         }
     }
 }
@@ -138,6 +144,10 @@ pub enum ServeError {
     /// iceoryx2's).
     #[error(transparent)]
     Node(#[from] domain::NodeError),
+    /// The gateway (the child that holds the iceoryx2 ports) cannot be started, or said why
+    /// it cannot serve.
+    #[error("{0}")]
+    Gateway(String),
     /// iceoryx2 failed.
     #[error("iceoryx2: {what}: {detail}")]
     Ipc {
@@ -167,41 +177,56 @@ pub enum ServeError {
     },
 }
 
-fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Display) -> ServeError {
+pub(crate) fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Display) -> ServeError {
     move |e| ServeError::Ipc { what, detail: e.to_string() }
+}
+
+/// The `frametree` binary that runs the gateway: this process's own, or (for a program that
+/// serves in process, an example or a benchmark built beside it) the one in its directory or
+/// the directory above.
+fn frametree_binary() -> Result<PathBuf, ServeError> {
+    let exe = std::env::current_exe()
+        .map_err(|e| ServeError::Gateway(format!("cannot find the frametree binary: {e}")))?;
+    if exe.file_stem().is_some_and(|stem| stem == "frametree") {
+        return Ok(exe);
+    }
+    exe.ancestors()
+        .skip(1)
+        .take(2)
+        .map(|dir| dir.join("frametree"))
+        .find(|candidate| candidate.is_file())
+        .ok_or_else(|| {
+            ServeError::Gateway(format!(
+                "{} serves in process, but no frametree binary is beside it to run the gateway \
+                 (build it, or set ServeOptions::gateway_exe)",
+                exe.display()
+            ))
+        })
 }
 
 /// Everything the loop changes.
 struct Core {
     names: Names,
-    limits: Limits,
     buffer: MirrorBuffer,
     stats: Stats,
     streams: Streams,
-    stream_ports: HashMap<u64, StreamPorts>,
-    clients: HashMap<u64, Option<ClientWake>>,
     ingest: Ingest,
-    /// The acknowledgement port of each publisher (`None`: it has no feedback service).
-    acks: HashMap<u64, Option<AckPort>>,
     saver: Option<Saver>,
     /// The generation of the statics last handed to the saver.
     asked: u64,
     waiting: Vec<Waiting>,
-    /// Dead processes whose resources could not be removed, as last logged.
-    cleanup_failures: u64,
-    /// Update batches handed out by iceoryx2, not applied yet (see `take_turns`).
-    taken: VecDeque<UpdateSample>,
-    /// The runtime directory was found (nearly) full, as last logged.
-    short_of_room: bool,
-    /// What appeared in the runtime directory since housekeeping last tightened it.
-    dir_watch: domain::DirWatch,
-    /// When housekeeping looks for dead processes at the latest.
-    next_cleanup: std::time::Instant,
+    /// Publishers whose liveness the gateway was asked about, and when (at most every 100 ms
+    /// each).
+    checked: HashMap<u64, std::time::Instant>,
+    /// Publishers to ask the gateway about at the end of the pass.
+    to_check: Vec<u64>,
+    /// The tree changed in this pass (the gateway wakes who waits for a transform).
+    changed: bool,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
 pub struct Server {
-    io: Io,
+    gateway: Gateway,
     core: Core,
     spin: Duration,
     housekeeping: Duration,
@@ -233,7 +258,11 @@ impl Server {
         let older = domain::files_in(&dir);
         // Claim the root first: the mirror path is then ours to replace, and a daemon refused
         // (the root is served) changes nothing of the runtime directory's sharing.
-        let io = Io::create(&names, &limits)?;
+        let exe = match &opts.gateway_exe {
+            Some(exe) => exe.clone(),
+            None => frametree_binary()?,
+        };
+        let gateway = Gateway::start(Launch { exe, root: opts.root.clone(), limits, spin: opts.spin })?;
         let buffer = crate::mirror::mirrored_buffer(&names, opts.buffer, opts.max_frames)?;
         if let Some(group) = opts.group {
             let share_error =
@@ -269,27 +298,26 @@ impl Server {
         let core = Core {
             streams: Streams::new(limits.streams, daemon_id << 16),
             names,
-            limits,
             buffer,
             stats: Stats::default(),
-            stream_ports: HashMap::new(),
-            clients: HashMap::new(),
             ingest,
-            acks: HashMap::new(),
             saver: opts.state.map(|path| Saver::spawn(path, opts.group.map(|g| g.gid))),
             asked: 0,
             waiting: Vec::new(),
-            cleanup_failures: 0,
-            taken: VecDeque::new(),
-            short_of_room: false,
-            dir_watch: domain::DirWatch::new(&dir),
-            next_cleanup: std::time::Instant::now(),
+            checked: HashMap::new(),
+            to_check: Vec::new(),
+            changed: false,
         };
-        Ok(Server { io, core, spin: opts.spin, housekeeping: opts.housekeeping })
+        Ok(Server { gateway, core, spin: opts.spin, housekeeping: opts.housekeeping })
     }
 
     /// The buffer the daemon serves.
     pub fn buffer(&self) -> &MirrorBuffer {
         &self.core.buffer
+    }
+
+    /// The pid of the gateway child, while one runs.
+    pub fn gateway_pid(&self) -> Option<u32> {
+        self.gateway.pid()
     }
 }

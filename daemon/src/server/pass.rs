@@ -1,24 +1,22 @@
 //! One pass of the serving loop, with budgets so that no peer holds it: at most
-//! [`UPDATES_PER_PASS`] updates and [`REQUESTS_PER_PASS`] requests a pass, then the
-//! acknowledgements to publishers, the saves, the streams that changed, and (once a period)
-//! housekeeping. A publisher sending flat out delays an answer, a housekeeping run or a
-//! SIGTERM by one pass at most.
+//! [`UPDATES_PER_PASS`] updates and [`REQUESTS_PER_PASS`] requests a pass from the gateway,
+//! then the acknowledgements to publishers, the saves, the streams that changed, and (once a
+//! period) housekeeping. A publisher sending flat out delays an answer, a housekeeping run or
+//! a SIGTERM by one pass at most.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use frametree::wire::{
-    self, PROTOCOL_VERSION, Record, Reply, Status, UpdateHeader, WireTransform, update_flags,
+    self, PROTOCOL_VERSION, Reply, Request, Status, UpdateHeader, WireTransform, update_flags,
 };
-use iceoryx2::port::ReceiveError;
-use iceoryx2::port::listener::ListenerWaitError;
-use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::*;
 use tracing::{debug, info, warn};
 
-use super::ports::{Active, Io};
 use super::statics::Waiting;
-use super::{Core, ServeError, Server, ipc};
+use super::{Core, ServeError, Server};
+use crate::gateway::message::{Before, ToGateway, ToOwner};
+use crate::gateway::spin::Spin;
+use crate::gateway::{Gateway, Heard};
 use crate::handler::{self, Answer, Context, Effect};
 use crate::ingest::{Event, Sender};
 
@@ -30,143 +28,153 @@ pub const REQUESTS_PER_PASS: usize = 32;
 /// How often the loop looks whether the saver finished, while an answer waits for it.
 const SAVE_POLL: Duration = Duration::from_millis(1);
 
-/// The longest housekeeping goes without looking for dead processes.
-const CLEANUP_EVERY: Duration = Duration::from_secs(30);
+/// How often the gateway is asked at most whether one publisher is gone.
+const CHECK_EVERY: Duration = Duration::from_millis(100);
 
 impl Server {
     /// Serves until `stop` is set (checked at least every housekeeping period).
     ///
     /// # Errors
-    /// [`ServeError::Ipc`] when the wake-up event fails for good.
+    /// None today: a gateway that fails is restarted, not reported.
     pub fn run(&mut self, stop: &AtomicBool) -> Result<(), ServeError> {
-        info!(root = self.core.names.root(), version = PROTOCOL_VERSION, "serving");
+        info!(
+            root = self.core.names.root(),
+            version = PROTOCOL_VERSION,
+            gateway = self.gateway.pid().unwrap_or(0),
+            "serving"
+        );
         let mut next_housekeeping = Instant::now() + self.housekeeping;
-        let mut idle_since: Option<Instant> = None;
+        let mut spin = Spin::new(self.spin);
         while !stop.load(Ordering::Relaxed) {
-            let mut budget = UPDATES_PER_PASS;
-            let work =
-                self.core.drain_updates(&self.io, &mut budget) + self.core.answer_requests(&self.io, budget);
-            self.core.after_pass(&self.io);
-            self.core.publish_streams();
+            let work = self.core.pass(&mut self.gateway);
+            self.core.after_pass(&mut self.gateway);
+            self.core.publish_streams(&mut self.gateway);
+            self.gateway.flush();
             let now = Instant::now();
             if now >= next_housekeeping {
-                self.core.housekeeping(&self.io, now);
+                self.core.housekeeping(now);
+                self.gateway.tick(now);
+                self.core.stats.totals.gateway_restarts = self.gateway.restarts;
                 next_housekeeping = now + self.housekeeping;
             }
-            if work > 0 {
-                idle_since = None;
+            if spin.after_pass(work > 0) {
                 continue;
             }
-            let idle = *idle_since.get_or_insert(now);
-            if now.duration_since(idle) < self.spin {
-                // Yield rather than burn the core: a client on this core may be the one to serve.
-                std::thread::yield_now();
-                continue;
+            // Until housekeeping is due: SIGINT/SIGTERM interrupt the wait, and the gateway's
+            // messages end it. A static insert is answered once its save is on disk, which
+            // the saver thread does not announce: while one waits, look again every
+            // SAVE_POLL. A gateway to restart is started by the next housekeeping.
+            let mut until = next_housekeeping;
+            if let Some(due) = self.gateway.restart_due() {
+                until = until.min(due);
+                next_housekeeping = next_housekeeping.min(due);
             }
-            // Until housekeeping is due: SIGINT/SIGTERM interrupt the wait, and peers wake it (a
-            // new publisher as it connects, so that the loop's pass connects its port).
-            // A static insert is answered once its save is on disk, which the saver thread does
-            // not announce: while one waits, look again every SAVE_POLL.
-            let wait = next_housekeeping.saturating_duration_since(now);
+            let wait = until.saturating_duration_since(now);
             let wait = if self.core.waiting.is_empty() { wait } else { wait.min(SAVE_POLL) };
-            match self.io.woken.timed_wait(|_| {}, wait) {
-                // Woken by a peer: spin again for what follows.
-                Ok(woken) if woken > 0 => idle_since = None,
-                // Housekeeping is due: done, then block again at once (no spin for nobody).
-                Ok(_) => {}
-                // A signal interrupted the wait: the loop condition decides.
-                Err(ListenerWaitError::InterruptSignal) => {}
-                Err(e) => return Err(ipc("waiting for work")(&e)),
-            }
+            let woken = self.gateway.wait(wait);
+            spin.woken(woken);
         }
-        self.core.finish_saving(&self.io);
+        self.core.finish_saving(&mut self.gateway);
         info!(root = self.core.names.root(), "stopped");
         Ok(())
     }
 }
 
 impl Core {
-    /// Applies the batches that arrived while `budget` (updates) lasts, taken from it; the
-    /// number of batches.
-    pub(super) fn drain_updates(&mut self, io: &Io, budget: &mut usize) -> usize {
-        let (mut batches, mut stored) = (0, false);
-        self.take_turns(io);
-        while *budget > 0 {
-            let Some(sample) = self.taken.pop_front() else { break };
-            *budget = budget.saturating_sub(sample.payload().len().max(1));
-            batches += 1;
-            // Copied out of the publisher's memory first, then checked, then used.
-            let header: UpdateHeader = *sample.user_header();
-            let records: Vec<WireTransform> = sample.payload().to_vec();
-            drop(sample);
-            // The publisher's slot is free again: it queues behind the others.
-            self.take_turns(io);
-            if header.version != PROTOCOL_VERSION {
-                self.stats.totals.bad_batches += 1;
-                if self.stats.totals.bad_batches == 1 || self.stats.totals.bad_batches.is_power_of_two() {
-                    warn!(
-                        publisher = header.publisher_id,
-                        version = header.version,
-                        "update batches of another protocol version dropped"
-                    );
+    /// Handles what the gateway sent while the pass's budgets last; the number of messages.
+    fn pass(&mut self, gateway: &mut Gateway) -> usize {
+        let (mut updates, mut requests, mut handled) = (UPDATES_PER_PASS, REQUESTS_PER_PASS, 0);
+        while updates > 0 && requests > 0 {
+            let Some(heard) = gateway.hear() else { break };
+            handled += 1;
+            match heard {
+                Heard::Message(ToOwner::Batch { header, records }) => {
+                    updates = updates.saturating_sub(records.len().max(1));
+                    self.apply_batch(&header, &records);
                 }
-                continue;
-            }
-            let (now, wall) = (Instant::now(), frametree::Stamp::now().as_nanos());
-            if !self.ingest.admit(&header, records.len(), wall) {
-                if self.ingest.untracked == 1 || self.ingest.untracked.is_power_of_two() {
-                    warn!(
-                        publisher = format_args!("{:016x}", header.publisher_id),
-                        refused = self.ingest.untracked,
-                        "update batches refused: the publisher table is full"
-                    );
+                Heard::Message(ToOwner::Request { token, request }) => {
+                    requests -= 1;
+                    self.answer(gateway, token, &request);
                 }
-                continue;
-            }
-            self.open_acks(io, header.publisher_id);
-            let gap = self.stats.on_batch(&header, records.len());
-            if gap > 0 {
-                debug!(publisher = header.publisher_id, lost = gap, "update batches lost");
-            }
-            let from =
-                Sender { id: header.publisher_id, takeover: header.flags & update_flags::TAKEOVER != 0 };
-            for record in &records {
-                let outcome = self.store(from, record, wall);
-                match &outcome {
-                    Ok(child) => {
-                        stored = true;
-                        self.stats.on_stored(child, header.publisher_id, record.stamp_ns, now, wall);
-                        self.streams.changed(child, header.sent_ns);
+                Heard::Message(ToOwner::PublisherGone(id)) => {
+                    self.ingest.publisher_gone(id, frametree::Stamp::now().as_nanos());
+                    self.checked.remove(&id);
+                }
+                Heard::Message(ToOwner::StreamClosed(id)) => self.streams.close(id),
+                Heard::Message(ToOwner::Tick { cleaned, answers_refused, dropped }) => {
+                    let totals = &mut self.stats.totals;
+                    totals.dead_nodes_cleaned = totals.dead_nodes_cleaned.saturating_add(cleaned);
+                    totals.answers_refused = totals.answers_refused.saturating_add(answers_refused);
+                    totals.bad_batches = totals.bad_batches.saturating_add(dropped);
+                }
+                // Only the supervisor reads these.
+                Heard::Message(ToOwner::Ready | ToOwner::Failed { .. }) => {}
+                Heard::Lost => self.gateway_lost(),
+                Heard::Up => {
+                    // The new gateway holds no stream ports: it makes those of every open
+                    // stream, and each gets its current pose.
+                    for id in self.streams.ids() {
+                        gateway.send(&ToGateway::OpenStream(id));
                     }
-                    Err(why) => self.stats.on_refused(header.publisher_id, why),
+                    self.streams.all_changed();
                 }
-                self.ingest.settle(header.publisher_id, &outcome.map(|_| ()));
             }
         }
-        if stored {
-            // Whoever waits for a transform (`wait_for`) looks again.
-            let _ = io.changed.notify();
-        }
-        batches
+        handled
     }
 
-    /// Takes every batch iceoryx2 hands out now into the queue of batches to apply.
-    ///
-    /// Publishers in turn: iceoryx2 hands out the first publisher's batches first, but skips a
-    /// publisher while the daemon holds as many of its batches as the subscriber may borrow;
-    /// so holding what it handed out and applying it in arrival order serves every publisher
-    /// in turn, however fast one of them sends. The queue holds at most that borrow limit per
-    /// publisher.
-    pub(super) fn take_turns(&mut self, io: &Io) {
-        loop {
-            match io.updates.receive() {
-                Ok(Some(sample)) => self.taken.push_back(sample),
-                Ok(None) | Err(ReceiveError::ExceedsMaxBorrows) => return,
-                Err(e) => {
-                    warn!(error = ?e, "cannot receive updates");
-                    return;
-                }
+    /// The gateway died: the answers waiting for a save can no longer be sent.
+    fn gateway_lost(&mut self) {
+        let lost = self.waiting.len() as u64;
+        self.waiting.clear();
+        self.checked.clear();
+        self.stats.totals.gateway_lost_answers = self.stats.totals.gateway_lost_answers.saturating_add(lost);
+        if lost > 0 {
+            warn!(lost, "answers waiting for a save lost with the gateway (the saves go on)");
+        }
+    }
+
+    /// Applies one batch of updates (a copy the gateway made; checked here as a publisher's
+    /// bytes are).
+    fn apply_batch(&mut self, header: &UpdateHeader, records: &[WireTransform]) {
+        if header.version != PROTOCOL_VERSION {
+            self.stats.totals.bad_batches += 1;
+            if self.stats.totals.bad_batches == 1 || self.stats.totals.bad_batches.is_power_of_two() {
+                warn!(
+                    publisher = header.publisher_id,
+                    version = header.version,
+                    "update batches of another protocol version dropped"
+                );
             }
+            return;
+        }
+        let (now, wall) = (Instant::now(), frametree::Stamp::now().as_nanos());
+        if !self.ingest.admit(header, records.len(), wall) {
+            if self.ingest.untracked == 1 || self.ingest.untracked.is_power_of_two() {
+                warn!(
+                    publisher = format_args!("{:016x}", header.publisher_id),
+                    refused = self.ingest.untracked,
+                    "update batches refused: the publisher table is full"
+                );
+            }
+            return;
+        }
+        let gap = self.stats.on_batch(header, records.len());
+        if gap > 0 {
+            debug!(publisher = header.publisher_id, lost = gap, "update batches lost");
+        }
+        let from = Sender { id: header.publisher_id, takeover: header.flags & update_flags::TAKEOVER != 0 };
+        for record in records {
+            let outcome = self.store(from, record, wall);
+            match &outcome {
+                Ok(child) => {
+                    self.changed = true;
+                    self.stats.on_stored(child, header.publisher_id, record.stamp_ns, now, wall);
+                    self.streams.changed(child, header.sent_ns);
+                }
+                Err(why) => self.stats.on_refused(header.publisher_id, why),
+            }
+            self.ingest.settle(header.publisher_id, &outcome.map(|_| ()));
         }
     }
 
@@ -180,231 +188,111 @@ impl Core {
         let t = record.decode().map_err(wire::Refusal::Malformed)?;
         let child = t.child.to_string();
         let is_static = record.is_static().map_err(wire::Refusal::Malformed)?;
-        let mut retried = false;
-        loop {
-            let stored = if is_static {
-                self.ingest.static_link(&self.buffer, from, t.clone()).map(|_| ())
-            } else {
-                self.ingest.dynamic(&self.buffer, from, t.clone(), wall)
-            };
-            match stored {
-                // The owner may have died since housekeeping last looked: look now, once.
-                Err(wire::Refusal::NotOwner { owner_id, .. })
-                    if !retried && self.publisher_died(owner_id) =>
-                {
-                    self.ingest.publisher_gone(owner_id, wall);
-                    retried = true;
-                }
-                other => return other.map(|()| child),
+        let stored = if is_static {
+            self.ingest.static_link(&self.buffer, from, t).map(|_| ())
+        } else {
+            self.ingest.dynamic(&self.buffer, from, t, wall)
+        };
+        if let Err(wire::Refusal::NotOwner { owner_id, .. }) = &stored {
+            // The owner may have died since the gateway last looked: it is asked now (it
+            // says `PublisherGone` if so, and the link is free for the next update).
+            let now = Instant::now();
+            let due = self.checked.get(owner_id).is_none_or(|at| now.duration_since(*at) >= CHECK_EVERY);
+            if due {
+                self.checked.insert(*owner_id, now);
+                self.to_check.push(*owner_id);
             }
         }
+        stored.map(|()| child)
     }
 
     /// The end of a pass: acknowledgements, saves, finished saves' answers, the log.
-    pub(super) fn after_pass(&mut self, io: &Io) {
-        for (id, ack) in self.ingest.take_acks() {
-            if let Some(Some(port)) = self.acks.get(&id) {
-                let _ = port.publisher.send_copy(ack);
-            }
+    pub(super) fn after_pass(&mut self, gateway: &mut Gateway) {
+        if std::mem::take(&mut self.changed) {
+            // Whoever waits for a transform (`wait_for`) looks again.
+            gateway.send(&ToGateway::Changed);
         }
-        self.save_statics(io);
+        for id in std::mem::take(&mut self.to_check) {
+            gateway.send(&ToGateway::CheckPublisher(id));
+        }
+        for (publisher_id, ack) in self.ingest.take_acks() {
+            gateway.send(&ToGateway::Ack { publisher_id, ack });
+        }
+        self.save_statics(gateway);
         for event in self.ingest.take_events() {
             log_event(&event);
         }
     }
 
-    /// Answers the requests that arrived, at most [`REQUESTS_PER_PASS`]; their number. Updates
-    /// sent before a request are applied before it is answered while the pass's batch budget
-    /// lasts, so a publisher in the same process usually sees its own updates (`flush` makes
-    /// sure).
-    pub(super) fn answer_requests(&mut self, io: &Io, mut budget: usize) -> usize {
-        let mut answered = 0;
-        while answered < REQUESTS_PER_PASS {
-            let active = match io.server.receive() {
-                Ok(Some(active)) => active,
-                Ok(None) => break,
-                Err(e) => {
-                    warn!(error = ?e, "cannot receive requests");
-                    break;
-                }
-            };
-            answered += 1;
-            self.drain_updates(io, &mut budget);
-            let req = *active.payload();
-            let wall_ns = frametree::Stamp::now().as_nanos();
-            let mut ctx = Context {
-                buffer: &self.buffer,
-                stats: &self.stats,
-                streams: &mut self.streams,
-                ingest: &mut self.ingest,
-                wall_ns,
-            };
-            let mut answer = handler::handle(&mut ctx, &req);
-            self.stats.totals.requests += 1;
-            if answer.reply.status == Status::BadRequest as u8
-                || answer.reply.status == Status::VersionMismatch as u8
-            {
-                self.stats.totals.bad_requests += 1;
-                debug!(kind = req.kind, version = req.version, detail = answer.reply.detail, "bad request");
-            }
-            // Effects first: a client told of a new stream opens its ports at once.
-            let mut wait_for_save = None;
-            match &answer.effect {
-                Effect::None => {}
-                Effect::Stored { child, statics_changed } => {
-                    self.streams.changed(child, 0);
-                    let _ = io.changed.notify();
-                    if *statics_changed {
-                        wait_for_save = Some(true);
-                    }
-                }
-                Effect::Removed { statics_changed } => {
-                    let held: std::collections::HashSet<String> =
-                        self.buffer.links().into_iter().map(|l| l.child.to_string()).collect();
-                    self.stats.retain_feeds(|child| held.contains(child));
-                    self.streams.all_changed();
-                    let _ = io.changed.notify();
-                    if *statics_changed {
-                        wait_for_save = Some(false);
-                    }
-                }
-                Effect::NewStream(id) => {
-                    if !self.create_stream(io, *id) {
-                        answer.reply = Reply::status(Status::Exhausted);
-                    }
-                }
-                Effect::JoinStream(id) => {
-                    // Deliver the stream's history (its current pose) to the new subscriber.
-                    if let Some(ports) = self.stream_ports.get(id) {
-                        let _ = ports.publisher.update_connections();
-                        let _ = ports.wake.notify();
-                    }
-                }
-            }
-            match wait_for_save {
-                Some(in_value) if self.saver.is_some() => {
-                    let generation = self.ingest.generation();
-                    self.waiting.push(Waiting {
-                        generation,
-                        active,
-                        answer,
-                        client_id: req.client_id,
-                        in_value,
-                    });
-                }
-                _ => self.respond(io, active, &answer, req.client_id),
-            }
+    /// Answers one request the gateway forwarded (updates sent before it were forwarded, and
+    /// applied, before it).
+    fn answer(&mut self, gateway: &mut Gateway, token: u64, req: &Request) {
+        let wall_ns = frametree::Stamp::now().as_nanos();
+        let mut ctx = Context {
+            buffer: &self.buffer,
+            stats: &self.stats,
+            streams: &mut self.streams,
+            ingest: &mut self.ingest,
+            wall_ns,
+        };
+        let answer = handler::handle(&mut ctx, req);
+        self.stats.totals.requests += 1;
+        if answer.reply.status == Status::BadRequest as u8
+            || answer.reply.status == Status::VersionMismatch as u8
+        {
+            self.stats.totals.bad_requests += 1;
+            debug!(kind = req.kind, version = req.version, detail = answer.reply.detail, "bad request");
         }
-        answered
+        let mut wait_for_save = None;
+        let mut before = Before::Nothing;
+        match &answer.effect {
+            Effect::None => {}
+            Effect::Stored { child, statics_changed } => {
+                self.streams.changed(child, 0);
+                gateway.send(&ToGateway::Changed);
+                if *statics_changed {
+                    wait_for_save = Some(true);
+                }
+            }
+            Effect::Removed { statics_changed } => {
+                let held: std::collections::HashSet<String> =
+                    self.buffer.links().into_iter().map(|l| l.child.to_string()).collect();
+                self.stats.retain_feeds(|child| held.contains(child));
+                self.streams.all_changed();
+                gateway.send(&ToGateway::Changed);
+                if *statics_changed {
+                    wait_for_save = Some(false);
+                }
+            }
+            // The gateway makes the stream's ports before it answers (and says `Exhausted`
+            // and `StreamClosed` if it cannot).
+            Effect::NewStream(id) => before = Before::NewStream(*id),
+            Effect::JoinStream(id) => before = Before::JoinStream(*id),
+        }
+        match wait_for_save {
+            Some(in_value) if self.saver.is_some() => {
+                let generation = self.ingest.generation();
+                self.waiting.push(Waiting { generation, token, answer, client_id: req.client_id, in_value });
+            }
+            _ => respond(gateway, token, &answer, req.client_id, before),
+        }
     }
 
-    /// Sends `answer` in responses of at most [`wire::ANSWER_CHUNK`] records. Every response is
-    /// loaned before the first is sent, so an answer goes whole or not at all; when the answer
-    /// memory (sized once, at start) is taken by other clients' unread answers, the client gets
-    /// `Exhausted` instead, and the daemon says so.
-    pub(super) fn respond(&mut self, io: &Io, active: Active, answer: &Answer, client_id: u64) {
-        let mut loans = Vec::with_capacity(answer.records.len().div_ceil(wire::ANSWER_CHUNK).max(1));
-        for (reply, part) in answer.reply.chunks(&answer.records) {
-            match active.loan_slice_uninit(part.len()) {
-                Ok(mut response) => {
-                    *response.user_header_mut() = reply;
-                    loans.push(response.write_from_fn(|i| part[i]));
-                }
-                Err(e) => {
-                    loans.clear();
-                    self.stats.totals.answers_refused += 1;
-                    warn!(client = client_id, records = answer.records.len(), error = ?e, "no answer memory left: the client is told Exhausted");
-                    let refusal =
-                        Reply { detail: wire::EXHAUSTED_ANSWER_MEMORY, ..Reply::status(Status::Exhausted) };
-                    if let Ok(mut response) = active.loan_slice_uninit(0) {
-                        *response.user_header_mut() = refusal;
-                        let _ = response.write_from_fn(|_| Record::default()).send();
-                    }
-                    break;
-                }
-            }
-        }
-        for response in loans {
-            if response.send().is_err() {
-                debug!(client = client_id, "the answer could not be sent (client gone?)");
-                break;
-            }
-        }
-        drop(active);
-        self.wake_client(io, client_id);
-    }
-
-    pub(super) fn publish_streams(&mut self) {
+    pub(super) fn publish_streams(&mut self, gateway: &mut Gateway) {
         if self.streams.is_empty() {
             return;
         }
         for (id, sample) in self.streams.refresh(&self.buffer) {
-            if let Some(ports) = self.stream_ports.get(&id) {
-                if let Err(e) = ports.publisher.send_copy(sample) {
-                    debug!(stream = id, error = ?e, "cannot publish a stream sample");
-                }
-                let _ = ports.wake.notify();
-            }
+            gateway.send(&ToGateway::Stream { id, sample });
         }
     }
 
-    pub(super) fn housekeeping(&mut self, io: &Io, now: Instant) {
-        // What appeared or ended in the runtime directory since (see `domain::DirWatch`):
-        // iceoryx2 makes its files 0666 (see `domain::tighten`), so what peers made is
-        // tightened; a process that ends closes its node's lock file, so dead nodes are looked
-        // for then, and once every CLEANUP_EVERY whatever the watch said.
-        let seen = self.dir_watch.take();
-        if seen.made {
-            frametree::ipc::domain::tighten(&frametree::ipc::domain::runtime_dir());
-        }
-        if seen.made || seen.closed || now >= self.next_cleanup {
-            self.next_cleanup = now + CLEANUP_EVERY;
-            // A daemon that ended closed its mirror: another root's, killed, left it behind.
-            for (path, bytes) in
-                frametree::ipc::domain::collect_mirrors(&frametree::ipc::domain::runtime_dir())
-            {
-                info!(path = %path.display(), freed = %frametree::ipc::domain::mib(bytes), "the mirror of a dead daemon removed");
-            }
-            let cleaned = io.node.try_cleanup_dead_nodes();
-            if cleaned.cleanups > 0 {
-                info!(cleaned = cleaned.cleanups, "resources of dead processes removed");
-                self.stats.totals.dead_nodes_cleaned += cleaned.cleanups;
-            }
-            // Leftovers that cannot be removed stay so: said once, with the cause, and again only
-            // when their number changes.
-            if cleaned.failed_cleanups != self.cleanup_failures {
-                if cleaned.failed_cleanups > 0 {
-                    info!(
-                        failed = cleaned.failed_cleanups,
-                        cause = %cleanup_failure_cause(&io.node),
-                        "resources of dead processes cannot be removed (said again only when their number changes)"
-                    );
-                } else {
-                    info!("the resources of dead processes that could not be removed are gone");
-                }
-                self.cleanup_failures = cleaned.failed_cleanups;
-            }
-        }
+    pub(super) fn housekeeping(&mut self, now: Instant) {
         self.stats.tick(now);
-        // A publisher whose acknowledgement service lost its subscriber is gone: its links
-        // are released (and shown as fed by a dead publisher).
-        let wall = frametree::Stamp::now().as_nanos();
-        let gone: Vec<u64> = self
-            .ingest
-            .publisher_ids()
-            .into_iter()
-            .filter(|id| match self.acks.get(id) {
-                Some(Some(port)) => port.service.dynamic_config().number_of_subscribers() == 0,
-                _ => false,
-            })
-            .collect();
-        for id in gone {
-            self.ingest.publisher_gone(id, wall);
-            self.acks.remove(&id);
-        }
         // The rules' publisher table is bounded (dead ones forgotten first): so is this one.
         let ingest = &self.ingest;
         self.stats.retain_publishers(|id| ingest.knows(id));
+        self.checked.retain(|id, _| ingest.knows(*id));
         for event in self.ingest.take_events() {
             log_event(&event);
         }
@@ -417,50 +305,28 @@ impl Core {
                 "updates refused or lost"
             );
         }
-        // Streams nobody reads for 10 s are closed.
-        let mut idle = Vec::new();
-        for (&id, ports) in &mut self.stream_ports {
-            if ports.service.dynamic_config().number_of_subscribers() > 0 {
-                ports.idle_since = None;
-            } else if now.duration_since(*ports.idle_since.get_or_insert(now)) > Duration::from_secs(10) {
-                idle.push(id);
-            }
-        }
-        for id in idle {
-            self.stream_ports.remove(&id);
-            self.streams.close(id);
-            debug!(stream = id, "idle stream closed");
-        }
+    }
+}
+
+/// Hands `answer` to the gateway in chunks of at most [`wire::ANSWER_CHUNK`] records; the
+/// gateway sends it whole once the last is in (or `Exhausted` when its answer memory is
+/// taken).
+pub(super) fn respond(gateway: &mut Gateway, token: u64, answer: &Answer, client_id: u64, before: Before) {
+    let chunks: Vec<(Reply, &[wire::Record])> = answer.reply.chunks(&answer.records).collect();
+    let count = chunks.len();
+    for (i, (reply, part)) in chunks.into_iter().enumerate() {
+        gateway.send(&ToGateway::Respond {
+            token,
+            client_id,
+            before,
+            last: i + 1 == count,
+            reply,
+            records: part.to_vec(),
+        });
     }
 }
 
 /// Says once what changed in the tree's ownership and kinds.
-/// Why the dead nodes' resources cannot be removed, as iceoryx2 says for the first one.
-fn cleanup_failure_cause(node: &iceoryx2::node::Node<frametree::ipc::domain::Service>) -> String {
-    use iceoryx2::node::{Node, NodeState};
-    use iceoryx2::prelude::CallbackProgression;
-    let mut cause = String::from("unknown (iceoryx2 gave no reason)");
-    let _ = Node::<frametree::ipc::domain::Service>::list(node.config(), |state| match state {
-        NodeState::Dead(dead) => match dead.try_remove_stale_resources() {
-            Err(e) => {
-                cause = format!("{e:?}");
-                CallbackProgression::Stop
-            }
-            Ok(_) => CallbackProgression::Continue,
-        },
-        NodeState::Inaccessible(id) => {
-            cause = format!("node {id} is inaccessible (another user's, or its files are unreadable)");
-            CallbackProgression::Stop
-        }
-        NodeState::Undefined(id) => {
-            cause = format!("node {id} is in an undefined state (its files are incomplete)");
-            CallbackProgression::Stop
-        }
-        NodeState::Alive(_) => CallbackProgression::Continue,
-    });
-    cause
-}
-
 fn log_event(event: &Event) {
     match event {
         Event::Owned { child, owner, from: None } => debug!(child, owner, "link owned"),

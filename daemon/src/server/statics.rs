@@ -13,7 +13,9 @@ use crate::persist;
 use tracing::{debug, warn};
 
 use super::Core;
-use super::ports::{Active, Io};
+use super::pass::respond;
+use crate::gateway::Gateway;
+use crate::gateway::message::Before;
 use crate::handler::Answer;
 use frametree::wire::persisted;
 
@@ -76,7 +78,8 @@ impl Saver {
 /// An answer waiting until the statics of its generation are saved.
 pub(super) struct Waiting {
     pub(super) generation: u64,
-    pub(super) active: Active,
+    /// The gateway's handle of the request.
+    pub(super) token: u64,
     pub(super) answer: Answer,
     pub(super) client_id: u64,
     /// Where the persistence code goes: `reply.value` (insert) or `reply.stamps[0]`.
@@ -86,7 +89,7 @@ pub(super) struct Waiting {
 impl Core {
     /// Hands a new generation of the statics to the saver, and answers whoever waited for
     /// the saves that finished.
-    pub(super) fn save_statics(&mut self, io: &Io) {
+    pub(super) fn save_statics(&mut self, gateway: &mut Gateway) {
         if let Some(saver) = &self.saver {
             let generation = self.ingest.generation();
             if generation != self.asked {
@@ -95,13 +98,13 @@ impl Core {
             }
             let finished = saver.finished();
             for (generation, result) in finished {
-                self.saved(io, generation, &result);
+                self.saved(gateway, generation, &result);
             }
         }
     }
 
     /// A save finished: answer every request waiting for a generation it covers.
-    pub(super) fn saved(&mut self, io: &Io, generation: u64, result: &Result<(), String>) {
+    pub(super) fn saved(&mut self, gateway: &mut Gateway, generation: u64, result: &Result<(), String>) {
         match result {
             Ok(()) => debug!(generation, "static links saved"),
             Err(e) => {
@@ -119,19 +122,19 @@ impl Core {
             } else {
                 w.answer.reply.stamps[0] = code as i64;
             }
-            self.respond(io, w.active, &w.answer, w.client_id);
+            respond(gateway, w.token, &w.answer, w.client_id, Before::Nothing);
         }
     }
 
     /// Saves what is left and answers everyone still waiting (at shutdown).
-    pub(super) fn finish_saving(&mut self, io: &Io) {
+    pub(super) fn finish_saving(&mut self, gateway: &mut Gateway) {
         let Some(saver) = self.saver.take() else { return };
         let generation = self.ingest.generation();
         if generation != self.asked {
             saver.save(generation, self.ingest.statics());
         }
         for (generation, result) in saver.finish() {
-            self.saved(io, generation, &result);
+            self.saved(gateway, generation, &result);
         }
     }
 }

@@ -1,6 +1,7 @@
-//! The iceoryx2 side of the daemon: the services and ports it creates at start (requests,
-//! updates, wake-ups, change announcements), those it opens on demand (a client's wake-up, a
-//! publisher's acknowledgements, a pose stream), and the liveness of peers seen through them.
+//! The iceoryx2 side of the daemon, held by its gateway child: the services and ports it
+//! creates at start (requests, updates, wake-ups, change announcements), those it opens on
+//! demand (a client's wake-up, a publisher's acknowledgements, a pose stream), and the
+//! liveness of peers seen through them.
 //!
 //! Every service the daemon owns admits exactly the ports it needs (see
 //! [`frametree::ipc::names`]): the daemon is the only subscriber of the updates, the only
@@ -33,7 +34,8 @@ use iceoryx2::service::port_factory::request_response::PortFactory as RpcFactory
 use iceoryx2::service::port_factory::server::ServerCreateError;
 use tracing::{debug, warn};
 
-use super::{Core, ServeError, ipc};
+use super::process::Gate;
+use crate::server::{ServeError, ipc};
 
 /// The room a new port's segments may need, at most.
 const MIN_ROOM: u64 = 4 << 20;
@@ -41,50 +43,57 @@ const MIN_ROOM: u64 = 4 << 20;
 type UpdatesFactory = PubSubFactory<domain::Service, [WireTransform], UpdateHeader>;
 
 /// The ports the loop reads from (all used through `&self`).
-pub(super) struct Io {
-    pub(super) node: Node<domain::Service>,
-    pub(super) _rpc: RpcFactory<domain::Service, Request, (), [Record], Reply>,
-    pub(super) server: RpcServer<domain::Service, Request, (), [Record], Reply>,
-    pub(super) _updates: UpdatesFactory,
-    pub(super) updates: Subscriber<domain::Service, [WireTransform], UpdateHeader>,
-    pub(super) _wake: EventFactory<domain::Service>,
-    pub(super) woken: Listener<domain::Service>,
-    pub(super) _changed: EventFactory<domain::Service>,
-    pub(super) changed: Notifier<domain::Service>,
+pub(crate) struct Io {
+    pub(crate) node: Node<domain::Service>,
+    pub(crate) _rpc: RpcFactory<domain::Service, Request, (), [Record], Reply>,
+    pub(crate) server: RpcServer<domain::Service, Request, (), [Record], Reply>,
+    pub(crate) _updates: UpdatesFactory,
+    pub(crate) updates: Subscriber<domain::Service, [WireTransform], UpdateHeader>,
+    pub(crate) _wake: EventFactory<domain::Service>,
+    pub(crate) woken: Listener<domain::Service>,
+    pub(crate) _changed: EventFactory<domain::Service>,
+    pub(crate) changed: Notifier<domain::Service>,
 }
 
 /// The ports of one pose stream.
-pub(super) struct StreamPorts {
-    pub(super) service: PubSubFactory<domain::Service, StreamSample, ()>,
-    pub(super) publisher: Publisher<domain::Service, StreamSample, ()>,
-    pub(super) _wake_service: EventFactory<domain::Service>,
-    pub(super) wake: Notifier<domain::Service>,
-    pub(super) idle_since: Option<Instant>,
+pub(crate) struct StreamPorts {
+    pub(crate) service: PubSubFactory<domain::Service, StreamSample, ()>,
+    pub(crate) publisher: Publisher<domain::Service, StreamSample, ()>,
+    pub(crate) _wake_service: EventFactory<domain::Service>,
+    pub(crate) wake: Notifier<domain::Service>,
+    pub(crate) idle_since: Option<Instant>,
 }
 
 /// The port that acknowledges to one publisher.
-pub(super) struct AckPort {
-    pub(super) service: PubSubFactory<domain::Service, Ack, ()>,
-    pub(super) publisher: Publisher<domain::Service, Ack, ()>,
+pub(crate) struct AckPort {
+    pub(crate) service: PubSubFactory<domain::Service, Ack, ()>,
+    pub(crate) publisher: Publisher<domain::Service, Ack, ()>,
     /// When its liveness was last looked at outside housekeeping.
-    pub(super) checked: Option<Instant>,
+    pub(crate) checked: Option<Instant>,
 }
 
 /// A batch of updates handed out by the update subscriber.
-pub(super) type UpdateSample = iceoryx2::sample::Sample<domain::Service, [WireTransform], UpdateHeader>;
+pub(crate) type UpdateSample = iceoryx2::sample::Sample<domain::Service, [WireTransform], UpdateHeader>;
 
 /// A request being answered.
-pub(super) type Active = ActiveRequest<domain::Service, Request, (), [Record], Reply>;
+pub(crate) type Active = ActiveRequest<domain::Service, Request, (), [Record], Reply>;
 
 /// The notifier that wakes one client.
-pub(super) struct ClientWake {
-    pub(super) _service: EventFactory<domain::Service>,
-    pub(super) notifier: Notifier<domain::Service>,
+pub(crate) struct ClientWake {
+    pub(crate) _service: EventFactory<domain::Service>,
+    pub(crate) notifier: Notifier<domain::Service>,
 }
 
 impl Io {
-    pub(super) fn create(names: &Names, limits: &Limits) -> Result<Io, ServeError> {
+    pub(crate) fn create(names: &Names, limits: &Limits) -> Result<Io, ServeError> {
         let node = domain::node("frametree-daemon")?;
+        // A gateway that died (killed, or crashed on a damaged file) still holds the daemon's
+        // ports in the services' bookkeeping until its node is cleaned up: before they are
+        // opened again, or the daemon's own ports would be refused as taken.
+        let cleaned = node.blocking_cleanup_dead_nodes(Duration::from_millis(500));
+        if cleaned.cleanups > 0 {
+            debug!(cleaned = cleaned.cleanups, "dead nodes cleaned up before the ports are opened");
+        }
         let nodes = limits.nodes();
         // The request service allows one server: whoever holds it is the daemon of the root.
         let rpc = node
@@ -212,22 +221,24 @@ fn taken<F: PortFactory>(service: ServiceName, port: &'static str, factory: &F) 
     ServeError::Taken { service: service.to_string(), port, holders }
 }
 
-impl Core {
+impl Gate {
     /// Opens the acknowledgement port of a publisher heard from for the first time.
-    pub(super) fn open_acks(&mut self, io: &Io, publisher_id: u64) {
+    pub(crate) fn open_acks(&mut self, publisher_id: u64) {
         if self.acks.contains_key(&publisher_id) {
             return;
         }
         if self.acks.len() >= self.limits.publishers * 4 {
-            // Forget the ports of publishers no longer tracked.
-            let ingest = &self.ingest;
-            self.acks.retain(|id, _| ingest.knows(*id));
+            // Forget the ports of publishers that are gone (or never had one).
+            self.acks.retain(|_, port| {
+                port.as_ref().is_some_and(|p| p.service.dynamic_config().number_of_subscribers() > 0)
+            });
         }
         if !self.room_for_ports() {
             return;
         }
         let port = (|| {
-            let service = io
+            let service = self
+                .io
                 .node
                 .service_builder(&self.names.publisher_acks(publisher_id))
                 .publish_subscribe::<Ack>()
@@ -245,7 +256,7 @@ impl Core {
     /// Whether a publisher's process is gone (its acknowledgement service lost its
     /// subscriber, after a cleanup of that service's dead nodes). Looked at most every 100 ms
     /// per publisher, so contention cannot make the loop scan on every update.
-    pub(super) fn publisher_died(&mut self, publisher_id: u64) -> bool {
+    pub(crate) fn publisher_died(&mut self, publisher_id: u64) -> bool {
         let now = Instant::now();
         let Some(Some(port)) = self.acks.get_mut(&publisher_id) else { return false };
         if port.checked.is_some_and(|at| now.duration_since(at) < Duration::from_millis(100)) {
@@ -256,12 +267,12 @@ impl Core {
         port.service.dynamic_config().number_of_subscribers() == 0
     }
 
-    pub(super) fn wake_client(&mut self, io: &Io, client_id: u64) {
+    pub(crate) fn wake_client(&mut self, client_id: u64) {
         if !self.clients.contains_key(&client_id) && self.clients.len() >= self.limits.clients * 2 {
             // Ids from clients long gone (or made up): forget those that cannot be woken.
             self.clients.retain(|_, wake| wake.is_some());
         }
-        let names = &self.names;
+        let (io, names) = (&self.io, &self.names);
         let entry = self.clients.entry(client_id).or_insert_with(|| {
             let service = io.node.service_builder(&names.client_wake(client_id)).event().open().ok()?;
             let notifier = service.notifier_builder().create().ok()?;
@@ -275,11 +286,10 @@ impl Core {
         }
     }
 
-    /// Creates the ports of a new stream; whether it could (if not, the stream is closed).
     /// Whether the runtime directory has room for the segments of new ports. iceoryx2 writes
     /// a new segment right after sizing it, and a write to a full tmpfs is a SIGBUS: a new
     /// stream or acknowledgement port is refused instead (said once per shortage).
-    pub(super) fn room_for_ports(&mut self) -> bool {
+    pub(crate) fn room_for_ports(&mut self) -> bool {
         let free = domain::free_bytes(&domain::runtime_dir()).unwrap_or(u64::MAX);
         let room = free >= MIN_ROOM;
         if !room && !self.short_of_room {
@@ -289,13 +299,14 @@ impl Core {
         room
     }
 
-    pub(super) fn create_stream(&mut self, io: &Io, id: u64) -> bool {
+    /// Creates the ports of a new stream; whether it could.
+    pub(crate) fn create_stream(&mut self, id: u64) -> bool {
         if !self.room_for_ports() {
-            self.streams.close(id);
             return false;
         }
         let made = (|| -> Result<StreamPorts, ServeError> {
-            let service = io
+            let service = self
+                .io
                 .node
                 .service_builder(&self.names.stream(id))
                 .publish_subscribe::<StreamSample>()
@@ -310,7 +321,8 @@ impl Core {
             admits(self.names.stream(id), "publishers", service.static_config().max_publishers())?;
             let publisher =
                 service.publisher_builder().create().map_err(|e| ipc("publishing a stream")(&e))?;
-            let wake_service = io
+            let wake_service = self
+                .io
                 .node
                 .service_builder(&self.names.stream_wake(id))
                 .event()
@@ -330,7 +342,6 @@ impl Core {
             }
             Err(e) => {
                 warn!(error = %e, "cannot create a stream");
-                self.streams.close(id);
                 false
             }
         }

@@ -1,0 +1,24 @@
+//! The gateway: the daemon's iceoryx2 side, in a supervised child process.
+//!
+//! iceoryx2 trusts the bookkeeping it keeps in shared files: a process of the same user that
+//! writes garbage into them can make iceoryx2 panic or fault in every process that maps them.
+//! So the daemon's process (the **owner**: the tree, its mirror, the state file and the rules)
+//! never maps an iceoryx2 file. A child, `frametree __gateway` ([`process`]), holds every port,
+//! copies what arrives out of shared memory and hands it to the owner over a private
+//! `SOCK_SEQPACKET` socket pair ([`channel`], [`message`]); answers, acknowledgements and
+//! stream samples come back the same way. The owner checks every message as untrusted bytes,
+//! and when the child dies or hangs ([`supervisor`]) it starts another, which cleans up its
+//! predecessor's node before it opens the services: the tree and the mirror never stop
+//! answering, and what was in flight is counted and logged.
+//!
+//! Both loops spin only while spinning pays ([`spin`]), and block on events otherwise.
+
+pub mod channel;
+pub mod message;
+pub(crate) mod ports;
+pub mod process;
+pub mod spin;
+pub mod supervisor;
+
+pub use process::{GatewayError, run};
+pub use supervisor::{Gateway, Heard, Launch};

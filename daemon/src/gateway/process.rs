@@ -1,0 +1,486 @@
+//! The gateway child's loop (`frametree __gateway`, started by the daemon, never by hand): it
+//! holds every iceoryx2 port of the daemon, copies each update batch and request out of
+//! shared memory into a message to the owner, and sends out what the owner answers
+//! (responses, acknowledgements, stream samples, wake-ups).
+//!
+//! It keeps no state of the tree: when it dies (a damaged iceoryx2 file can make iceoryx2
+//! panic or fault in here), the owner starts another and loses only what was in flight.
+//! It ends when the owner's end of the channel closes, and ignores SIGINT and SIGTERM (the
+//! owner decides when it stops; a dying owner takes it along with `PR_SET_PDEATHSIG`).
+
+use std::collections::{HashMap, VecDeque};
+use std::time::{Duration, Instant};
+
+use frametree::ipc::domain;
+use frametree::ipc::names::{Limits, Names};
+use frametree::wire::{self, Record, Reply, Status};
+use iceoryx2::port::ReceiveError;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use tracing::{debug, info, warn};
+
+use super::channel::{Channel, MAX_MESSAGE, Received};
+use super::message::{Before, FailKind, ToGateway, ToOwner};
+use super::ports::{AckPort, Active, ClientWake, Io, StreamPorts, UpdateSample};
+use super::spin::Spin;
+use crate::server::{REQUESTS_PER_PASS, ServeError, UPDATES_PER_PASS};
+
+/// The environment variable that carries the channel's descriptor to the child.
+pub const FD_ENV: &str = "FRAMETREE_GATEWAY_FD";
+
+/// The longest the gateway goes without housekeeping (and a tick to the owner).
+const PERIOD: Duration = Duration::from_secs(1);
+
+/// The longest housekeeping goes without looking for dead processes.
+const CLEANUP_EVERY: Duration = Duration::from_secs(30);
+
+/// Messages from the owner handled per pass at most.
+const MESSAGES_PER_PASS: usize = 256;
+
+/// A request whose answer is being received from the owner, chunk by chunk.
+struct Pending {
+    active: Active,
+    chunks: Vec<(Reply, Vec<Record>)>,
+}
+
+/// The gateway's state.
+pub(crate) struct Gate {
+    pub(crate) io: Io,
+    pub(crate) names: Names,
+    pub(crate) limits: Limits,
+    channel: Channel,
+    pub(crate) stream_ports: HashMap<u64, StreamPorts>,
+    pub(crate) clients: HashMap<u64, Option<ClientWake>>,
+    /// The acknowledgement port of each publisher (`None`: it has no feedback service).
+    pub(crate) acks: HashMap<u64, Option<AckPort>>,
+    pending: HashMap<u64, Pending>,
+    next_token: u64,
+    /// Update batches handed out by iceoryx2, not forwarded yet (see `take_turns`).
+    taken: VecDeque<UpdateSample>,
+    /// The runtime directory was found (nearly) full, as last logged.
+    pub(crate) short_of_room: bool,
+    dir_watch: domain::DirWatch,
+    next_cleanup: Instant,
+    /// Dead processes whose resources could not be removed, as last logged.
+    cleanup_failures: u64,
+    /// When the acknowledgement ports were last looked at for dead publishers.
+    swept: Option<Instant>,
+    counts: Counts,
+    buf: Vec<u8>,
+}
+
+#[derive(Default)]
+struct Counts {
+    cleaned: u64,
+    answers_refused: u64,
+    dropped: u64,
+}
+
+/// Why the gateway ended.
+#[derive(Debug, thiserror::Error)]
+pub enum GatewayError {
+    /// It was not started by the daemon (no channel descriptor).
+    #[error("`frametree __gateway` is started by `frametree serve`, not by hand ({FD_ENV} is not set)")]
+    NoChannel,
+    /// Its ports could not be opened (the owner was told why).
+    #[error(transparent)]
+    Serve(#[from] ServeError),
+}
+
+/// Runs the gateway of `root` with `limits`, on the channel its owner handed down, until the
+/// owner closes it.
+///
+/// # Errors
+/// [`GatewayError`].
+pub fn run(root: &str, limits: Limits, spin: Duration) -> Result<(), GatewayError> {
+    let fd: i32 = std::env::var(FD_ENV).ok().and_then(|v| v.parse().ok()).ok_or(GatewayError::NoChannel)?;
+    // SAFETY: the owner made this descriptor a SEQPACKET socket for us alone.
+    let channel = unsafe { Channel::from_raw(fd) };
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: ignoring a signal has no preconditions.
+        unsafe { libc::signal(signal, libc::SIG_IGN) };
+    }
+    let opened = Names::new(root)
+        .map_err(ServeError::from)
+        .and_then(|names| Ok((Io::create(&names, &limits)?, names)));
+    let (io, names) = match opened {
+        Ok(opened) => opened,
+        Err(e) => {
+            let kind = match e {
+                ServeError::AlreadyServed { .. } => FailKind::AlreadyServed,
+                _ => FailKind::Other,
+            };
+            let failed = ToOwner::Failed { kind, text: e.to_string() };
+            let _ = channel.send(&failed.encode().parts(), true);
+            return Err(e.into());
+        }
+    };
+    let _ = channel.send(&ToOwner::Ready.encode().parts(), true);
+    let dir = domain::runtime_dir();
+    let mut gate = Gate {
+        io,
+        names,
+        limits,
+        channel,
+        stream_ports: HashMap::new(),
+        clients: HashMap::new(),
+        acks: HashMap::new(),
+        pending: HashMap::new(),
+        next_token: 1,
+        taken: VecDeque::new(),
+        short_of_room: false,
+        dir_watch: domain::DirWatch::new(&dir),
+        next_cleanup: Instant::now(),
+        cleanup_failures: 0,
+        swept: None,
+        counts: Counts::default(),
+        buf: Vec::with_capacity(MAX_MESSAGE),
+    };
+    gate.serve(Spin::new(spin));
+    Ok(())
+}
+
+impl Gate {
+    /// The loop: until the owner's end closes.
+    fn serve(&mut self, mut spin: Spin) {
+        let mut next_housekeeping = Instant::now();
+        loop {
+            let mut work = self.forward_updates(UPDATES_PER_PASS);
+            work += self.forward_requests();
+            match self.owner_messages() {
+                Some(n) => work += n,
+                None => return,
+            }
+            let now = Instant::now();
+            if now >= next_housekeeping {
+                self.housekeeping(now);
+                next_housekeeping = now + PERIOD;
+            }
+            if spin.after_pass(work > 0) {
+                continue;
+            }
+            let wait = next_housekeeping.saturating_duration_since(Instant::now());
+            // SAFETY: the listener's descriptor, only polled while the listener lives.
+            let woken = unsafe { self.io.woken.file_descriptor().native_handle() };
+            let ready = self.channel.wait(Some(woken), false, wait);
+            if ready.other {
+                // Publishers and clients notify it: the notifications only say "look".
+                let _ = self.io.woken.try_wait(|_| {});
+            }
+            spin.woken(ready.readable || ready.other);
+        }
+    }
+
+    fn send(&mut self, message: &ToOwner) {
+        // Blocks while the owner's queue is full: publishers then wait, as they do for a
+        // busy daemon. The owner never blocks on the gateway, so this cannot deadlock.
+        if let Err(e) = self.channel.send(&message.encode().parts(), true) {
+            debug!(error = %e, "the owner is gone");
+        }
+    }
+
+    /// Forwards the batches that arrived while `budget` (updates) lasts; their number.
+    fn forward_updates(&mut self, mut budget: usize) -> usize {
+        let mut batches = 0;
+        self.take_turns();
+        while budget > 0 {
+            let Some(sample) = self.taken.pop_front() else { break };
+            budget = budget.saturating_sub(sample.payload().len().max(1));
+            batches += 1;
+            // Copied out of the publisher's memory first; the owner checks and uses the copy.
+            let header = *sample.user_header();
+            let records = sample.payload().to_vec();
+            drop(sample);
+            // The publisher's slot is free again: it queues behind the others.
+            self.take_turns();
+            let message = ToOwner::Batch { header, records };
+            if message.encode().parts().iter().map(|p| p.len()).sum::<usize>() > MAX_MESSAGE {
+                self.counts.dropped += 1;
+                warn!(
+                    publisher = format_args!("{:016x}", header.publisher_id),
+                    "an update batch too large for the daemon dropped"
+                );
+                continue;
+            }
+            if !self.acks.contains_key(&header.publisher_id) {
+                // A new publisher may take over the links of one that died: say first who did.
+                self.sweep_publishers();
+                self.open_acks(header.publisher_id);
+            }
+            self.send(&message);
+        }
+        batches
+    }
+
+    /// Takes every batch iceoryx2 hands out now into the queue of batches to forward.
+    ///
+    /// Publishers in turn: iceoryx2 hands out the first publisher's batches first, but skips a
+    /// publisher while the gateway holds as many of its batches as the subscriber may borrow;
+    /// so holding what it handed out and forwarding it in arrival order serves every publisher
+    /// in turn, however fast one of them sends.
+    fn take_turns(&mut self) {
+        loop {
+            match self.io.updates.receive() {
+                Ok(Some(sample)) => self.taken.push_back(sample),
+                Ok(None) | Err(ReceiveError::ExceedsMaxBorrows) => return,
+                Err(e) => {
+                    warn!(error = ?e, "cannot receive updates");
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Forwards the requests that arrived, at most [`REQUESTS_PER_PASS`], each after the
+    /// updates that arrived before it (so a publisher in the same process sees its own
+    /// updates); their number.
+    fn forward_requests(&mut self) -> usize {
+        let mut forwarded = 0;
+        let mut budget = UPDATES_PER_PASS;
+        while forwarded < REQUESTS_PER_PASS {
+            let active = match self.io.server.receive() {
+                Ok(Some(active)) => active,
+                Ok(None) => break,
+                Err(e) => {
+                    warn!(error = ?e, "cannot receive requests");
+                    break;
+                }
+            };
+            forwarded += 1;
+            let before = self.forward_updates(budget);
+            budget = budget.saturating_sub(before);
+            let request = *active.payload();
+            let token = self.next_token;
+            self.next_token += 1;
+            self.pending.insert(token, Pending { active, chunks: Vec::new() });
+            self.send(&ToOwner::Request { token, request });
+        }
+        forwarded
+    }
+
+    /// Handles what the owner sent; their number, or `None` when the owner is gone.
+    fn owner_messages(&mut self) -> Option<usize> {
+        let mut handled = 0;
+        let mut buf = std::mem::take(&mut self.buf);
+        while handled < MESSAGES_PER_PASS {
+            match self.channel.recv(&mut buf) {
+                Received::Message(len) => {
+                    handled += 1;
+                    match ToGateway::decode(&buf[..len.min(buf.len())]) {
+                        Some(message) => self.handle(message),
+                        None => warn!(len, "a message of the owner not understood"),
+                    }
+                }
+                Received::Empty => break,
+                Received::Closed => return None,
+            }
+        }
+        self.buf = buf;
+        Some(handled)
+    }
+
+    fn handle(&mut self, message: ToGateway) {
+        match message {
+            ToGateway::Respond { token, client_id, before, last, reply, records } => {
+                let Some(pending) = self.pending.get_mut(&token) else { return };
+                pending.chunks.push((reply, records));
+                if last && let Some(pending) = self.pending.remove(&token) {
+                    self.respond(pending, before, client_id);
+                }
+            }
+            ToGateway::Ack { publisher_id, ack } => {
+                if let Some(Some(port)) = self.acks.get(&publisher_id) {
+                    let _ = port.publisher.send_copy(ack);
+                }
+            }
+            ToGateway::Stream { id, sample } => {
+                if let Some(ports) = self.stream_ports.get(&id) {
+                    if let Err(e) = ports.publisher.send_copy(sample) {
+                        debug!(stream = id, error = ?e, "cannot publish a stream sample");
+                    }
+                    let _ = ports.wake.notify();
+                }
+            }
+            ToGateway::Changed => {
+                let _ = self.io.changed.notify();
+            }
+            ToGateway::CheckPublisher(id) => {
+                if self.publisher_died(id) {
+                    self.acks.remove(&id);
+                    self.send(&ToOwner::PublisherGone(id));
+                }
+            }
+            ToGateway::OpenStream(id) => {
+                if !self.stream_ports.contains_key(&id) && !self.create_stream(id) {
+                    self.send(&ToOwner::StreamClosed(id));
+                }
+            }
+        }
+    }
+
+    /// Sends an answer whose chunks are all in. Every response is loaned before the first is
+    /// sent, so an answer goes whole or not at all; when the answer memory (sized once, at
+    /// start) is taken by other clients' unread answers, the client gets `Exhausted` instead.
+    fn respond(&mut self, mut pending: Pending, before: Before, client_id: u64) {
+        match before {
+            Before::Nothing => {}
+            Before::NewStream(id) => {
+                if !self.create_stream(id) {
+                    pending.chunks = vec![(Reply::status(Status::Exhausted), Vec::new())];
+                    self.send(&ToOwner::StreamClosed(id));
+                }
+            }
+            Before::JoinStream(id) => {
+                // Deliver the stream's history (its current pose) to the new subscriber.
+                if let Some(ports) = self.stream_ports.get(&id) {
+                    let _ = ports.publisher.update_connections();
+                    let _ = ports.wake.notify();
+                }
+            }
+        }
+        let active = pending.active;
+        let records: usize = pending.chunks.iter().map(|c| c.1.len()).sum();
+        let mut loans = Vec::with_capacity(pending.chunks.len());
+        for (reply, part) in &pending.chunks {
+            match active.loan_slice_uninit(part.len()) {
+                Ok(mut response) => {
+                    *response.user_header_mut() = *reply;
+                    loans.push(response.write_from_fn(|i| part[i]));
+                }
+                Err(e) => {
+                    loans.clear();
+                    self.counts.answers_refused += 1;
+                    warn!(client = client_id, records, error = ?e, "no answer memory left: the client is told Exhausted");
+                    let refusal =
+                        Reply { detail: wire::EXHAUSTED_ANSWER_MEMORY, ..Reply::status(Status::Exhausted) };
+                    if let Ok(mut response) = active.loan_slice_uninit(0) {
+                        *response.user_header_mut() = refusal;
+                        let _ = response.write_from_fn(|_| Record::default()).send();
+                    }
+                    break;
+                }
+            }
+        }
+        for response in loans {
+            if response.send().is_err() {
+                debug!(client = client_id, "the answer could not be sent (client gone?)");
+                break;
+            }
+        }
+        drop(active);
+        self.wake_client(client_id);
+    }
+
+    /// Tells the owner of every publisher whose acknowledgement service lost its subscriber
+    /// (at most every 100 ms).
+    fn sweep_publishers(&mut self) {
+        let now = Instant::now();
+        if self.swept.is_some_and(|at| now.duration_since(at) < Duration::from_millis(100)) {
+            return;
+        }
+        self.swept = Some(now);
+        let ids: Vec<u64> = self.acks.keys().copied().collect();
+        for id in ids {
+            if self.publisher_died(id) {
+                self.acks.remove(&id);
+                self.send(&ToOwner::PublisherGone(id));
+            }
+        }
+    }
+
+    fn housekeeping(&mut self, now: Instant) {
+        // What appeared or ended in the runtime directory since (see `domain::DirWatch`):
+        // iceoryx2 makes its files 0666 (see `domain::tighten`), so what peers made is
+        // tightened; a process that ends closes its node's lock file, so dead nodes are looked
+        // for then, and once every CLEANUP_EVERY whatever the watch said.
+        let seen = self.dir_watch.take();
+        let dir = domain::runtime_dir();
+        if seen.made {
+            domain::tighten(&dir);
+        }
+        if seen.made || seen.closed || now >= self.next_cleanup {
+            self.next_cleanup = now + CLEANUP_EVERY;
+            // A daemon that ended closed its mirror: another root's, killed, left it behind.
+            for (path, bytes) in domain::collect_mirrors(&dir) {
+                info!(path = %path.display(), freed = %domain::mib(bytes), "the mirror of a dead daemon removed");
+            }
+            let cleaned = self.io.node.try_cleanup_dead_nodes();
+            if cleaned.cleanups > 0 {
+                info!(cleaned = cleaned.cleanups, "resources of dead processes removed");
+                self.counts.cleaned += cleaned.cleanups;
+            }
+            // Leftovers that cannot be removed stay so: said once, with the cause, and again only
+            // when their number changes.
+            if cleaned.failed_cleanups != self.cleanup_failures {
+                if cleaned.failed_cleanups > 0 {
+                    info!(
+                        failed = cleaned.failed_cleanups,
+                        cause = %cleanup_failure_cause(&self.io.node),
+                        "resources of dead processes cannot be removed (said again only when their number changes)"
+                    );
+                } else {
+                    info!("the resources of dead processes that could not be removed are gone");
+                }
+                self.cleanup_failures = cleaned.failed_cleanups;
+            }
+        }
+        // A publisher whose acknowledgement service lost its subscriber is gone.
+        let gone: Vec<u64> = self
+            .acks
+            .iter()
+            .filter(|(_, port)| {
+                port.as_ref().is_some_and(|p| p.service.dynamic_config().number_of_subscribers() == 0)
+            })
+            .map(|(&id, _)| id)
+            .collect();
+        for id in gone {
+            self.acks.remove(&id);
+            self.send(&ToOwner::PublisherGone(id));
+        }
+        // Streams nobody reads for 10 s are closed.
+        let mut idle = Vec::new();
+        for (&id, ports) in &mut self.stream_ports {
+            if ports.service.dynamic_config().number_of_subscribers() > 0 {
+                ports.idle_since = None;
+            } else if now.duration_since(*ports.idle_since.get_or_insert(now)) > Duration::from_secs(10) {
+                idle.push(id);
+            }
+        }
+        for id in idle {
+            self.stream_ports.remove(&id);
+            debug!(stream = id, "idle stream closed");
+            self.send(&ToOwner::StreamClosed(id));
+        }
+        let counts = std::mem::take(&mut self.counts);
+        self.send(&ToOwner::Tick {
+            cleaned: counts.cleaned,
+            answers_refused: counts.answers_refused,
+            dropped: counts.dropped,
+        });
+    }
+}
+
+/// Why the dead nodes' resources cannot be removed, as iceoryx2 says for the first one.
+fn cleanup_failure_cause(node: &iceoryx2::node::Node<domain::Service>) -> String {
+    use iceoryx2::node::{Node, NodeState};
+    let mut cause = String::from("unknown (iceoryx2 gave no reason)");
+    let _ = Node::<domain::Service>::list(node.config(), |state| match state {
+        NodeState::Dead(dead) => match dead.try_remove_stale_resources() {
+            Err(e) => {
+                cause = format!("{e:?}");
+                CallbackProgression::Stop
+            }
+            Ok(_) => CallbackProgression::Continue,
+        },
+        NodeState::Inaccessible(id) => {
+            cause = format!("node {id} is inaccessible (another user's, or its files are unreadable)");
+            CallbackProgression::Stop
+        }
+        NodeState::Undefined(id) => {
+            cause = format!("node {id} is in an undefined state (its files are incomplete)");
+            CallbackProgression::Stop
+        }
+        NodeState::Alive(_) => CallbackProgression::Continue,
+    });
+    cause
+}

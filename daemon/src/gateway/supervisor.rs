@@ -1,0 +1,352 @@
+//! The owner's side of the gateway: starts the child, reads and checks what it sends, queues
+//! what goes to it (the owner never blocks on it), and when it dies, hangs, or sends what is
+//! not a message, ends it, counts it, logs it, and starts another.
+//!
+//! A child that dies again soon after it started is restarted after a growing pause (50 ms,
+//! doubling, at most 2 s), so a damage that kills every new child cannot make the daemon spin.
+
+use std::collections::VecDeque;
+use std::os::unix::process::CommandExt as _;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use frametree::ipc::names::Limits;
+use tracing::{info, warn};
+
+use super::channel::{Channel, MAX_MESSAGE, Received};
+use super::message::{FailKind, ToGateway, ToOwner};
+use super::process::FD_ENV;
+use crate::server::ServeError;
+
+/// How the gateway child is started.
+#[derive(Clone, Debug)]
+pub struct Launch {
+    /// The `frametree` binary (it runs `frametree __gateway`).
+    pub exe: PathBuf,
+    /// The service root.
+    pub root: String,
+    /// The services' limits.
+    pub limits: Limits,
+    /// How long its loop spins for more work before it blocks.
+    pub spin: Duration,
+}
+
+impl Launch {
+    fn args(&self) -> Vec<String> {
+        let l = &self.limits;
+        vec![
+            "__gateway".into(),
+            "--service".into(),
+            self.root.clone(),
+            "--limits".into(),
+            format!(
+                "{},{},{},{},{},{}",
+                l.clients, l.publishers, l.update_queue, l.streams, l.stream_subscribers, l.answer_records
+            ),
+            "--spin-us".into(),
+            self.spin.as_micros().to_string(),
+        ]
+    }
+}
+
+/// What the owner's loop hears from the gateway.
+#[allow(clippy::large_enum_variant)] // as `ToOwner`
+#[derive(Debug)]
+pub enum Heard {
+    /// A message.
+    Message(ToOwner),
+    /// The gateway died (or was ended): the requests it held are lost.
+    Lost,
+    /// A new gateway serves: it holds no stream ports yet.
+    Up,
+}
+
+/// The most bytes queued for a child that does not read before it is taken for hung.
+const MAX_QUEUED: usize = 64 << 20;
+
+/// A child that says nothing for this long (it ticks every second) is taken for hung.
+const SILENT: Duration = Duration::from_secs(5);
+
+/// How long a new child may take to open its ports.
+const STARTING: Duration = Duration::from_secs(20);
+
+/// A running child.
+struct Link {
+    child: Child,
+    channel: Channel,
+    ready: bool,
+    started: Instant,
+    heard: Instant,
+    queue: VecDeque<Vec<u8>>,
+    queued: usize,
+}
+
+/// The gateway, as the owner sees it.
+pub struct Gateway {
+    launch: Launch,
+    link: Option<Link>,
+    /// When the next child may be started (while there is none).
+    next_start: Instant,
+    pause: Duration,
+    /// Children that died or were ended.
+    pub restarts: u64,
+    buf: Vec<u8>,
+}
+
+impl Gateway {
+    /// Starts the gateway and waits until it serves.
+    ///
+    /// # Errors
+    /// Why the gateway could not open its ports ([`ServeError::AlreadyServed`] for a served
+    /// root), or could not be started.
+    pub fn start(launch: Launch) -> Result<Gateway, ServeError> {
+        let mut gateway = Gateway {
+            link: Some(spawn(&launch)?),
+            launch,
+            next_start: Instant::now(),
+            pause: Duration::ZERO,
+            restarts: 0,
+            buf: Vec::with_capacity(MAX_MESSAGE),
+        };
+        let deadline = Instant::now() + STARTING;
+        loop {
+            let Some(link) = &gateway.link else { unreachable!("the link is only taken on death") };
+            link.channel.wait(None, false, Duration::from_millis(100));
+            match link.channel.recv(&mut gateway.buf) {
+                Received::Message(len) => match ToOwner::decode(&gateway.buf[..len.min(MAX_MESSAGE)]) {
+                    Some(ToOwner::Ready) => break,
+                    Some(ToOwner::Failed { kind: FailKind::AlreadyServed, .. }) => {
+                        return Err(ServeError::AlreadyServed { root: gateway.launch.root.clone() });
+                    }
+                    Some(ToOwner::Failed { text, .. }) => return Err(ServeError::Gateway(text)),
+                    _ => return Err(ServeError::Gateway("the gateway sent nonsense as it started".into())),
+                },
+                Received::Empty if Instant::now() < deadline => {}
+                Received::Empty => {
+                    return Err(ServeError::Gateway("the gateway did not start in time".into()));
+                }
+                Received::Closed => {
+                    return Err(ServeError::Gateway(
+                        "the gateway ended as it started (see its log above)".into(),
+                    ));
+                }
+            }
+        }
+        if let Some(link) = &mut gateway.link {
+            link.ready = true;
+        }
+        Ok(gateway)
+    }
+
+    /// The child's pid, while one runs.
+    pub fn pid(&self) -> Option<u32> {
+        self.link.as_ref().map(|l| l.child.id())
+    }
+
+    /// Whether a gateway serves now (messages to it are not dropped).
+    pub fn serving(&self) -> bool {
+        self.link.as_ref().is_some_and(|l| l.ready)
+    }
+
+    /// The next thing heard, without waiting.
+    pub fn hear(&mut self) -> Option<Heard> {
+        let link = self.link.as_mut()?;
+        match link.channel.recv(&mut self.buf) {
+            Received::Empty => None,
+            Received::Closed => {
+                let ready = link.ready;
+                self.lose("its channel closed");
+                ready.then_some(Heard::Lost)
+            }
+            Received::Message(len) => {
+                link.heard = Instant::now();
+                let message = ToOwner::decode(&self.buf[..len.min(MAX_MESSAGE)]);
+                match message {
+                    Some(ToOwner::Ready) if !link.ready => {
+                        link.ready = true;
+                        info!(pid = link.child.id(), "a new gateway serves");
+                        Some(Heard::Up)
+                    }
+                    Some(ToOwner::Failed { text, .. }) => {
+                        warn!(reason = %text, "the new gateway cannot open its ports");
+                        let ready = link.ready;
+                        self.lose("it could not open its ports");
+                        ready.then_some(Heard::Lost)
+                    }
+                    Some(message) if link.ready => Some(Heard::Message(message)),
+                    _ => {
+                        let ready = link.ready;
+                        self.lose("it sent what is not a message");
+                        ready.then_some(Heard::Lost)
+                    }
+                }
+            }
+        }
+    }
+
+    /// Sends `message` (queued if the channel is full); dropped while no gateway serves.
+    pub fn send(&mut self, message: &ToGateway) {
+        let Some(link) = self.link.as_mut().filter(|l| l.ready) else { return };
+        let encoded = message.encode();
+        if link.queue.is_empty() {
+            match link.channel.send(&encoded.parts(), false) {
+                Ok(true) => return,
+                Ok(false) => {}
+                Err(_) => {
+                    // Its end is closed: `hear` reads what is left, then the end.
+                    return;
+                }
+            }
+        }
+        let bytes = encoded.to_vec();
+        link.queued += bytes.len();
+        link.queue.push_back(bytes);
+        if link.queued > MAX_QUEUED {
+            self.lose("it stopped reading");
+        }
+    }
+
+    /// Sends what is queued, as far as the channel takes it.
+    pub fn flush(&mut self) {
+        let Some(link) = self.link.as_mut() else { return };
+        while let Some(bytes) = link.queue.front() {
+            match link.channel.send(&[bytes], false) {
+                Ok(true) => {
+                    link.queued -= bytes.len();
+                    link.queue.pop_front();
+                }
+                Ok(false) | Err(_) => return,
+            }
+        }
+    }
+
+    /// Blocks until the gateway says something, the queue can move, or `timeout` passes;
+    /// whether it was woken (not timed out).
+    pub fn wait(&mut self, timeout: Duration) -> bool {
+        match &self.link {
+            Some(link) => {
+                let ready = link.channel.wait(None, !link.queue.is_empty(), timeout);
+                ready.readable || ready.writable
+            }
+            None => {
+                std::thread::sleep(timeout.min(self.next_start.saturating_duration_since(Instant::now())));
+                false
+            }
+        }
+    }
+
+    /// Housekeeping: ends a child that hangs, starts a new one when one is due.
+    pub fn tick(&mut self, now: Instant) {
+        if let Some(link) = &self.link {
+            if link.ready && now.duration_since(link.heard) > SILENT {
+                self.lose("it said nothing for 5 s");
+            } else if !link.ready && now.duration_since(link.started) > STARTING {
+                self.lose("it did not start in time");
+            }
+        }
+        if self.link.is_none() && now >= self.next_start {
+            match spawn(&self.launch) {
+                Ok(link) => self.link = Some(link),
+                Err(e) => {
+                    warn!(error = %e, "cannot start a new gateway");
+                    self.next_start = now + Duration::from_secs(1);
+                }
+            }
+        }
+    }
+
+    /// When a new child is due, if none runs.
+    pub fn restart_due(&self) -> Option<Instant> {
+        self.link.is_none().then_some(self.next_start)
+    }
+
+    /// Ends the child (if it still runs), reaps it, counts and logs it, and schedules the next.
+    fn lose(&mut self, why: &str) {
+        let Some(mut link) = self.link.take() else { return };
+        let pid = link.child.id();
+        drop(link.channel);
+        // SIGKILL: it may hang inside iceoryx2; its node is cleaned up by the next one.
+        let _ = link.child.kill();
+        let status = link.child.wait().map(|s| s.to_string()).unwrap_or_else(|e| e.to_string());
+        self.restarts += 1;
+        let lived = link.started.elapsed();
+        // A child that lived long died of something new: restart at once. One that died soon
+        // after it started dies of something lasting: wait longer each time.
+        self.pause = if lived > Duration::from_secs(10) {
+            Duration::ZERO
+        } else {
+            (self.pause * 2).clamp(Duration::from_millis(50), Duration::from_secs(2))
+        };
+        self.next_start = Instant::now() + self.pause;
+        warn!(
+            pid,
+            why,
+            status = %status,
+            restarts = self.restarts,
+            queued_dropped = link.queue.len(),
+            next_in_ms = self.pause.as_millis() as u64,
+            "the gateway died or was ended: a new one is started (requests it held are lost; publishers and clients reconnect)"
+        );
+    }
+}
+
+impl Drop for Gateway {
+    fn drop(&mut self) {
+        let Some(mut link) = self.link.take() else { return };
+        // The queue first (final answers), then the end of the channel tells it to stop.
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while !link.queue.is_empty() && Instant::now() < deadline {
+            if let Some(bytes) = link.queue.front() {
+                match link.channel.send(&[bytes], false) {
+                    Ok(true) => {
+                        link.queue.pop_front();
+                    }
+                    Ok(false) => {
+                        link.channel.wait(None, true, Duration::from_millis(10));
+                    }
+                    Err(_) => break,
+                }
+            }
+        }
+        drop(link.channel);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = link.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let _ = link.child.kill();
+        let _ = link.child.wait();
+    }
+}
+
+/// Starts a child on a new channel.
+fn spawn(launch: &Launch) -> Result<Link, ServeError> {
+    let gateway = |what: &str, e: std::io::Error| ServeError::Gateway(format!("{what}: {e}"));
+    let (ours, theirs) = Channel::pair().map_err(|e| gateway("cannot make the gateway's channel", e))?;
+    let fd = theirs.inheritable();
+    let mut command = Command::new(&launch.exe);
+    command.args(launch.args()).env(FD_ENV, fd.to_string()).stdin(Stdio::null());
+    // SAFETY: only async-signal-safe calls (fcntl, prctl, getppid) between fork and exec.
+    unsafe {
+        command.pre_exec(move || {
+            Channel::inherit_in_child(fd)?;
+            // The child never outlives the owner (a SIGKILLed daemon takes it along).
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+    let child = command.spawn().map_err(|e| gateway("cannot start the gateway", e))?;
+    drop(theirs);
+    let now = Instant::now();
+    Ok(Link {
+        child,
+        channel: ours,
+        ready: false,
+        started: now,
+        heard: now,
+        queue: VecDeque::new(),
+        queued: 0,
+    })
+}
