@@ -257,14 +257,55 @@ impl Gate {
     /// subscriber, after a cleanup of that service's dead nodes). Looked at most every 100 ms
     /// per publisher, so contention cannot make the loop scan on every update.
     pub(crate) fn publisher_died(&mut self, publisher_id: u64) -> bool {
+        use iceoryx2::node::{NodeState, NodeView};
         let now = Instant::now();
+        let own = *self.io.node.id();
         let Some(Some(port)) = self.acks.get_mut(&publisher_id) else { return false };
         if port.checked.is_some_and(|at| now.duration_since(at) < Duration::from_millis(100)) {
             return false;
         }
         port.checked = Some(now);
         port.service.try_cleanup_dead_nodes();
-        port.service.dynamic_config().number_of_subscribers() == 0
+        if port.service.dynamic_config().number_of_subscribers() == 0 {
+            return true;
+        }
+        // The subscriber left may be a dead process's that cannot be cleaned up (its files are
+        // damaged): the publisher lives only while a live node other than ours is attached.
+        let mut alive = false;
+        let _ = port.service.nodes(|state| {
+            if let NodeState::Alive(view) = state
+                && *view.id() != own
+            {
+                alive = true;
+            }
+            CallbackProgression::Continue
+        });
+        !alive
+    }
+
+    /// Whether a publisher the owner asks about is gone: its acknowledgement service lost its
+    /// subscriber, or no longer exists (a gateway started after the publisher's last batch
+    /// opens its port first).
+    pub(crate) fn publisher_gone(&mut self, publisher_id: u64) -> bool {
+        if !self.acks.contains_key(&publisher_id) {
+            self.open_acks(publisher_id);
+        }
+        match self.acks.get(&publisher_id) {
+            Some(Some(_)) => self.publisher_died(publisher_id),
+            Some(None) => {
+                let name = self.names.publisher_acks(publisher_id);
+                let exists = <domain::Service as iceoryx2::service::Service>::does_exist(
+                    &name,
+                    self.io.node.config(),
+                    iceoryx2::service::messaging_pattern::MessagingPattern::PublishSubscribe,
+                );
+                // Forget the empty entry: the port is opened again if the publisher is heard from.
+                self.acks.remove(&publisher_id);
+                matches!(exists, Ok(false))
+            }
+            // No room for its port: say nothing.
+            None => false,
+        }
     }
 
     pub(crate) fn wake_client(&mut self, client_id: u64) {

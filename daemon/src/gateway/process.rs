@@ -305,7 +305,7 @@ impl Gate {
                 let _ = self.io.changed.notify();
             }
             ToGateway::CheckPublisher(id) => {
-                if self.publisher_died(id) {
+                if self.publisher_gone(id) {
                     self.acks.remove(&id);
                     self.send(&ToOwner::PublisherGone(id));
                 }

@@ -117,6 +117,11 @@ impl Core {
                         gateway.send(&ToGateway::OpenStream(id));
                     }
                     self.streams.all_changed();
+                    // Nor acknowledgement ports: it opens them (acknowledgements go on), and
+                    // says which publishers went while no gateway looked.
+                    for id in self.ingest.publisher_ids() {
+                        gateway.send(&ToGateway::CheckPublisher(id));
+                    }
                 }
             }
         }
