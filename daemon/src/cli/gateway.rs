@@ -18,6 +18,9 @@ pub struct GatewayArgs {
     /// Microseconds the loop spins for more work before it blocks.
     #[arg(long, default_value_t = 200)]
     spin_us: u64,
+    /// Make the daemon's services anew (the gateways before died as they opened them).
+    #[arg(long)]
+    recover: bool,
 }
 
 /// Runs the gateway until the daemon closes its channel.
@@ -34,6 +37,11 @@ pub fn run(args: GatewayArgs) -> anyhow::Result<()> {
         anyhow::bail!("--limits takes six numbers, not {}", n.len());
     };
     let limits = Limits { clients, publishers, update_queue, streams, stream_subscribers, answer_records };
-    crate::gateway::run(&args.service.root, limits, std::time::Duration::from_micros(args.spin_us))?;
+    crate::gateway::run(
+        &args.service.root,
+        limits,
+        std::time::Duration::from_micros(args.spin_us),
+        args.recover,
+    )?;
     Ok(())
 }

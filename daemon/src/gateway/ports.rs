@@ -85,14 +85,20 @@ pub(crate) struct ClientWake {
 }
 
 impl Io {
-    pub(crate) fn create(names: &Names, limits: &Limits) -> Result<Io, ServeError> {
+    /// Opens the daemon's services and ports; with `recover`, after making them anew (see
+    /// [`remove_daemon_services`]).
+    pub(crate) fn create(names: &Names, limits: &Limits, recover: bool) -> Result<Io, ServeError> {
         let node = domain::node("frametree-daemon")?;
-        // A gateway that died (killed, or crashed on a damaged file) still holds the daemon's
-        // ports in the services' bookkeeping until its node is cleaned up: before they are
-        // opened again, or the daemon's own ports would be refused as taken.
-        let cleaned = node.blocking_cleanup_dead_nodes(Duration::from_millis(500));
-        if cleaned.cleanups > 0 {
-            debug!(cleaned = cleaned.cleanups, "dead nodes cleaned up before the ports are opened");
+        if recover {
+            remove_daemon_services(&node, names);
+        } else {
+            // A gateway that died (killed, or crashed on a damaged file) still holds the
+            // daemon's ports in the services' bookkeeping until its node is cleaned up: before
+            // they are opened again, or the daemon's own ports would be refused as taken.
+            let cleaned = node.blocking_cleanup_dead_nodes(Duration::from_millis(500));
+            if cleaned.cleanups > 0 {
+                debug!(cleaned = cleaned.cleanups, "dead nodes cleaned up before the ports are opened");
+            }
         }
         let nodes = limits.nodes();
         // The request service allows one server: whoever holds it is the daemon of the root.
@@ -192,6 +198,30 @@ impl Io {
             _changed: changed_service,
             changed,
         })
+    }
+}
+
+/// Removes the daemon's own services (requests, updates, wake-up, changes) by force, for a
+/// gateway started after others died as they opened them: their files are damaged (iceoryx2
+/// then fails, panics or faults on them, in its dead-node cleanup first of all), so they are
+/// made anew. Processes attached to the old ones keep their mappings of removed files:
+/// publishers reconnect when their sends fail (nothing reads the old queue), clients when
+/// their requests go unanswered.
+fn remove_daemon_services(node: &Node<domain::Service>, names: &Names) {
+    use iceoryx2::service::messaging_pattern::MessagingPattern;
+    for (name, pattern) in [
+        (names.updates(), MessagingPattern::PublishSubscribe),
+        (names.rpc(), MessagingPattern::RequestResponse),
+        (names.daemon_wake(), MessagingPattern::Event),
+        (names.changed(), MessagingPattern::Event),
+    ] {
+        // SAFETY: the daemon's own services, whose only server, subscriber, listener and
+        // notifier is the gateway; the peers' ports are left on the removed files.
+        match unsafe { node.force_remove_service(&name, pattern) } {
+            Ok(true) => warn!(service = %name, "a damaged service removed, to be made anew"),
+            Ok(false) => {}
+            Err(e) => warn!(service = %name, error = %e, "a damaged service cannot be removed"),
+        }
     }
 }
 

@@ -65,6 +65,9 @@ pub(crate) struct Gate {
     cleanup_failures: u64,
     /// When the acknowledgement ports were last looked at for dead publishers.
     swept: Option<Instant>,
+    /// Whether iceoryx2's dead-node cleanup may run: not in a gateway started to recover
+    /// from damaged files, which that cleanup reads first.
+    cleanup: bool,
     counts: Counts,
     buf: Vec<u8>,
 }
@@ -92,7 +95,7 @@ pub enum GatewayError {
 ///
 /// # Errors
 /// [`GatewayError`].
-pub fn run(root: &str, limits: Limits, spin: Duration) -> Result<(), GatewayError> {
+pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<(), GatewayError> {
     let fd: i32 = std::env::var(FD_ENV).ok().and_then(|v| v.parse().ok()).ok_or(GatewayError::NoChannel)?;
     // SAFETY: the owner made this descriptor a SEQPACKET socket for us alone.
     let channel = unsafe { Channel::from_raw(fd) };
@@ -102,7 +105,7 @@ pub fn run(root: &str, limits: Limits, spin: Duration) -> Result<(), GatewayErro
     }
     let opened = Names::new(root)
         .map_err(ServeError::from)
-        .and_then(|names| Ok((Io::create(&names, &limits)?, names)));
+        .and_then(|names| Ok((Io::create(&names, &limits, recover)?, names)));
     let (io, names) = match opened {
         Ok(opened) => opened,
         Err(e) => {
@@ -133,6 +136,7 @@ pub fn run(root: &str, limits: Limits, spin: Duration) -> Result<(), GatewayErro
         next_cleanup: Instant::now(),
         cleanup_failures: 0,
         swept: None,
+        cleanup: !recover,
         counts: Counts::default(),
         buf: Vec::with_capacity(MAX_MESSAGE),
     };
@@ -398,7 +402,7 @@ impl Gate {
         if seen.made {
             domain::tighten(&dir);
         }
-        if seen.made || seen.closed || now >= self.next_cleanup {
+        if self.cleanup && (seen.made || seen.closed || now >= self.next_cleanup) {
             self.next_cleanup = now + CLEANUP_EVERY;
             // A daemon that ended closed its mirror: another root's, killed, left it behind.
             for (path, bytes) in domain::collect_mirrors(&dir) {

@@ -33,9 +33,9 @@ pub struct Launch {
 }
 
 impl Launch {
-    fn args(&self) -> Vec<String> {
+    fn args(&self, recover: bool) -> Vec<String> {
         let l = &self.limits;
-        vec![
+        let mut args = vec![
             "__gateway".into(),
             "--service".into(),
             self.root.clone(),
@@ -46,7 +46,11 @@ impl Launch {
             ),
             "--spin-us".into(),
             self.spin.as_micros().to_string(),
-        ]
+        ];
+        if recover {
+            args.push("--recover".into());
+        }
+        args
     }
 }
 
@@ -67,6 +71,10 @@ const MAX_QUEUED: usize = 64 << 20;
 
 /// A child that says nothing for this long (it ticks every second) is taken for hung.
 const SILENT: Duration = Duration::from_secs(5);
+
+/// Gateways in a row that die before they serve, after which the next one makes the
+/// daemon's services anew (their files are taken for damaged).
+const FAILED_STARTS: u32 = 2;
 
 /// How long a new child may take to open its ports.
 const STARTING: Duration = Duration::from_secs(20);
@@ -89,6 +97,8 @@ pub struct Gateway {
     /// When the next child may be started (while there is none).
     next_start: Instant,
     pause: Duration,
+    /// Children in a row that died before they served.
+    failed_starts: u32,
     /// Children that died or were ended.
     pub restarts: u64,
     buf: Vec<u8>,
@@ -102,10 +112,11 @@ impl Gateway {
     /// root), or could not be started.
     pub fn start(launch: Launch) -> Result<Gateway, ServeError> {
         let mut gateway = Gateway {
-            link: Some(spawn(&launch)?),
+            link: Some(spawn(&launch, false)?),
             launch,
             next_start: Instant::now(),
             pause: Duration::ZERO,
+            failed_starts: 0,
             restarts: 0,
             buf: Vec::with_capacity(MAX_MESSAGE),
         };
@@ -165,6 +176,7 @@ impl Gateway {
                 match message {
                     Some(ToOwner::Ready) if !link.ready => {
                         link.ready = true;
+                        self.failed_starts = 0;
                         info!(pid = link.child.id(), "a new gateway serves");
                         Some(Heard::Up)
                     }
@@ -246,7 +258,14 @@ impl Gateway {
             }
         }
         if self.link.is_none() && now >= self.next_start {
-            match spawn(&self.launch) {
+            let recover = self.failed_starts >= FAILED_STARTS;
+            if recover {
+                warn!(
+                    failed = self.failed_starts,
+                    "gateways keep dying as they open the daemon's services: the next makes them anew"
+                );
+            }
+            match spawn(&self.launch, recover) {
                 Ok(link) => self.link = Some(link),
                 Err(e) => {
                     warn!(error = %e, "cannot start a new gateway");
@@ -270,6 +289,9 @@ impl Gateway {
         let _ = link.child.kill();
         let status = link.child.wait().map(|s| s.to_string()).unwrap_or_else(|e| e.to_string());
         self.restarts += 1;
+        if !link.ready {
+            self.failed_starts += 1;
+        }
         let lived = link.started.elapsed();
         // A child that lived long died of something new: restart at once. One that died soon
         // after it started dies of something lasting: wait longer each time.
@@ -322,12 +344,12 @@ impl Drop for Gateway {
 }
 
 /// Starts a child on a new channel.
-fn spawn(launch: &Launch) -> Result<Link, ServeError> {
+fn spawn(launch: &Launch, recover: bool) -> Result<Link, ServeError> {
     let gateway = |what: &str, e: std::io::Error| ServeError::Gateway(format!("{what}: {e}"));
     let (ours, theirs) = Channel::pair().map_err(|e| gateway("cannot make the gateway's channel", e))?;
     let fd = theirs.inheritable();
     let mut command = Command::new(&launch.exe);
-    command.args(launch.args()).env(FD_ENV, fd.to_string()).stdin(Stdio::null());
+    command.args(launch.args(recover)).env(FD_ENV, fd.to_string()).stdin(Stdio::null());
     // SAFETY: only async-signal-safe calls (fcntl, prctl, getppid) between fork and exec.
     unsafe {
         command.pre_exec(move || {

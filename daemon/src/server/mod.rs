@@ -262,7 +262,18 @@ impl Server {
             Some(exe) => exe.clone(),
             None => frametree_binary()?,
         };
-        let gateway = Gateway::start(Launch { exe, root: opts.root.clone(), limits, spin: opts.spin })?;
+        let launch = Launch { exe, root: opts.root.clone(), limits, spin: opts.spin };
+        // A daemon killed just now may hold the root a moment longer: its gateway ends when
+        // the kernel tells it its owner died (PR_SET_PDEATHSIG), not at once.
+        let since = std::time::Instant::now();
+        let gateway = loop {
+            match Gateway::start(launch.clone()) {
+                Err(ServeError::AlreadyServed { .. }) if since.elapsed() < Duration::from_secs(1) => {
+                    std::thread::sleep(Duration::from_millis(100));
+                }
+                started => break started?,
+            }
+        };
         let buffer = crate::mirror::mirrored_buffer(&names, opts.buffer, opts.max_frames)?;
         if let Some(group) = opts.group {
             let share_error =
