@@ -56,6 +56,10 @@ pub struct MirrorWriter {
     path: PathBuf,
     file: File,
     heartbeat: Option<(Arc<AtomicBool>, std::thread::JoinHandle<()>)>,
+    /// The links with mixed histories and the changes so far, kept here and published to the
+    /// file's header (never read back from it).
+    mixed_links: std::sync::atomic::AtomicU64,
+    changes: std::sync::atomic::AtomicU64,
 }
 
 impl std::fmt::Debug for MirrorWriter {
@@ -151,6 +155,8 @@ impl MirrorWriter {
                     path: path.to_owned(),
                     file,
                     heartbeat: Some(heartbeat),
+                    mixed_links: std::sync::atomic::AtomicU64::new(0),
+                    changes: std::sync::atomic::AtomicU64::new(0),
                 })
             }
             Err(e) => {
@@ -233,12 +239,16 @@ impl Storage for MirrorWriter {
     }
 
     fn mixed_links(&self) -> &std::sync::atomic::AtomicU64 {
-        &self.region.header().mixed_links
+        // Counted privately (a same-user process can write the file: a count read back from
+        // it could underflow), published by `changed`, which follows every write.
+        &self.mixed_links
     }
 
     fn changed(&self) {
-        let changes = &self.region.header().changes;
-        changes.store(changes.load(Ordering::Relaxed) + 1, Ordering::Release);
+        let h = self.region.header();
+        h.mixed_links.store(self.mixed_links.load(Ordering::Relaxed), Ordering::Release);
+        self.changes.store(self.changes.load(Ordering::Relaxed).wrapping_add(1), Ordering::Relaxed);
+        h.changes.store(self.changes.load(Ordering::Relaxed), Ordering::Release);
     }
 }
 

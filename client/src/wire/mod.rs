@@ -21,7 +21,7 @@ use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 
 /// The protocol version this build speaks.
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// The most records one response carries; a longer answer comes in several responses, so that
 /// the daemon's answer memory is sized once for this many records and never grows.
@@ -124,10 +124,10 @@ mod tests {
         );
         assert_eq!(
             [size_of::<Reply>(), size_of::<LinkRecord>(), size_of::<Record>(), size_of::<StreamSample>()],
-            [296, 256, 664, 496]
+            [296, 256, 680, 496]
         );
         assert_eq!([size_of::<UpdateHeader>(), size_of::<Ack>()], [104, 352]);
-        assert_eq!(PROTOCOL_VERSION, 3);
+        assert_eq!(PROTOCOL_VERSION, 4);
     }
 
     #[test]

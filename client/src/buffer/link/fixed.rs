@@ -66,7 +66,9 @@ impl Store for FixedLink<'_> {
 
     fn gives_up(&self, spins: u32) -> bool {
         stall::pause(spins);
-        let Some(stalled) = self.stalled else { return false };
+        // The writer's own link: no write of its own is in progress while it reads, so an odd
+        // sequence there is another process's scribble; it stops waiting as a reader does.
+        let Some(stalled) = self.stalled else { return spins >= STALL_SPINS };
         if spins >= STALL_SPINS {
             stalled.store(true, Ordering::Relaxed);
             return true;
