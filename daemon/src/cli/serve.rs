@@ -93,6 +93,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         tracing::info!(path = %path.display(), "static links are saved in the state file");
     }
     opts.spin = Duration::from_micros(args.spin_us);
+    // This binary runs the gateway (`frametree __gateway`), whatever its file is called.
+    opts.gateway_exe = Some(std::env::current_exe().context("cannot find this binary to run the gateway")?);
     opts.limits.clients = args.max_clients.max(1);
     opts.limits.publishers = args.max_publishers.max(1);
     opts.limits.streams = args.max_streams.max(1);

@@ -171,7 +171,7 @@ impl Gate {
                 // Publishers and clients notify it: the notifications only say "look".
                 let _ = self.io.woken.try_wait(|_| {});
             }
-            spin.woken(ready.readable || ready.other);
+            spin.woken();
         }
     }
 

@@ -1,16 +1,20 @@
 //! When a loop spins and when it blocks: spin only while spinning pays.
 //!
 //! After a pass that found work, the loop spins (yielding) for more, for at most `limit`
-//! empty passes and at most the spin time. The limit adapts: work found while spinning, or
-//! a wake-up that comes sooner than the spin time after the loop blocked (spinning would
-//! have caught it), doubles it; a spin that ran out empty halves it. A 100 Hz publisher so
-//! drives it to zero (block at once after each batch), a client asking in a tight loop keeps
-//! it high (its next request is caught spinning, without a wake-up). Pure.
+//! empty passes and at most the spin time. The limit adapts between a few passes and
+//! [`MAX_PASSES`]: work found while spinning doubles it, a spin that ran out empty halves it.
+//! A 100 Hz publisher so drives it down to [`MIN_PASSES`] (a few microseconds after each
+//! batch, then block), a client asking in a tight loop keeps it high (its next request is
+//! caught spinning, without a wake-up). Pure.
 
 use std::time::{Duration, Instant};
 
 /// The most empty passes one spin takes.
-const MAX_PASSES: u32 = 256;
+pub const MAX_PASSES: u32 = 16;
+
+/// The fewest: a spin always looks a few times (what a reply to the loop's own message
+/// takes to come back, when the other side is awake).
+pub const MIN_PASSES: u32 = 2;
 
 /// A loop's spin state.
 #[derive(Clone, Debug)]
@@ -49,7 +53,7 @@ impl Spin {
         if found_work {
             if self.empty > 0 {
                 // Found while spinning: spinning paid.
-                self.limit = (self.limit * 2).clamp(1, MAX_PASSES);
+                self.limit = (self.limit * 2).clamp(MIN_PASSES, MAX_PASSES);
             }
             self.empty = 0;
             self.since = now;
@@ -61,20 +65,15 @@ impl Spin {
             return true;
         }
         // The spin ran out empty.
-        self.limit /= 2;
+        self.limit = (self.limit / 2).max(MIN_PASSES);
         self.empty = 0;
         self.since = now;
         false
     }
 
-    /// After a block: `woken` when something (not the timeout) ended it.
-    pub fn woken(&mut self, woken: bool) {
-        let now = Instant::now();
-        if woken && now.duration_since(self.since) < self.time {
-            // It came soon after the loop gave up: a longer spin would have caught it.
-            self.limit = (self.limit * 2).clamp(1, MAX_PASSES);
-        }
-        self.since = now;
+    /// After a block: a new spin starts from now.
+    pub fn woken(&mut self) {
+        self.since = Instant::now();
         self.empty = 0;
     }
 }
@@ -84,25 +83,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn spins_that_never_pay_stop_and_spins_that_pay_grow() {
+    fn spins_that_never_pay_shrink_to_a_few_passes_and_spins_that_pay_grow() {
         let mut spin = Spin::new(Duration::from_secs(3600));
-        // Work, then nothing until the loop blocks, again and again: the spin dies out.
+        // Work, then nothing until the loop blocks, again and again: the spin dies down.
         for _ in 0..16 {
             assert!(spin.after_pass(true));
             while spin.after_pass(false) {}
-            spin.woken(false);
+            spin.woken();
         }
-        assert_eq!(spin.limit(), 0);
+        assert_eq!(spin.limit(), MIN_PASSES);
         assert!(spin.after_pass(true));
-        assert!(!spin.after_pass(false), "no spin after work once spinning never paid");
-        // A wake-up right after blocking: spinning would have paid.
-        spin.woken(true);
-        assert_eq!(spin.limit(), 1);
+        let mut passes = 0;
+        while spin.after_pass(false) {
+            passes += 1;
+        }
+        assert_eq!(passes, MIN_PASSES, "a few passes after work once spinning never paid");
+        spin.woken();
         // Work found while spinning doubles it.
         assert!(spin.after_pass(true));
         assert!(spin.after_pass(false));
         assert!(spin.after_pass(true));
-        assert_eq!(spin.limit(), 2);
+        assert_eq!(spin.limit(), MIN_PASSES * 2);
     }
 
     #[test]

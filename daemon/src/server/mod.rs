@@ -65,7 +65,8 @@ pub struct ServeOptions {
     /// The group whose members may read the tree, and perhaps publish (`serve --group`);
     /// `None`: the daemon's user only.
     pub group: Option<Group>,
-    /// The `frametree` binary that runs the gateway (`None`: this process's own binary).
+    /// The `frametree` binary that runs the gateway (`None`: this process's own if it is
+    /// `frametree`, else one beside it; `frametree serve` gives its own).
     pub gateway_exe: Option<PathBuf>,
 }
 

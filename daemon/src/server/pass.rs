@@ -71,8 +71,8 @@ impl Server {
             }
             let wait = until.saturating_duration_since(now);
             let wait = if self.core.waiting.is_empty() { wait } else { wait.min(SAVE_POLL) };
-            let woken = self.gateway.wait(wait);
-            spin.woken(woken);
+            self.gateway.wait(wait);
+            spin.woken();
         }
         self.core.finish_saving(&mut self.gateway);
         info!(root = self.core.names.root(), "stopped");
