@@ -457,6 +457,136 @@ pub fn tree(title: &str, nodes: &[Node<'_>]) -> String {
     svg
 }
 
+/// A line of [`lines`].
+pub struct Line<'a> {
+    /// Its legend.
+    pub label: &'a str,
+    /// The points (x, y), x increasing.
+    pub points: &'a [(f64, f64)],
+}
+
+/// Axes of [`lines`]: labels, and whether each is on a log scale.
+pub struct Axes<'a> {
+    /// What x is, with its unit.
+    pub x: &'a str,
+    /// What y is, with its unit.
+    pub y: &'a str,
+    /// x on a log scale.
+    pub log_x: bool,
+    /// y on a log scale.
+    pub log_y: bool,
+}
+
+/// Lines of y against x with a marker at each point (a cost against a load), titled, with a
+/// note under the title (what the plot shows in one sentence: a break-even, a slope).
+pub fn lines(title: &str, note: &str, axes: &Axes<'_>, lines: &[Line<'_>]) -> String {
+    const COLORS: [&str; 6] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"];
+    let (width, height, left, right, top, bottom) = (760.0, 480.0, 70.0, 250.0, 56.0, 50.0);
+    let (plot_w, plot_h) = (width - left - right, height - top - bottom);
+    let pts = || lines.iter().flat_map(|l| l.points.iter().copied());
+    let range = |vals: Vec<f64>, log: bool| {
+        let (lo, hi) = vals.iter().fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        match (lo > hi, log) {
+            (true, _) => (1.0, 10.0),
+            (false, true) => (
+                10f64.powf(lo.max(1e-9).log10().floor()),
+                10f64.powf(hi.max(1e-9).log10().ceil().max(lo.max(1e-9).log10().floor() + 1.0)),
+            ),
+            (false, false) => (0.0, if hi > 0.0 { hi * 1.1 } else { 1.0 }),
+        }
+    };
+    let (x_lo, x_hi) = range(pts().map(|p| p.0).collect(), axes.log_x);
+    let (y_lo, y_hi) = range(pts().map(|p| p.1).collect(), axes.log_y);
+    let scale = |v: f64, lo: f64, hi: f64, log: bool| match log {
+        true => (v.max(lo).log10() - lo.log10()) / (hi.log10() - lo.log10()).max(1e-9),
+        false => (v - lo) / (hi - lo).max(1e-9),
+    };
+    let px = |x: f64| left + scale(x, x_lo, x_hi, axes.log_x) * plot_w;
+    let py = |y: f64| top + (1.0 - scale(y, y_lo, y_hi, axes.log_y)) * plot_h;
+    let mut svg = document(width, height, 11, left + plot_w / 2.0, 22, 14, title);
+    let _ = writeln!(
+        svg,
+        r#"<text x="{:.1}" y="40" text-anchor="middle">{}</text>"#,
+        left + plot_w / 2.0,
+        escape(note)
+    );
+    let ticks = |lo: f64, hi: f64, log: bool| -> Vec<f64> {
+        match log {
+            true => std::iter::successors(Some(lo), |v| Some(v * 10.0))
+                .take_while(|v| *v <= hi * 1.0001)
+                .collect(),
+            false => (0..=5).map(|i| lo + (hi - lo) * i as f64 / 5.0).collect(),
+        }
+    };
+    for x in ticks(x_lo, x_hi, axes.log_x) {
+        let gx = px(x);
+        let _ = writeln!(
+            svg,
+            r##"<line x1="{gx:.1}" y1="{top}" x2="{gx:.1}" y2="{}" stroke="#ddd"/>"##,
+            top + plot_h
+        );
+        let _ = writeln!(
+            svg,
+            r#"<text x="{gx:.1}" y="{}" text-anchor="middle">{}</text>"#,
+            top + plot_h + 16.0,
+            tick_label(x, 0)
+        );
+    }
+    for y in ticks(y_lo, y_hi, axes.log_y) {
+        let gy = py(y);
+        let _ = writeln!(
+            svg,
+            r##"<line x1="{left}" y1="{gy:.1}" x2="{}" y2="{gy:.1}" stroke="#eee"/>"##,
+            left + plot_w
+        );
+        let decimals = if axes.log_y || y_hi >= 10.0 { 0 } else { 1 };
+        let _ = writeln!(
+            svg,
+            r#"<text x="{}" y="{:.1}" text-anchor="end">{}</text>"#,
+            left - 6.0,
+            gy + 4.0,
+            tick_label(y, decimals)
+        );
+    }
+    let _ = writeln!(
+        svg,
+        r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#,
+        left + plot_w / 2.0,
+        height - 12.0,
+        escape(axes.x)
+    );
+    let _ = writeln!(
+        svg,
+        r#"<text x="16" y="{0:.1}" text-anchor="middle" transform="rotate(-90 16 {0:.1})">{1}</text>"#,
+        top + plot_h / 2.0,
+        escape(axes.y)
+    );
+    for (i, l) in lines.iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        let path: Vec<String> = l.points.iter().map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y))).collect();
+        let _ = writeln!(
+            svg,
+            r#"<polyline fill="none" stroke="{color}" stroke-width="2" points="{}"/>"#,
+            path.join(" ")
+        );
+        for &(x, y) in l.points {
+            let _ = writeln!(svg, r#"<circle cx="{:.1}" cy="{:.1}" r="3" fill="{color}"/>"#, px(x), py(y));
+        }
+        let y = top + 12.0 + 16.0 * i as f64;
+        let _ = writeln!(
+            svg,
+            r#"<line x1="{}" y1="{:.1}" x2="{}" y2="{:.1}" stroke="{color}" stroke-width="2"/>"#,
+            left + plot_w + 12.0,
+            y - 4.0,
+            left + plot_w + 30.0,
+            y - 4.0
+        );
+        let _ = writeln!(svg, r#"<text x="{}" y="{y:.1}">{}</text>"#, left + plot_w + 36.0, escape(l.label));
+    }
+    svg.push_str("</svg>\n");
+    svg
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -45,3 +45,44 @@ fn a_short_bench_measures_every_path_and_judges_the_goals() {
     let plot = std::fs::read_to_string(&svg).unwrap();
     assert!(plot.contains("<polyline") && plot.contains("lookup, unix socket"));
 }
+
+#[test]
+fn the_stack_scenario_measures_every_system_with_consistent_counts() {
+    let dir = TempDir::new("bench-stack");
+    let svg = dir.0.join("cpu.svg");
+    let out = run(&[
+        "bench",
+        "--seconds",
+        "0.5",
+        "--scenarios",
+        "stack",
+        "--max-listeners",
+        "4",
+        "--json",
+        "--cpu-svg",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = report["stack"].as_array().unwrap();
+    let systems = ["frametree", "iceoryx2", "socket", "dds"];
+    assert_eq!(rows.len(), systems.len() * 2, "N = 1 and 4 for every system: {rows:?}");
+    for row in rows {
+        let (system, n) = (row["system"].as_str().unwrap(), row["listeners"].as_u64().unwrap());
+        assert!(systems.contains(&system) && [1, 4].contains(&n), "{row}");
+        let get = |k: &str| row[k].as_u64().unwrap();
+        assert!(get("lookups") > 0 && get("failed_lookups") == 0, "every lookup answered: {row}");
+        assert_eq!(get("lost"), 0, "nothing lost: {row}");
+        assert!(get("sent") > 0 && get("pss_total_kib") > 0, "{row}");
+        if system == "frametree" {
+            assert!(get("mirror_reserved_kib") > 0 && get("delivered") > 0, "{row}");
+        } else {
+            // Every listener receives every update: at least a batch each, at most all sent
+            // (and the statics) each.
+            assert_eq!(get("mirror_reserved_kib"), 0, "{row}");
+            assert!(get("delivered") >= 21 * n && get("delivered") <= n * (get("sent") + 200), "{row}");
+        }
+    }
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert!(plot.contains("<polyline") && plot.contains("DDS") && plot.contains("break-even"), "{plot}");
+}

@@ -23,6 +23,9 @@
 //! - `sporadic` and `readers`: lookups now and then through every path, and ingest under 16
 //!   reader processes (see [`sporadic`]).
 //! - `idle`: a daemon serving nobody for 30 s, against polling housekeeping.
+//! - `stack`: the host's CPU and memory for a robot workload and N listener processes, one
+//!   shared tree against tf2's model (a buffer in every listener) over iceoryx2, a socket per
+//!   listener and DDS (see [`stack`]).
 
 mod flood;
 mod harness;
@@ -32,6 +35,7 @@ mod report;
 mod scenarios;
 mod soak;
 pub mod sporadic;
+pub mod stack;
 
 pub use report::{Goal, Latency, Options, Report, Throughput};
 pub use scenarios::run;

@@ -17,6 +17,8 @@ pub struct Options {
     pub scenarios: Vec<String>,
     /// Show progress on stderr.
     pub progress: bool,
+    /// The most listener processes the `stack` scenario starts (1, 4, 16, 64 up to it).
+    pub max_listeners: usize,
 }
 
 /// One measured latency distribution, in microseconds.
@@ -97,6 +99,9 @@ pub struct Report {
     pub goals: Vec<Goal>,
     /// The machine: cores, kernel.
     pub machine: String,
+    /// The `stack` scenario's rows.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub stack: Vec<super::stack::Row>,
 }
 
 impl Report {
@@ -200,6 +205,9 @@ impl Report {
                     t.name, t.per_second, t.lost, t.daemon_cores
                 );
             }
+        }
+        if !self.stack.is_empty() {
+            out.push_str(&super::stack::text(&self.stack));
         }
         if !self.goals.is_empty() {
             let _ = writeln!(out, "\ngoals (ratios against baselines of this run):");

@@ -409,8 +409,19 @@ fn in_process(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyho
 /// # Errors
 /// A peer that does not start, or a failed operation (the run stops there).
 pub fn run(opts: &Options) -> anyhow::Result<Report> {
-    let all =
-        ["lookup", "stream", "ingest", "fanout", "inprocess", "sporadic", "readers", "flood", "soak", "idle"];
+    let all = [
+        "lookup",
+        "stream",
+        "ingest",
+        "fanout",
+        "inprocess",
+        "sporadic",
+        "readers",
+        "flood",
+        "soak",
+        "idle",
+        "stack",
+    ];
     let chosen: Vec<&str> = all
         .iter()
         .copied()
@@ -430,6 +441,7 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "fanout" => 3,
             "flood" => 3,
             "soak" => 1,
+            "stack" => super::stack::steps(opts.max_listeners),
             _ => 1,
         })
         .sum();
@@ -462,6 +474,7 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "flood" => super::flood::run(opts, &mut report, &step)?,
             "soak" => super::soak::run(opts, &mut report, &step)?,
             "idle" => super::idle::run(opts, &mut report, &step)?,
+            "stack" => super::stack::run(opts, &mut report, &step)?,
             _ => in_process(opts, &mut report, &step)?,
         }
     }

@@ -21,7 +21,8 @@ pub struct BenchArgs {
     /// Links on the looked-up path.
     #[arg(long, default_value_t = 5, value_name = "N")]
     depth: usize,
-    /// Which scenarios, comma-separated: lookup, stream, ingest, fanout, inprocess, sporadic, readers (default all).
+    /// Which scenarios, comma-separated: lookup, stream, ingest, fanout, inprocess, sporadic,
+    /// readers, flood, soak, idle, stack (default all).
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     scenarios: Vec<String>,
     /// Print the report as JSON.
@@ -30,6 +31,12 @@ pub struct BenchArgs {
     /// Plot the latency distributions to FILE (SVG).
     #[arg(long, value_name = "FILE")]
     svg: Option<PathBuf>,
+    /// The `stack` scenario: the most listener processes (1, 4, 16 and 64 up to it).
+    #[arg(long, default_value_t = 16, value_name = "N")]
+    max_listeners: usize,
+    /// The `stack` scenario: plot the host's CPU against the listeners to FILE (SVG).
+    #[arg(long, value_name = "FILE")]
+    cpu_svg: Option<PathBuf>,
 }
 
 /// Runs the harness and prints the report.
@@ -44,6 +51,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         depth: args.depth,
         scenarios: args.scenarios,
         progress: !args.json,
+        max_listeners: args.max_listeners.max(1),
     };
     let report = bench::run(&opts)?;
     if args.json {
@@ -59,6 +67,13 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             .map(|l| svg::Series { label: &l.name, points: &l.curve })
             .collect();
         std::fs::write(path, svg::distributions("frametree bench: latency distributions", &series))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        if !args.json {
+            println!("plot: {}", path.display());
+        }
+    }
+    if let Some(path) = &args.cpu_svg {
+        std::fs::write(path, bench::stack::plot(&report.stack))
             .with_context(|| format!("cannot write {}", path.display()))?;
         if !args.json {
             println!("plot: {}", path.display());
@@ -107,6 +122,30 @@ enum PeerKind {
         #[arg(long)]
         nice: bool,
     },
+    /// The `stack` scenario's publisher.
+    StackPublisher {
+        /// Which system.
+        #[arg(long, value_enum)]
+        system: bench::stack::System,
+        /// Its service root, socket path or DDS domain.
+        #[arg(long)]
+        root: String,
+        /// Where it writes what it sent.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// A `stack` scenario listener.
+    StackListener {
+        /// Which system.
+        #[arg(long, value_enum)]
+        system: bench::stack::System,
+        /// Its service root, socket path or DDS domain.
+        #[arg(long)]
+        root: String,
+        /// Where it writes what it measured.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 /// Runs a peer until SIGTERM.
@@ -122,6 +161,12 @@ pub fn peer(args: PeerArgs) -> anyhow::Result<()> {
         PeerKind::Rpc { root, spin_us } => peers::raw_rpc_server(&root, Duration::from_micros(spin_us), stop),
         PeerKind::Uds { path, depth } => peers::uds_server(&path, depth, stop),
         PeerKind::Reader { root, depth, nice } => bench::sporadic::reader_peer(&root, depth, nice, stop),
+        PeerKind::StackPublisher { system, root, out } => {
+            bench::stack::publishers::run(system, &root, &out, stop)
+        }
+        PeerKind::StackListener { system, root, out } => {
+            bench::stack::listeners::run(system, &root, &out, stop)
+        }
     }
     .map_err(anyhow::Error::msg)
 }
