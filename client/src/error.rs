@@ -148,7 +148,9 @@ pub enum InsertError {
     },
     /// The transform names a new frame, but the tree holds as many frames as it may (the
     /// daemon's `--max-frames`, the size of its shared-memory mirror).
-    #[error("no room for frame {frame:?}: the tree holds its limit of {limit} frames")]
+    #[error(
+        "no room for frame {frame:?}: the tree holds its limit of {limit} frames (a daemon's limit is `frametree serve --max-frames N`)"
+    )]
     TooManyFrames {
         /// The new frame that did not fit.
         frame: String,

@@ -8,8 +8,13 @@ use frametree::ipc::names::Names;
 use frametree::mirror::{Capacity, MirrorBuffer, MirrorError, MirrorWriter};
 use tracing::info;
 
-/// The default `--max-frames`.
-pub const DEFAULT_MAX_FRAMES: usize = 1024;
+/// The default `--max-frames`: room for a large robot's tree (a PR2 has about 100 frames, a
+/// mobile manipulator with its sensors 30 to 60) or a few robots in one tree. Each frame
+/// costs its link's ring in the mirror, 112 KiB at the default `--max-samples`, so 256 make a
+/// 28 MiB mirror; a tree that outgrows it is refused frame by frame
+/// ([`InsertError::TooManyFrames`](frametree::InsertError::TooManyFrames), whose message
+/// names `serve --max-frames`).
+pub const DEFAULT_MAX_FRAMES: usize = 256;
 
 /// The default `--max-samples` of the daemon (each link's ring in the mirror is this large).
 pub const DEFAULT_MAX_SAMPLES: usize = 2048;

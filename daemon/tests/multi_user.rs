@@ -329,7 +329,8 @@ fn a_full_tmpfs_kills_nobody(bin: &Path) {
         ));
     }
     std::fs::write("/tmp/mu-full.toml", toml).unwrap();
-    let mut daemon = Daemon::start(bin, root, &["--no-state", "--statics", "/tmp/mu-full.toml"]);
+    let mut daemon =
+        Daemon::start(bin, root, &["--no-state", "--max-frames", "1024", "--statics", "/tmp/mu-full.toml"]);
     // The attacker fills every tmpfs it may write to (emptied again however this test ends).
     struct Emptied;
     impl Drop for Emptied {

@@ -31,7 +31,8 @@ fn rss(pid: u32) -> Option<u64> {
 /// A daemon that does not start, a failed lookup, or a publisher error.
 pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
     step("soak: 8 publishers × 100 links × 100 Hz, 4 clients");
-    let daemon = Daemon::start("soak", &[])?;
+    // 800 links: more than the default --max-frames.
+    let daemon = Daemon::start("soak", &["--max-frames", "1024"])?;
     daemon.fill(opts.depth)?;
     // Generous timeouts: a slow answer is measured in the p99, not a reason to stop the soak.
     let patient = Duration::from_secs(10);

@@ -39,8 +39,9 @@ pub struct ServeArgs {
     /// Most samples kept per link (each link of the shared-memory mirror holds this many).
     #[arg(long, default_value_t = crate::mirror::DEFAULT_MAX_SAMPLES, value_name = "N")]
     max_samples: usize,
-    /// Most frames the tree holds (the shared-memory mirror is sized for them; a transform
-    /// naming one more is refused).
+    /// Most frames the tree holds: the shared-memory mirror is sized for them (about 112 KiB a
+    /// frame at the default --max-samples: 28 MiB for 256), and a transform naming one more is
+    /// refused with a message that names this option.
     #[arg(long, default_value_t = crate::mirror::DEFAULT_MAX_FRAMES, value_name = "N")]
     max_frames: usize,
     /// Clients the services are made for.
