@@ -481,7 +481,7 @@ pub struct Axes<'a> {
 /// note under the title (what the plot shows in one sentence: a break-even, a slope).
 pub fn lines(title: &str, note: &str, axes: &Axes<'_>, lines: &[Line<'_>]) -> String {
     const COLORS: [&str; 6] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"];
-    let (width, height, left, right, top, bottom) = (760.0, 480.0, 70.0, 250.0, 56.0, 50.0);
+    let (width, height, left, right, top, bottom) = (860.0, 480.0, 70.0, 330.0, 56.0, 50.0);
     let (plot_w, plot_h) = (width - left - right, height - top - bottom);
     let pts = || lines.iter().flat_map(|l| l.points.iter().copied());
     let range = |vals: Vec<f64>, log: bool| {

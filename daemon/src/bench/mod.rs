@@ -23,11 +23,13 @@
 //! - `sporadic` and `readers`: lookups now and then through every path, and ingest under 16
 //!   reader processes (see [`sporadic`]).
 //! - `idle`: a daemon serving nobody for 30 s, against polling housekeeping.
+//! - `depth`, `frames`, `batch`, `rate`: how cost grows with the work (see [`growth`]).
 //! - `stack`: the host's CPU and memory for a robot workload and N listener processes, one
 //!   shared tree against tf2's model (a buffer in every listener) over iceoryx2, a socket per
 //!   listener and DDS (see [`stack`]).
 
 mod flood;
+pub mod growth;
 mod harness;
 mod idle;
 pub mod peers;
@@ -37,5 +39,6 @@ mod soak;
 pub mod sporadic;
 pub mod stack;
 
+pub use growth::Curve;
 pub use report::{Goal, Latency, Options, Report, Throughput};
 pub use scenarios::run;

@@ -102,6 +102,9 @@ pub struct Report {
     /// The `stack` scenario's rows.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub stack: Vec<super::stack::Row>,
+    /// The growth curves.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub curves: Vec<super::growth::Curve>,
 }
 
 impl Report {
@@ -208,6 +211,9 @@ impl Report {
         }
         if !self.stack.is_empty() {
             out.push_str(&super::stack::text(&self.stack));
+        }
+        if !self.curves.is_empty() {
+            out.push_str(&super::growth::text(&self.curves));
         }
         if !self.goals.is_empty() {
             let _ = writeln!(out, "\ngoals (ratios against baselines of this run):");

@@ -421,6 +421,10 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
         "soak",
         "idle",
         "stack",
+        "depth",
+        "frames",
+        "batch",
+        "rate",
     ];
     let chosen: Vec<&str> = all
         .iter()
@@ -475,6 +479,10 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "soak" => super::soak::run(opts, &mut report, &step)?,
             "idle" => super::idle::run(opts, &mut report, &step)?,
             "stack" => super::stack::run(opts, &mut report, &step)?,
+            "depth" => super::growth::depth(opts, &mut report, &step)?,
+            "frames" => super::growth::frames(opts, &mut report, &step)?,
+            "batch" => super::growth::batch(opts, &mut report, &step)?,
+            "rate" => super::growth::rate(opts, &mut report, &step)?,
             _ => in_process(opts, &mut report, &step)?,
         }
     }

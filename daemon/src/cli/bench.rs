@@ -22,7 +22,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 5, value_name = "N")]
     depth: usize,
     /// Which scenarios, comma-separated: lookup, stream, ingest, fanout, inprocess, sporadic,
-    /// readers, flood, soak, idle, stack (default all).
+    /// readers, flood, soak, idle, stack, depth, frames, batch, rate (default all).
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     scenarios: Vec<String>,
     /// Print the report as JSON.
@@ -37,6 +37,9 @@ pub struct BenchArgs {
     /// The `stack` scenario: plot the host's CPU against the listeners to FILE (SVG).
     #[arg(long, value_name = "FILE")]
     cpu_svg: Option<PathBuf>,
+    /// The growth scenarios (depth, frames, batch, rate): plot each to DIR/growth-NAME.svg.
+    #[arg(long, value_name = "DIR")]
+    growth_svg: Option<PathBuf>,
 }
 
 /// Runs the harness and prints the report.
@@ -77,6 +80,17 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
         if !args.json {
             println!("plot: {}", path.display());
+        }
+    }
+    if let Some(dir) = &args.growth_svg {
+        for which in ["depth", "frames", "batch", "rate"] {
+            if let Some(svg) = bench::growth::plot(&report, which) {
+                let path = dir.join(format!("growth-{which}.svg"));
+                std::fs::write(&path, svg).with_context(|| format!("cannot write {}", path.display()))?;
+                if !args.json {
+                    println!("plot: {}", path.display());
+                }
+            }
         }
     }
     Ok(())

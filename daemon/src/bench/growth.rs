@@ -1,0 +1,335 @@
+//! How cost grows with the work, one curve per scenario (each its own `--scenarios` name):
+//! - `depth`: lookup time against path depth (1–64), the daemon's mirror and the in-process
+//!   `Buffer` beside the `transforms` crate;
+//! - `frames`: lookup time of a depth-5 path against frames in the tree (10–100,000; the
+//!   others in an 8-ary tree of statics under the root), `Buffer` and `transforms`, and the
+//!   mirror up to 10,000 frames (a daemon made for them, 16 samples a link);
+//! - `batch`: the daemon's CPU per update against batch size (1–1,000) at 10,000 updates/s;
+//! - `rate`: the daemon's CPU against the update rate it stored (100 to 100,000 updates/s asked) in the
+//!   robot's batches of 21.
+//!
+//! The publisher of the last two is a thread of the harness that wakes every millisecond and
+//! sends what is due; only the daemon's CPU (from `/proc`) is reported. Each curve's slope is
+//! the least-squares fit of log y on log x: 0 is flat, 1 linear.
+
+use std::time::{Duration, Instant};
+
+use frametree::ipc::PublisherBuilder;
+use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
+use serde::Serialize;
+
+use super::harness::{Daemon, SAMPLES, frame, measure, query_stamp};
+use super::peers::chain_at;
+use super::report::{Options, Report};
+
+/// One measured curve.
+#[derive(Clone, Debug, Serialize)]
+pub struct Curve {
+    /// The scenario (and plot) it belongs to.
+    pub plot: String,
+    /// Which system.
+    pub label: String,
+    /// What x is.
+    pub x: String,
+    /// What y is.
+    pub y: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+}
+
+impl Curve {
+    /// The slope of log y against log x (least squares): 0 flat, 1 linear.
+    ///
+    /// ```
+    /// use frametree_daemon::bench::Curve;
+    /// let c = |points: Vec<(f64, f64)>| Curve { plot: String::new(), label: String::new(), x: String::new(), y: String::new(), points };
+    /// assert!((c(vec![(1.0, 3.0), (10.0, 30.0), (100.0, 300.0)]).slope() - 1.0).abs() < 1e-9);
+    /// assert!(c(vec![(10.0, 2.0), (1000.0, 2.0)]).slope().abs() < 1e-9);
+    /// ```
+    pub fn slope(&self) -> f64 {
+        let pts: Vec<(f64, f64)> =
+            self.points.iter().filter(|p| p.0 > 0.0 && p.1 > 0.0).map(|p| (p.0.ln(), p.1.ln())).collect();
+        let n = pts.len() as f64;
+        if n < 2.0 {
+            return 0.0;
+        }
+        let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+        let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+        let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+        if sxx == 0.0 { 0.0 } else { sxy / sxx }
+    }
+}
+
+/// The time of a point: a tenth of the run's duration, at least 0.2 s.
+fn point_time(opts: &Options) -> Duration {
+    (opts.duration / 10).max(Duration::from_millis(200))
+}
+
+fn transforms_of(t: &StampedTransform, is_static: bool) -> anyhow::Result<transforms::geometry::Transform> {
+    use transforms::geometry::{Quaternion, Transform, Vector3};
+    use transforms::time::{Stamp as TfStamp, Timestamp};
+    let p = &t.transform;
+    let half = p.theta() / 2.0;
+    let stamp = match is_static {
+        true => TfStamp::Static,
+        false => TfStamp::At(Timestamp::from_nanos(t.stamp.as_nanos() as u64)),
+    };
+    Transform::new(
+        &t.parent,
+        &t.child,
+        Vector3::new(p.x(), p.y(), 0.0),
+        Quaternion::from_wxyz(half.cos(), 0.0, 0.0, half.sin()),
+        stamp,
+    )
+    .map_err(|e| anyhow::anyhow!("{e:?}"))
+}
+
+/// The median time of `op` over `time`, nanoseconds.
+fn p50_ns(time: Duration, op: impl FnMut(u64) -> anyhow::Result<()>) -> anyhow::Result<f64> {
+    let (h, _) = measure(time, op)?;
+    Ok(h.value_at_quantile(0.5) as f64)
+}
+
+fn curve(plot: &str, label: &str, x: &str, y: &str, points: Vec<(f64, f64)>) -> Curve {
+    Curve { plot: plot.into(), label: label.into(), x: x.into(), y: y.into(), points }
+}
+
+/// Lookup time against depth.
+pub fn depth(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
+    const DEPTHS: [usize; 7] = [1, 2, 4, 8, 16, 32, 64];
+    step("growth: lookup time against depth");
+    let time = point_time(opts);
+    let daemon = Daemon::start("depth", &[])?;
+    daemon.fill(64)?;
+    let client = daemon.client(Duration::ZERO)?;
+    let (mut mirror, mut buffer_pts, mut tf_pts) = (Vec::new(), Vec::new(), Vec::new());
+    for d in DEPTHS {
+        let (buffer, mut registry) = (Buffer::new(), transforms::Registry::new());
+        for k in 0..SAMPLES as i64 {
+            for t in chain_at(d, k) {
+                registry.add_transform(transforms_of(&t, false)?).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                buffer.insert(t)?;
+            }
+        }
+        let leaf = frame(d);
+        let x = d as f64;
+        mirror.push((
+            x,
+            p50_ns(time, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?,
+        ));
+        buffer_pts.push((
+            x,
+            p50_ns(time, |i| Ok(buffer.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?,
+        ));
+        tf_pts.push((
+            x,
+            p50_ns(time, |i| {
+                let at = transforms::time::Timestamp::from_nanos(query_stamp(i).as_nanos() as u64);
+                registry.get_transform("f0", &leaf, at).map(drop).map_err(|e| anyhow::anyhow!("{e:?}"))
+            })?,
+        ));
+    }
+    let (x, y) = ("path depth (links)", "lookup p50, ns");
+    report.curves.push(curve("depth", "frametree mirror (Client)", x, y, mirror));
+    report.curves.push(curve("depth", "frametree Buffer, in process", x, y, buffer_pts));
+    report.curves.push(curve("depth", "transforms Registry, in process", x, y, tf_pts));
+    Ok(())
+}
+
+/// The `n - 6` frames besides the depth-5 path: an 8-ary tree of statics under `f0`.
+fn side_frames(n: usize) -> Vec<StampedTransform> {
+    (0..n.saturating_sub(6))
+        .map(|i| {
+            let parent = if i == 0 { "f0".to_owned() } else { format!("s{}", (i - 1) / 8) };
+            StampedTransform::new(&parent, &format!("s{i}"), Stamp::ZERO, Se2::new(0.1, 0.0, 0.01))
+        })
+        .collect()
+}
+
+/// Lookup time against frames in the tree.
+pub fn frames(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
+    const FRAMES: [usize; 5] = [10, 100, 1_000, 10_000, 100_000];
+    /// The mirror is measured up to here (each frame reserves its ring in tmpfs).
+    const MIRROR_FRAMES: usize = 10_000;
+    step("growth: lookup time against frames in the tree");
+    let time = point_time(opts);
+    let (mut mirror, mut buffer_pts, mut tf_pts) = (Vec::new(), Vec::new(), Vec::new());
+    let leaf = frame(5);
+    for n in FRAMES {
+        let side = side_frames(n);
+        let (buffer, mut registry) = (Buffer::new(), transforms::Registry::new());
+        for t in &side {
+            registry.add_transform(transforms_of(t, true)?).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            buffer.insert_static(t.clone())?;
+        }
+        for k in 0..SAMPLES as i64 {
+            for t in chain_at(5, k) {
+                registry.add_transform(transforms_of(&t, false)?).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                buffer.insert(t)?;
+            }
+        }
+        let x = n as f64;
+        if n <= MIRROR_FRAMES {
+            let cap = (n + 8).to_string();
+            let daemon =
+                Daemon::start(&format!("frames-{n}"), &["--max-frames", &cap, "--max-samples", "128"])?;
+            let mut p =
+                PublisherBuilder::new().service(&daemon.root).timeout(Duration::from_secs(30)).build()?;
+            for chunk in side.chunks(256) {
+                p.send_static_batch(chunk)?;
+            }
+            p.flush()?;
+            daemon.fill(5)?;
+            let client = daemon.client(Duration::ZERO)?;
+            mirror.push((
+                x,
+                p50_ns(time, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?,
+            ));
+        }
+        buffer_pts.push((
+            x,
+            p50_ns(time, |i| Ok(buffer.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?,
+        ));
+        tf_pts.push((
+            x,
+            p50_ns(time, |i| {
+                let at = transforms::time::Timestamp::from_nanos(query_stamp(i).as_nanos() as u64);
+                registry.get_transform("f0", &leaf, at).map(drop).map_err(|e| anyhow::anyhow!("{e:?}"))
+            })?,
+        ));
+    }
+    let (x, y) = ("frames in the tree", "depth-5 lookup p50, ns");
+    report.curves.push(curve("frames", "frametree mirror (Client)", x, y, mirror));
+    report.curves.push(curve("frames", "frametree Buffer, in process", x, y, buffer_pts));
+    report.curves.push(curve("frames", "transforms Registry, in process", x, y, tf_pts));
+    Ok(())
+}
+
+/// Publishes `rate` updates a second in batches of `batch` for `time` (waking every
+/// millisecond and sending what is due): the daemon's CPU in cores, and updates stored.
+fn daemon_cpu_at(
+    daemon: &Daemon,
+    batch: usize,
+    rate: f64,
+    time: Duration,
+    tag: &str,
+) -> anyhow::Result<(f64, u64, Duration)> {
+    let client = daemon.client(Duration::ZERO)?;
+    let mut p = PublisherBuilder::new().service(&daemon.root).timeout(Duration::from_secs(5)).build()?;
+    let children: Vec<String> = (0..batch.min(64)).map(|c| format!("{tag}_{c}")).collect();
+    let mut k = 0i64;
+    let send = |p: &mut frametree::ipc::Publisher, k: &mut i64| -> anyhow::Result<()> {
+        let b: Vec<StampedTransform> = (0..batch)
+            .map(|i| {
+                *k += 1;
+                StampedTransform::new(
+                    "world",
+                    &children[i % children.len()],
+                    Stamp::from_nanos(*k * 1000),
+                    Se2::new(*k as f64, 0.0, 0.0),
+                )
+            })
+            .collect();
+        Ok(p.send_batch(&b)?)
+    };
+    send(&mut p, &mut k)?; // connects
+    p.flush()?;
+    let (before, _) = client.stats()?;
+    let cpu_before = daemon.process.cpu_time().unwrap_or_default();
+    let start = Instant::now();
+    let mut batches = 0u64;
+    while start.elapsed() < time {
+        let due = (start.elapsed().as_secs_f64() * rate / batch as f64) as u64;
+        while batches < due {
+            send(&mut p, &mut k)?;
+            batches += 1;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let elapsed = start.elapsed();
+    p.flush()?;
+    let cpu = daemon.process.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
+    let (after, _) = client.stats()?;
+    Ok((cpu.as_secs_f64() / elapsed.as_secs_f64(), after.updates - before.updates, elapsed))
+}
+
+/// The daemon's CPU per update against batch size.
+pub fn batch(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
+    const SIZES: [usize; 4] = [1, 10, 100, 1_000];
+    const RATE: f64 = 10_000.0;
+    step("growth: daemon CPU per update against batch size");
+    let daemon = Daemon::start("batch", &[])?;
+    let time = (opts.duration / 2).max(Duration::from_secs(1));
+    let mut pts = Vec::new();
+    for b in SIZES {
+        let (cores, stored, elapsed) = daemon_cpu_at(&daemon, b, RATE, time, &format!("b{b}"))?;
+        pts.push((b as f64, cores * elapsed.as_secs_f64() * 1e9 / stored.max(1) as f64));
+    }
+    report.curves.push(curve(
+        "batch",
+        "frametree daemon, 10,000 updates/s",
+        "batch size (updates)",
+        "daemon CPU per update, ns",
+        pts,
+    ));
+    Ok(())
+}
+
+/// The daemon's CPU against the update rate.
+pub fn rate(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
+    const RATES: [f64; 4] = [100.0, 1_000.0, 10_000.0, 100_000.0];
+    step("growth: daemon CPU against the update rate");
+    let daemon = Daemon::start("rate", &[])?;
+    let time = (opts.duration / 2).max(Duration::from_secs(1));
+    let mut pts = Vec::new();
+    for r in RATES {
+        // x is the rate the daemon stored, which a loaded machine may keep below the target.
+        let (cores, stored, elapsed) = daemon_cpu_at(&daemon, 21, r, time, &format!("r{r}"))?;
+        pts.push((stored as f64 / elapsed.as_secs_f64(), (cores * 100.0).max(0.01)));
+    }
+    report.curves.push(curve(
+        "rate",
+        "frametree daemon, batches of 21",
+        "updates per second",
+        "daemon CPU, % of a core",
+        pts,
+    ));
+    Ok(())
+}
+
+/// The curves of `report` for one plot, as an SVG.
+pub fn plot(report: &Report, which: &str) -> Option<String> {
+    let curves: Vec<&Curve> = report.curves.iter().filter(|c| c.plot == which).collect();
+    let first = curves.first()?;
+    let labels: Vec<String> =
+        curves.iter().map(|c| format!("{} (slope {:.2})", c.label, c.slope())).collect();
+    let lines: Vec<crate::svg::Line<'_>> =
+        curves.iter().zip(&labels).map(|(c, l)| crate::svg::Line { label: l, points: &c.points }).collect();
+    let title = format!("{} against {}", first.y, first.x);
+    Some(crate::svg::lines(
+        &title,
+        "slope: least-squares fit of log y on log x (0 flat, 1 linear)",
+        &crate::svg::Axes { x: &first.x, y: &first.y, log_x: true, log_y: true },
+        &lines,
+    ))
+}
+
+/// The curves as text.
+pub fn text(curves: &[Curve]) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::from("\ngrowth curves (slope of log y on log x: 0 flat, 1 linear)\n");
+    for c in curves {
+        let pts: Vec<String> = c.points.iter().map(|(x, y)| format!("{x}: {y:.1}")).collect();
+        let _ = writeln!(
+            out,
+            "{} / {}: {} against {}, slope {:.2}: {}",
+            c.plot,
+            c.label,
+            c.y,
+            c.x,
+            c.slope(),
+            pts.join(", ")
+        );
+    }
+    out
+}
