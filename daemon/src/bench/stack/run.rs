@@ -36,10 +36,11 @@ pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
     Ok(())
 }
 
-/// How long the systems run before the window opens: DDS discovery takes a few seconds.
-fn warm_up(system: System) -> Duration {
+/// How long the systems run before the window opens: DDS discovery takes a few seconds, and
+/// longer the more participants there are (every pair meets).
+fn warm_up(system: System, listeners: usize) -> Duration {
     match system {
-        System::Dds => Duration::from_secs(4),
+        System::Dds => Duration::from_secs(4) + Duration::from_millis(250) * listeners as u32,
         _ => Duration::from_secs(1),
     }
 }
@@ -123,7 +124,7 @@ fn measure(system: System, n: usize, index: usize, opts: &Options) -> anyhow::Re
         None => peer("stack-publisher", system, &root, &pub_out)?,
     };
     wait_ready(std::slice::from_ref(&pub_out))?;
-    std::thread::sleep(warm_up(system));
+    std::thread::sleep(warm_up(system, n));
 
     let client = match &daemon {
         Some(d) => Some(d.client(Duration::ZERO)?),
