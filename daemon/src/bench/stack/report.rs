@@ -250,9 +250,9 @@ pub fn plot(rows: &[Row]) -> String {
         &format!("break-even (listeners): {}", note.join(", ")),
         &crate::svg::Axes {
             x: "listener processes (log scale)",
-            y: "CPU, % of one core (all processes)",
+            y: "CPU, % of one core (all processes, log scale)",
             log_x: true,
-            log_y: false,
+            log_y: true,
         },
         &lines,
     )
