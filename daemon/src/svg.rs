@@ -311,17 +311,7 @@ pub fn distributions(title: &str, series: &[Series<'_>]) -> String {
     let mut svg = document(width, height, 11, left + plot_w / 2.0, 22, 14, title);
     let mut decade = lo;
     while decade <= hi * 1.0001 {
-        let x = px(decade);
-        let _ = writeln!(
-            svg,
-            r##"<line x1="{x:.1}" y1="{top}" x2="{x:.1}" y2="{}" stroke="#ddd"/>"##,
-            top + plot_h
-        );
-        let _ = writeln!(
-            svg,
-            r#"<text x="{x:.1}" y="{}" text-anchor="middle">{decade} µs</text>"#,
-            top + plot_h + 16.0
-        );
+        x_gridline(&mut svg, px(decade), top, top + plot_h, &format!("{decade} µs"));
         decade *= 10.0;
     }
     for (q, label) in [
@@ -357,16 +347,7 @@ pub fn distributions(title: &str, series: &[Series<'_>]) -> String {
             r#"<polyline fill="none" stroke="{color}" stroke-width="2" points="{}"/>"#,
             pts.join(" ")
         );
-        let y = top + 12.0 + 16.0 * i as f64;
-        let _ = writeln!(
-            svg,
-            r#"<line x1="{}" y1="{:.1}" x2="{}" y2="{:.1}" stroke="{color}" stroke-width="2"/>"#,
-            left + plot_w + 12.0,
-            y - 4.0,
-            left + plot_w + 30.0,
-            y - 4.0
-        );
-        let _ = writeln!(svg, r#"<text x="{}" y="{y:.1}">{}</text>"#, left + plot_w + 36.0, escape(s.label));
+        legend_entry(&mut svg, left + plot_w + 12.0, top + 12.0 + 16.0 * i as f64, color, s.label);
     }
     svg.push_str("</svg>\n");
     svg
@@ -457,6 +438,30 @@ pub fn tree(title: &str, nodes: &[Node<'_>]) -> String {
     svg
 }
 
+/// A vertical grid line at `x` from `top` to `bottom`, labelled under the plot.
+fn x_gridline(svg: &mut String, x: f64, top: f64, bottom: f64, label: &str) {
+    let _ = writeln!(svg, r##"<line x1="{x:.1}" y1="{top}" x2="{x:.1}" y2="{bottom}" stroke="#ddd"/>"##);
+    let _ = writeln!(
+        svg,
+        r#"<text x="{x:.1}" y="{}" text-anchor="middle">{}</text>"#,
+        bottom + 16.0,
+        escape(label)
+    );
+}
+
+/// One entry of a legend on the right of a plot: a short line in `color` at (`x`, `y` − 4)
+/// and `label` after it.
+fn legend_entry(svg: &mut String, x: f64, y: f64, color: &str, label: &str) {
+    let _ = writeln!(
+        svg,
+        r#"<line x1="{x}" y1="{:.1}" x2="{}" y2="{:.1}" stroke="{color}" stroke-width="2"/>"#,
+        y - 4.0,
+        x + 18.0,
+        y - 4.0
+    );
+    let _ = writeln!(svg, r#"<text x="{}" y="{y:.1}">{}</text>"#, x + 24.0, escape(label));
+}
+
 /// A line of [`lines`].
 pub struct Line<'a> {
     /// Its legend.
@@ -519,18 +524,7 @@ pub fn lines(title: &str, note: &str, axes: &Axes<'_>, lines: &[Line<'_>]) -> St
         }
     };
     for x in ticks(x_lo, x_hi, axes.log_x) {
-        let gx = px(x);
-        let _ = writeln!(
-            svg,
-            r##"<line x1="{gx:.1}" y1="{top}" x2="{gx:.1}" y2="{}" stroke="#ddd"/>"##,
-            top + plot_h
-        );
-        let _ = writeln!(
-            svg,
-            r#"<text x="{gx:.1}" y="{}" text-anchor="middle">{}</text>"#,
-            top + plot_h + 16.0,
-            tick_label(x, 0)
-        );
+        x_gridline(&mut svg, px(x), top, top + plot_h, &tick_label(x, 0));
     }
     for y in ticks(y_lo, y_hi, axes.log_y) {
         let gy = py(y);
@@ -572,16 +566,7 @@ pub fn lines(title: &str, note: &str, axes: &Axes<'_>, lines: &[Line<'_>]) -> St
         for &(x, y) in l.points {
             let _ = writeln!(svg, r#"<circle cx="{:.1}" cy="{:.1}" r="3" fill="{color}"/>"#, px(x), py(y));
         }
-        let y = top + 12.0 + 16.0 * i as f64;
-        let _ = writeln!(
-            svg,
-            r#"<line x1="{}" y1="{:.1}" x2="{}" y2="{:.1}" stroke="{color}" stroke-width="2"/>"#,
-            left + plot_w + 12.0,
-            y - 4.0,
-            left + plot_w + 30.0,
-            y - 4.0
-        );
-        let _ = writeln!(svg, r#"<text x="{}" y="{y:.1}">{}</text>"#, left + plot_w + 36.0, escape(l.label));
+        legend_entry(&mut svg, left + plot_w + 12.0, top + 12.0 + 16.0 * i as f64, color, l.label);
     }
     svg.push_str("</svg>\n");
     svg

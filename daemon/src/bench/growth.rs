@@ -94,6 +94,76 @@ fn curve(plot: &str, label: &str, x: &str, y: &str, points: Vec<(f64, f64)>) -> 
     Curve { plot: plot.into(), label: label.into(), x: x.into(), y: y.into(), points }
 }
 
+/// The two in-process trees of a point: frametree's `Buffer` and `transforms`' registry, fed
+/// the same transforms.
+struct InProcess {
+    buffer: Buffer,
+    registry: transforms::Registry,
+}
+
+impl InProcess {
+    fn new() -> InProcess {
+        InProcess { buffer: Buffer::new(), registry: transforms::Registry::new() }
+    }
+
+    fn add(&mut self, t: StampedTransform, is_static: bool) -> anyhow::Result<()> {
+        self.registry.add_transform(transforms_of(&t, is_static)?).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        match is_static {
+            true => self.buffer.insert_static(t)?,
+            false => self.buffer.insert(t)?,
+        }
+        Ok(())
+    }
+
+    /// The benchmark chain of `depth` links, [`SAMPLES`] stamps of it.
+    fn add_chain(&mut self, depth: usize) -> anyhow::Result<()> {
+        for k in 0..SAMPLES as i64 {
+            for t in chain_at(depth, k) {
+                self.add(t, false)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The median lookup of `f0 ← leaf` in each: (Buffer, transforms), ns.
+    fn p50s(&self, time: Duration, leaf: &str) -> anyhow::Result<(f64, f64)> {
+        let buffer =
+            p50_ns(time, |i| Ok(self.buffer.lookup("f0", leaf, At::Stamp(query_stamp(i))).map(drop)?))?;
+        let registry = p50_ns(time, |i| {
+            let at = transforms::time::Timestamp::from_nanos(query_stamp(i).as_nanos() as u64);
+            self.registry.get_transform("f0", leaf, at).map(drop).map_err(|e| anyhow::anyhow!("{e:?}"))
+        })?;
+        Ok((buffer, registry))
+    }
+}
+
+/// The median mirror lookup of `f0 ← leaf` through `client`, ns.
+fn mirror_p50(client: &frametree::ipc::Client, time: Duration, leaf: &str) -> anyhow::Result<f64> {
+    p50_ns(time, |i| Ok(client.lookup("f0", leaf, At::Stamp(query_stamp(i))).map(drop)?))
+}
+
+/// The three lookup curves of one plot: mirror, `Buffer`, `transforms`.
+#[derive(Default)]
+struct LookupCurves([Vec<(f64, f64)>; 3]);
+
+impl LookupCurves {
+    fn push(&mut self, x: f64, mirror: Option<f64>, (buffer, registry): (f64, f64)) {
+        if let Some(m) = mirror {
+            self.0[0].push((x, m));
+        }
+        self.0[1].push((x, buffer));
+        self.0[2].push((x, registry));
+    }
+
+    fn report(self, report: &mut Report, plot: &str, x: &str, y: &str) {
+        let labels =
+            ["frametree mirror (Client)", "frametree Buffer, in process", "transforms Registry, in process"];
+        for (label, points) in labels.into_iter().zip(self.0) {
+            report.curves.push(curve(plot, label, x, y, points));
+        }
+    }
+}
+
 /// Lookup time against depth.
 pub fn depth(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
     const DEPTHS: [usize; 7] = [1, 2, 4, 8, 16, 32, 64];
@@ -102,37 +172,14 @@ pub fn depth(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow
     let daemon = Daemon::start("depth", &[])?;
     daemon.fill(64)?;
     let client = daemon.client(Duration::ZERO)?;
-    let (mut mirror, mut buffer_pts, mut tf_pts) = (Vec::new(), Vec::new(), Vec::new());
+    let mut curves = LookupCurves::default();
     for d in DEPTHS {
-        let (buffer, mut registry) = (Buffer::new(), transforms::Registry::new());
-        for k in 0..SAMPLES as i64 {
-            for t in chain_at(d, k) {
-                registry.add_transform(transforms_of(&t, false)?).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-                buffer.insert(t)?;
-            }
-        }
+        let mut trees = InProcess::new();
+        trees.add_chain(d)?;
         let leaf = frame(d);
-        let x = d as f64;
-        mirror.push((
-            x,
-            p50_ns(time, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?,
-        ));
-        buffer_pts.push((
-            x,
-            p50_ns(time, |i| Ok(buffer.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?,
-        ));
-        tf_pts.push((
-            x,
-            p50_ns(time, |i| {
-                let at = transforms::time::Timestamp::from_nanos(query_stamp(i).as_nanos() as u64);
-                registry.get_transform("f0", &leaf, at).map(drop).map_err(|e| anyhow::anyhow!("{e:?}"))
-            })?,
-        ));
+        curves.push(d as f64, Some(mirror_p50(&client, time, &leaf)?), trees.p50s(time, &leaf)?);
     }
-    let (x, y) = ("path depth (links)", "lookup p50, ns");
-    report.curves.push(curve("depth", "frametree mirror (Client)", x, y, mirror));
-    report.curves.push(curve("depth", "frametree Buffer, in process", x, y, buffer_pts));
-    report.curves.push(curve("depth", "transforms Registry, in process", x, y, tf_pts));
+    curves.report(report, "depth", "path depth (links)", "lookup p50, ns");
     Ok(())
 }
 
@@ -153,55 +200,34 @@ pub fn frames(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyho
     const MIRROR_FRAMES: usize = 10_000;
     step("growth: lookup time against frames in the tree");
     let time = point_time(opts);
-    let (mut mirror, mut buffer_pts, mut tf_pts) = (Vec::new(), Vec::new(), Vec::new());
+    let mut curves = LookupCurves::default();
     let leaf = frame(5);
     for n in FRAMES {
         let side = side_frames(n);
-        let (buffer, mut registry) = (Buffer::new(), transforms::Registry::new());
+        let mut trees = InProcess::new();
         for t in &side {
-            registry.add_transform(transforms_of(t, true)?).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            buffer.insert_static(t.clone())?;
+            trees.add(t.clone(), true)?;
         }
-        for k in 0..SAMPLES as i64 {
-            for t in chain_at(5, k) {
-                registry.add_transform(transforms_of(&t, false)?).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-                buffer.insert(t)?;
+        trees.add_chain(5)?;
+        let mirror = match n <= MIRROR_FRAMES {
+            true => {
+                let cap = (n + 8).to_string();
+                let daemon =
+                    Daemon::start(&format!("frames-{n}"), &["--max-frames", &cap, "--max-samples", "128"])?;
+                let mut p =
+                    PublisherBuilder::new().service(&daemon.root).timeout(Duration::from_secs(30)).build()?;
+                for chunk in side.chunks(256) {
+                    p.send_static_batch(chunk)?;
+                }
+                p.flush()?;
+                daemon.fill(5)?;
+                Some(mirror_p50(&daemon.client(Duration::ZERO)?, time, &leaf)?)
             }
-        }
-        let x = n as f64;
-        if n <= MIRROR_FRAMES {
-            let cap = (n + 8).to_string();
-            let daemon =
-                Daemon::start(&format!("frames-{n}"), &["--max-frames", &cap, "--max-samples", "128"])?;
-            let mut p =
-                PublisherBuilder::new().service(&daemon.root).timeout(Duration::from_secs(30)).build()?;
-            for chunk in side.chunks(256) {
-                p.send_static_batch(chunk)?;
-            }
-            p.flush()?;
-            daemon.fill(5)?;
-            let client = daemon.client(Duration::ZERO)?;
-            mirror.push((
-                x,
-                p50_ns(time, |i| Ok(client.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?,
-            ));
-        }
-        buffer_pts.push((
-            x,
-            p50_ns(time, |i| Ok(buffer.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?,
-        ));
-        tf_pts.push((
-            x,
-            p50_ns(time, |i| {
-                let at = transforms::time::Timestamp::from_nanos(query_stamp(i).as_nanos() as u64);
-                registry.get_transform("f0", &leaf, at).map(drop).map_err(|e| anyhow::anyhow!("{e:?}"))
-            })?,
-        ));
+            false => None,
+        };
+        curves.push(n as f64, mirror, trees.p50s(time, &leaf)?);
     }
-    let (x, y) = ("frames in the tree", "depth-5 lookup p50, ns");
-    report.curves.push(curve("frames", "frametree mirror (Client)", x, y, mirror));
-    report.curves.push(curve("frames", "frametree Buffer, in process", x, y, buffer_pts));
-    report.curves.push(curve("frames", "transforms Registry, in process", x, y, tf_pts));
+    curves.report(report, "frames", "frames in the tree", "depth-5 lookup p50, ns");
     Ok(())
 }
 

@@ -137,29 +137,23 @@ enum PeerKind {
         nice: bool,
     },
     /// The `stack` scenario's publisher.
-    StackPublisher {
-        /// Which system.
-        #[arg(long, value_enum)]
-        system: bench::stack::System,
-        /// Its service root, socket path or DDS domain.
-        #[arg(long)]
-        root: String,
-        /// Where it writes what it sent.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    StackPublisher(StackPeer),
     /// A `stack` scenario listener.
-    StackListener {
-        /// Which system.
-        #[arg(long, value_enum)]
-        system: bench::stack::System,
-        /// Its service root, socket path or DDS domain.
-        #[arg(long)]
-        root: String,
-        /// Where it writes what it measured.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    StackListener(StackPeer),
+}
+
+/// A peer of the `stack` scenario.
+#[derive(Debug, Args)]
+struct StackPeer {
+    /// Which system.
+    #[arg(long, value_enum)]
+    system: bench::stack::System,
+    /// Its service root, socket path or DDS domain.
+    #[arg(long)]
+    root: String,
+    /// Where it writes what it saw.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 /// Runs a peer until SIGTERM.
@@ -175,12 +169,8 @@ pub fn peer(args: PeerArgs) -> anyhow::Result<()> {
         PeerKind::Rpc { root, spin_us } => peers::raw_rpc_server(&root, Duration::from_micros(spin_us), stop),
         PeerKind::Uds { path, depth } => peers::uds_server(&path, depth, stop),
         PeerKind::Reader { root, depth, nice } => bench::sporadic::reader_peer(&root, depth, nice, stop),
-        PeerKind::StackPublisher { system, root, out } => {
-            bench::stack::publishers::run(system, &root, &out, stop)
-        }
-        PeerKind::StackListener { system, root, out } => {
-            bench::stack::listeners::run(system, &root, &out, stop)
-        }
+        PeerKind::StackPublisher(p) => bench::stack::publishers::run(p.system, &p.root, &p.out, stop),
+        PeerKind::StackListener(p) => bench::stack::listeners::run(p.system, &p.root, &p.out, stop),
     }
     .map_err(anyhow::Error::msg)
 }
