@@ -14,6 +14,15 @@ use tracing::info;
 /// 28 MiB mirror; a tree that outgrows it is refused frame by frame
 /// ([`InsertError::TooManyFrames`](frametree::InsertError::TooManyFrames), whose message
 /// names `serve --max-frames`).
+///
+/// ```
+/// use frametree::mirror::Capacity;
+/// use frametree_daemon::mirror::{DEFAULT_MAX_FRAMES, DEFAULT_MAX_SAMPLES};
+/// let capacity = Capacity { frames: DEFAULT_MAX_FRAMES, samples_per_link: DEFAULT_MAX_SAMPLES };
+/// assert!(capacity.bytes().unwrap() < 29 << 20);
+/// let refusal = frametree::InsertError::TooManyFrames { frame: "f256".into(), limit: DEFAULT_MAX_FRAMES };
+/// assert!(refusal.to_string().contains("serve --max-frames"));
+/// ```
 pub const DEFAULT_MAX_FRAMES: usize = 256;
 
 /// The default `--max-samples` of the daemon (each link's ring in the mirror is this large).

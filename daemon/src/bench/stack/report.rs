@@ -74,7 +74,7 @@ fn find(rows: &[Row], system: System, n: usize) -> Option<&Row> {
 ///
 /// ```
 /// use frametree_daemon::bench::stack::break_even;
-/// assert_eq!(break_even(&[(1, 7.0, 2.0), (4, 8.0, 5.0), (16, 8.6, 16.4)]), Some(7.0));
+/// assert_eq!(break_even(&[(1, 7.0, 2.0), (4, 8.0, 5.0), (16, 8.0, 11.0)]), Some(10.0));
 /// assert_eq!(break_even(&[(1, 1.0, 2.0)]), Some(1.0));
 /// assert_eq!(break_even(&[(1, 7.0, 2.0), (4, 8.0, 5.0)]), None);
 /// ```
