@@ -19,6 +19,8 @@ pub struct Options {
     pub progress: bool,
     /// The most listener processes the `stack` scenario starts (1, 4, 16, 64 up to it).
     pub max_listeners: usize,
+    /// The systems the `stack` scenario measures, by name (empty: all).
+    pub systems: Vec<String>,
 }
 
 /// One measured latency distribution, in microseconds.

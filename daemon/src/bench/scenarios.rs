@@ -445,7 +445,7 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "fanout" => 3,
             "flood" => 3,
             "soak" => 1,
-            "stack" => super::stack::steps(opts.max_listeners),
+            "stack" => super::stack::steps(opts),
             _ => 1,
         })
         .sum();

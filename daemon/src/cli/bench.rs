@@ -34,6 +34,10 @@ pub struct BenchArgs {
     /// The `stack` scenario: the most listener processes (1, 4, 16 and 64 up to it).
     #[arg(long, default_value_t = 16, value_name = "N")]
     max_listeners: usize,
+    /// The `stack` scenario: which systems, comma-separated: frametree, iceoryx2, socket, dds
+    /// (default all).
+    #[arg(long, value_delimiter = ',', value_enum, value_name = "LIST")]
+    systems: Vec<bench::stack::System>,
     /// The `stack` scenario: plot the host's CPU against the listeners to FILE (SVG).
     #[arg(long, value_name = "FILE")]
     cpu_svg: Option<PathBuf>,
@@ -55,6 +59,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         scenarios: args.scenarios,
         progress: !args.json,
         max_listeners: args.max_listeners.max(1),
+        systems: args.systems.iter().map(|s| s.name().to_owned()).collect(),
     };
     let report = bench::run(&opts)?;
     if args.json {

@@ -25,7 +25,7 @@ pub const LISTENERS: [usize; 4] = [1, 4, 16, 64];
 /// A peer that does not start or does not report.
 pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
     for (i, n) in LISTENERS.iter().copied().filter(|&n| n <= opts.max_listeners).enumerate() {
-        for system in System::all() {
+        for system in chosen(opts) {
             step(&format!("stack: {} with {n} listener(s)", system.name()));
             let row =
                 measure(system, n, i, opts).with_context(|| format!("stack: {} × {n}", system.name()))?;
@@ -34,6 +34,14 @@ pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
     }
     judge(&report.stack.clone(), &mut report.goals);
     Ok(())
+}
+
+/// The systems `opts` asks for (all when it names none).
+fn chosen(opts: &Options) -> Vec<System> {
+    System::all()
+        .into_iter()
+        .filter(|s| opts.systems.is_empty() || opts.systems.iter().any(|n| n == s.name()))
+        .collect()
 }
 
 /// How long the systems run before the window opens: DDS discovery takes a few seconds, and
@@ -223,7 +231,7 @@ fn measure(system: System, n: usize, index: usize, opts: &Options) -> anyhow::Re
     })
 }
 
-/// The progress steps of a run up to `max_listeners`.
-pub fn steps(max_listeners: usize) -> u64 {
-    (LISTENERS.iter().filter(|&&n| n <= max_listeners).count() * System::all().len()) as u64
+/// The progress steps of a run of `opts`.
+pub fn steps(opts: &Options) -> u64 {
+    (LISTENERS.iter().filter(|&&n| n <= opts.max_listeners).count() * chosen(opts).len()) as u64
 }
