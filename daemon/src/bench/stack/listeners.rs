@@ -131,8 +131,13 @@ pub fn run(system: System, root: &str, out: &std::path::Path, stop: &AtomicBool)
     let ready = || std::fs::write(ready_marker(out), b"").map_err(|e| e.to_string());
     match system {
         System::Frametree => {
-            let client =
-                frametree::ipc::ClientBuilder::new().service(root).build().map_err(|e| e.to_string())?;
+            // Many listeners start at once: the daemon may take longer than a lookup's timeout
+            // to greet them all.
+            let client = frametree::ipc::ClientBuilder::new()
+                .service(root)
+                .timeout(CONNECT_TIMEOUT)
+                .build()
+                .map_err(|e| e.to_string())?;
             client.hello().map_err(|e| e.to_string())?;
             ready()?;
             frametree_loop(probe, &client, out, stop)
