@@ -105,6 +105,14 @@ pub fn break_even_against(rows: &[Row], other: System) -> Option<f64> {
     break_even(&points)
 }
 
+/// The baselines (every system but frametree) that `rows` hold.
+fn measured_baselines(rows: &[Row]) -> Vec<System> {
+    System::all()
+        .into_iter()
+        .filter(|&s| s != System::Frametree && rows.iter().any(|r| r.system == s))
+        .collect()
+}
+
 /// The table and the break-even points, as text.
 pub fn text(rows: &[Row]) -> String {
     let mut out = String::from("\nhost cost: one tree against every listener's own (CPU in % of one core)\n");
@@ -154,7 +162,7 @@ pub fn text(rows: &[Row]) -> String {
             r.publisher_us_per_batch,
         );
     }
-    for other in System::all().into_iter().filter(|&s| s != System::Frametree) {
+    for other in measured_baselines(rows) {
         let _ = match break_even_against(rows, other) {
             Some(n) => writeln!(out, "break-even against {}: {n:.1} listeners", other.label()),
             None => {
@@ -237,10 +245,9 @@ pub fn plot(rows: &[Row]) -> String {
         .filter(|(_, p)| !p.is_empty())
         .map(|(s, p)| crate::svg::Line { label: s.label(), points: p })
         .collect();
-    let note: Vec<String> = systems
-        .iter()
-        .filter(|&&s| s != System::Frametree)
-        .map(|&s| match break_even_against(rows, s) {
+    let note: Vec<String> = measured_baselines(rows)
+        .into_iter()
+        .map(|s| match break_even_against(rows, s) {
             Some(n) => format!("{}: {n:.1}", s.name()),
             None => format!("{}: beyond {}", s.name(), rows.iter().map(|r| r.listeners).max().unwrap_or(0)),
         })
