@@ -409,8 +409,23 @@ fn in_process(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyho
 /// # Errors
 /// A peer that does not start, or a failed operation (the run stops there).
 pub fn run(opts: &Options) -> anyhow::Result<Report> {
-    let all =
-        ["lookup", "stream", "ingest", "fanout", "inprocess", "sporadic", "readers", "flood", "soak", "idle"];
+    let all = [
+        "lookup",
+        "stream",
+        "ingest",
+        "fanout",
+        "inprocess",
+        "sporadic",
+        "readers",
+        "flood",
+        "soak",
+        "idle",
+        "stack",
+        "depth",
+        "frames",
+        "batch",
+        "rate",
+    ];
     let chosen: Vec<&str> = all
         .iter()
         .copied()
@@ -430,6 +445,7 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "fanout" => 3,
             "flood" => 3,
             "soak" => 1,
+            "stack" => super::stack::steps(opts),
             _ => 1,
         })
         .sum();
@@ -462,6 +478,11 @@ pub fn run(opts: &Options) -> anyhow::Result<Report> {
             "flood" => super::flood::run(opts, &mut report, &step)?,
             "soak" => super::soak::run(opts, &mut report, &step)?,
             "idle" => super::idle::run(opts, &mut report, &step)?,
+            "stack" => super::stack::run(opts, &mut report, &step)?,
+            "depth" => super::growth::depth(opts, &mut report, &step)?,
+            "frames" => super::growth::frames(opts, &mut report, &step)?,
+            "batch" => super::growth::batch(opts, &mut report, &step)?,
+            "rate" => super::growth::rate(opts, &mut report, &step)?,
             _ => in_process(opts, &mut report, &step)?,
         }
     }

@@ -21,7 +21,8 @@ pub struct BenchArgs {
     /// Links on the looked-up path.
     #[arg(long, default_value_t = 5, value_name = "N")]
     depth: usize,
-    /// Which scenarios, comma-separated: lookup, stream, ingest, fanout, inprocess, sporadic, readers (default all).
+    /// Which scenarios, comma-separated: lookup, stream, ingest, fanout, inprocess, sporadic,
+    /// readers, flood, soak, idle, stack, depth, frames, batch, rate (default all).
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     scenarios: Vec<String>,
     /// Print the report as JSON.
@@ -30,6 +31,19 @@ pub struct BenchArgs {
     /// Plot the latency distributions to FILE (SVG).
     #[arg(long, value_name = "FILE")]
     svg: Option<PathBuf>,
+    /// The `stack` scenario: the most listener processes (1, 4, 16 and 64 up to it).
+    #[arg(long, default_value_t = 16, value_name = "N")]
+    max_listeners: usize,
+    /// The `stack` scenario: which systems, comma-separated: frametree, iceoryx2, socket, dds
+    /// (default all).
+    #[arg(long, value_delimiter = ',', value_enum, value_name = "LIST")]
+    systems: Vec<bench::stack::System>,
+    /// The `stack` scenario: plot the host's CPU against the listeners to FILE (SVG).
+    #[arg(long, value_name = "FILE")]
+    cpu_svg: Option<PathBuf>,
+    /// The growth scenarios (depth, frames, batch, rate): plot each to DIR/growth-NAME.svg.
+    #[arg(long, value_name = "DIR")]
+    growth_svg: Option<PathBuf>,
 }
 
 /// Runs the harness and prints the report.
@@ -44,6 +58,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         depth: args.depth,
         scenarios: args.scenarios,
         progress: !args.json,
+        max_listeners: args.max_listeners.max(1),
+        systems: args.systems.iter().map(|s| s.name().to_owned()).collect(),
     };
     let report = bench::run(&opts)?;
     if args.json {
@@ -62,6 +78,24 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
         if !args.json {
             println!("plot: {}", path.display());
+        }
+    }
+    if let Some(path) = &args.cpu_svg {
+        std::fs::write(path, bench::stack::plot(&report.stack))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        if !args.json {
+            println!("plot: {}", path.display());
+        }
+    }
+    if let Some(dir) = &args.growth_svg {
+        for which in ["depth", "frames", "batch", "rate"] {
+            if let Some(svg) = bench::growth::plot(&report, which) {
+                let path = dir.join(format!("growth-{which}.svg"));
+                std::fs::write(&path, svg).with_context(|| format!("cannot write {}", path.display()))?;
+                if !args.json {
+                    println!("plot: {}", path.display());
+                }
+            }
         }
     }
     Ok(())
@@ -107,6 +141,24 @@ enum PeerKind {
         #[arg(long)]
         nice: bool,
     },
+    /// The `stack` scenario's publisher.
+    StackPublisher(StackPeer),
+    /// A `stack` scenario listener.
+    StackListener(StackPeer),
+}
+
+/// A peer of the `stack` scenario.
+#[derive(Debug, Args)]
+struct StackPeer {
+    /// Which system.
+    #[arg(long, value_enum)]
+    system: bench::stack::System,
+    /// Its service root, socket path or DDS domain.
+    #[arg(long)]
+    root: String,
+    /// Where it writes what it saw.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 /// Runs a peer until SIGTERM.
@@ -122,6 +174,8 @@ pub fn peer(args: PeerArgs) -> anyhow::Result<()> {
         PeerKind::Rpc { root, spin_us } => peers::raw_rpc_server(&root, Duration::from_micros(spin_us), stop),
         PeerKind::Uds { path, depth } => peers::uds_server(&path, depth, stop),
         PeerKind::Reader { root, depth, nice } => bench::sporadic::reader_peer(&root, depth, nice, stop),
+        PeerKind::StackPublisher(p) => bench::stack::publishers::run(p.system, &p.root, &p.out, stop),
+        PeerKind::StackListener(p) => bench::stack::listeners::run(p.system, &p.root, &p.out, stop),
     }
     .map_err(anyhow::Error::msg)
 }
