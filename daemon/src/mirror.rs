@@ -1,6 +1,6 @@
 //! The daemon's shared-memory mirror: made once the daemon is the one server of its root
 //! (so a file already at the root's mirror path is a dead predecessor's, and is replaced), and
-//! handed to the daemon's [`Buffer`], which writes every accepted change through to it. The
+//! handed to the daemon's [`Buffer`](frametree::Buffer), which writes every accepted change through to it. The
 //! mirror is marked stopped and removed when the buffer (with the server) is dropped.
 
 use frametree::BufferConfig;

@@ -7,7 +7,7 @@
 //! tree never stops answering.
 //!
 //! Its loop applies update batches to the buffer, answers requests through the pure
-//! [`handler`], publishes the pose streams that changed, and does its housekeeping (rates,
+//! [`handler`](crate::handler), publishes the pose streams that changed, and does its housekeeping (rates,
 //! the log of refusals and gaps, the gateway's health) once a period. It spins only while
 //! spinning pays, and otherwise blocks on the channel with a timeout, so an idle daemon costs
 //! about nothing and a busy one answers in microseconds.
@@ -16,7 +16,7 @@
 //! and [`REQUESTS_PER_PASS`] requests, so a publisher sending flat out cannot delay answers,
 //! housekeeping or a SIGTERM by more than one pass. Each pass ends by acknowledging to every
 //! publisher what it took (see `Publisher`'s delivery contract). Static links are saved by a
-//! saver thread ([`statics`]); a static insert is answered once its generation is on disk.
+//! saver thread (`statics`); a static insert is answered once its generation is on disk.
 //!
 //! One daemon per root: the request service allows a single server, so a second daemon on the
 //! same root is refused with [`ServeError::AlreadyServed`].
