@@ -238,6 +238,10 @@ fn a_static_published_again_unchanged_does_not_rewrite_the_state_file() {
         let t = StampedTransform::new("base_link", child, Stamp::ZERO, Se2::new(0.1, 0.0, 0.0));
         assert_eq!(client.insert_static_persisted(&t).unwrap(), frametree::ipc::Persistence::Saved);
     }
+    // Stored again unchanged: nothing new to save, and the answer says it is in the state file
+    // (not "no state file").
+    let sonar = StampedTransform::new("base_link", "sonar", Stamp::ZERO, Se2::new(0.1, 0.0, 0.0));
+    assert_eq!(client.insert_static_persisted(&sonar).unwrap(), frametree::ipc::Persistence::Saved);
     let log = daemon.log_until(&["link changed", "radar"]);
     let saves: Vec<&String> = log.iter().filter(|l| l.contains("static links saved")).collect();
     assert!(saves.first().is_some_and(|l| l.ends_with("generation=2")), "{log:#?}");

@@ -105,8 +105,8 @@ pub fn run(args: StaticArgs, quiet: bool) -> anyhow::Result<()> {
 }
 
 /// Whether the daemon holds `t` already: a static link of the same child, parent and value.
-/// Storing it again changes nothing, and the daemon answers without saving (there is nothing
-/// new to save), which its answer does not tell apart from having no state file.
+/// Storing it again changes nothing and saves nothing new (the daemon's answer still says
+/// whether its state file holds it).
 fn held_as_it_is(current: &[frametree::LinkInfo], t: &StampedTransform) -> bool {
     current.iter().any(|l| {
         l.child == t.child && l.parent == t.parent && l.kind == LinkKind::Static && l.value == t.transform

@@ -28,6 +28,13 @@ use iceoryx2::port::server::Server as RpcServer;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use iceoryx2::service::builder::request_response::{
+    RequestResponseOpenError, RequestResponseOpenOrCreateError,
+};
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use iceoryx2::service::port_factory::request_response::PortFactory as RpcFactory;
@@ -102,19 +109,19 @@ impl Io {
         }
         let nodes = limits.nodes();
         // The request service allows one server: whoever holds it is the daemon of the root.
-        let rpc = node
-            .service_builder(&names.rpc())
-            .request_response::<Request, [Record]>()
-            .response_user_header::<Reply>()
-            .max_servers(names::DAEMON_ONLY)
-            .max_clients(limits.clients)
-            .max_nodes(nodes)
-            .max_active_requests_per_client(REQUESTS_IN_FLIGHT)
-            .max_response_buffer_size(limits.answer_chunks())
-            .max_loaned_requests(REQUESTS_IN_FLIGHT)
-            .enable_fire_and_forget_requests(false)
-            .open_or_create()
-            .map_err(|e| ipc("creating the request service")(&e))?;
+        let rpc = open_or_create("creating the request service", || {
+            node.service_builder(&names.rpc())
+                .request_response::<Request, [Record]>()
+                .response_user_header::<Reply>()
+                .max_servers(names::DAEMON_ONLY)
+                .max_clients(limits.clients)
+                .max_nodes(nodes)
+                .max_active_requests_per_client(REQUESTS_IN_FLIGHT)
+                .max_response_buffer_size(limits.answer_chunks())
+                .max_loaned_requests(REQUESTS_IN_FLIGHT)
+                .enable_fire_and_forget_requests(false)
+                .open_or_create()
+        })?;
         admits(names.rpc(), "servers", rpc.static_config().max_servers())?;
         let server = match rpc
             .server_builder()
@@ -134,19 +141,19 @@ impl Io {
             }
             Err(e) => return Err(ipc("creating the request server")(&e)),
         };
-        let updates = node
-            .service_builder(&names.updates())
-            .publish_subscribe::<[WireTransform]>()
-            .user_header::<UpdateHeader>()
-            .max_publishers(limits.publishers)
-            .max_subscribers(names::DAEMON_ONLY)
-            .max_nodes(nodes)
-            .subscriber_max_buffer_size(limits.update_queue)
-            .subscriber_max_borrowed_samples(2)
-            .history_size(0)
-            .enable_safe_overflow(false)
-            .open_or_create()
-            .map_err(|e| ipc("creating the update service")(&e))?;
+        let updates = open_or_create("creating the update service", || {
+            node.service_builder(&names.updates())
+                .publish_subscribe::<[WireTransform]>()
+                .user_header::<UpdateHeader>()
+                .max_publishers(limits.publishers)
+                .max_subscribers(names::DAEMON_ONLY)
+                .max_nodes(nodes)
+                .subscriber_max_buffer_size(limits.update_queue)
+                .subscriber_max_borrowed_samples(2)
+                .history_size(0)
+                .enable_safe_overflow(false)
+                .open_or_create()
+        })?;
         admits(names.updates(), "subscribers", updates.static_config().max_subscribers())?;
         let subscriber = match updates.subscriber_builder().buffer_size(limits.update_queue).create() {
             Ok(subscriber) => subscriber,
@@ -155,14 +162,14 @@ impl Io {
             }
             Err(e) => return Err(ipc("subscribing to updates")(&e)),
         };
-        let wake = node
-            .service_builder(&names.daemon_wake())
-            .event()
-            .max_listeners(names::DAEMON_ONLY)
-            .max_notifiers(limits.clients + limits.publishers)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(|e| ipc("creating the wake-up event")(&e))?;
+        let wake = open_or_create("creating the wake-up event", || {
+            node.service_builder(&names.daemon_wake())
+                .event()
+                .max_listeners(names::DAEMON_ONLY)
+                .max_notifiers(limits.clients + limits.publishers)
+                .max_nodes(nodes)
+                .open_or_create()
+        })?;
         admits(names.daemon_wake(), "listeners", wake.static_config().max_listeners())?;
         let woken = match wake.listener_builder().create() {
             Ok(listener) => listener,
@@ -171,14 +178,14 @@ impl Io {
             }
             Err(e) => return Err(ipc("listening for wake-ups")(&e)),
         };
-        let changed_service = node
-            .service_builder(&names.changed())
-            .event()
-            .max_listeners(limits.clients)
-            .max_notifiers(names::DAEMON_ONLY)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(|e| ipc("creating the change event")(&e))?;
+        let changed_service = open_or_create("creating the change event", || {
+            node.service_builder(&names.changed())
+                .event()
+                .max_listeners(limits.clients)
+                .max_notifiers(names::DAEMON_ONLY)
+                .max_nodes(nodes)
+                .open_or_create()
+        })?;
         admits(names.changed(), "notifiers", changed_service.static_config().max_notifiers())?;
         let changed = match changed_service.notifier_builder().create() {
             Ok(notifier) => notifier,
@@ -416,5 +423,61 @@ impl Gate {
                 false
             }
         }
+    }
+}
+
+/// How long a service that another process is making or removing at this moment (iceoryx2's
+/// "hangs in creation", "in flux": a client dropping its last handle of a service as the daemon
+/// restarts) is tried again before the start fails.
+const SERVICE_IN_FLUX: Duration = Duration::from_secs(2);
+
+/// Opens or creates a service with `open`, again while another process makes or removes it.
+fn open_or_create<S, E: InFlux + std::fmt::Display>(
+    what: &'static str,
+    mut open: impl FnMut() -> Result<S, E>,
+) -> Result<S, ServeError> {
+    let deadline = Instant::now() + SERVICE_IN_FLUX;
+    loop {
+        match open() {
+            Ok(service) => return Ok(service),
+            Err(e) if e.in_flux() && Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_millis(10))
+            }
+            Err(e) => return Err(ipc(what)(&e)),
+        }
+    }
+}
+
+/// An error of iceoryx2's `open_or_create` that passes once another process is done making or
+/// removing the service.
+trait InFlux {
+    fn in_flux(&self) -> bool;
+}
+
+impl InFlux for EventOpenOrCreateError {
+    fn in_flux(&self) -> bool {
+        matches!(self, Self::SystemInFlux | Self::EventOpenError(EventOpenError::HangsInCreation))
+    }
+}
+
+impl InFlux for PublishSubscribeOpenOrCreateError {
+    fn in_flux(&self) -> bool {
+        matches!(
+            self,
+            Self::SystemInFlux
+                | Self::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::HangsInCreation
+                        | PublishSubscribeOpenError::IsMarkedForDestruction
+                )
+        )
+    }
+}
+
+impl InFlux for RequestResponseOpenOrCreateError {
+    fn in_flux(&self) -> bool {
+        matches!(
+            self,
+            Self::SystemInFlux | Self::RequestResponseOpenError(RequestResponseOpenError::HangsInCreation)
+        )
     }
 }

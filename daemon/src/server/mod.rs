@@ -216,6 +216,9 @@ struct Core {
     /// The generation of the statics last handed to the saver.
     asked: u64,
     waiting: Vec<Waiting>,
+    /// The newest generation of the statics whose save finished, and its persistence code
+    /// (the state file as loaded at the start is generation 0, saved).
+    last_save: Option<(u64, u64)>,
     /// Publishers whose liveness the gateway was asked about, and when (at most every 100 ms
     /// each).
     checked: HashMap<u64, std::time::Instant>,
@@ -313,6 +316,7 @@ impl Server {
             buffer,
             stats: Stats::default(),
             ingest,
+            last_save: opts.state.is_some().then_some((0, frametree::wire::persisted::SAVED)),
             saver: opts.state.map(|path| Saver::spawn(path, opts.group.map(|g| g.gid))),
             asked: 0,
             waiting: Vec::new(),

@@ -255,7 +255,9 @@ impl Core {
             Effect::Stored { child, statics_changed } => {
                 self.streams.changed(child, 0);
                 gateway.send(&ToGateway::Changed);
-                if *statics_changed {
+                // A static stored again unchanged is in the state file once the save of the
+                // current generation is: its answer says so, as a changed one's does.
+                if *statics_changed || req.transform.kind == wire::kind::STATIC {
                     wait_for_save = Some(true);
                 }
             }
@@ -277,7 +279,11 @@ impl Core {
         match wait_for_save {
             Some(in_value) if self.saver.is_some() => {
                 let generation = self.ingest.generation();
-                self.waiting.push(Waiting { generation, token, answer, client_id: req.client_id, in_value });
+                let waiting = Waiting { generation, token, answer, client_id: req.client_id, in_value };
+                match self.last_save {
+                    Some((saved, code)) if generation <= saved => waiting.answer_with(gateway, code),
+                    _ => self.waiting.push(waiting),
+                }
             }
             _ => respond(gateway, token, &answer, req.client_id, before),
         }

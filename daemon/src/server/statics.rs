@@ -86,6 +86,18 @@ pub(super) struct Waiting {
     pub(super) in_value: bool,
 }
 
+impl Waiting {
+    /// Answers with the persistence code of the save that covered it.
+    pub(super) fn answer_with(mut self, gateway: &mut Gateway, code: u64) {
+        if self.in_value {
+            self.answer.reply.value = code;
+        } else {
+            self.answer.reply.stamps[0] = code as i64;
+        }
+        respond(gateway, self.token, &self.answer, self.client_id, Before::Nothing);
+    }
+}
+
 impl Core {
     /// Hands a new generation of the statics to the saver, and answers whoever waited for
     /// the saves that finished.
@@ -113,16 +125,14 @@ impl Core {
             }
         }
         let code = if result.is_ok() { persisted::SAVED } else { persisted::FAILED };
+        if self.last_save.is_none_or(|(saved, _)| generation >= saved) {
+            self.last_save = Some((generation, code));
+        }
         let (ready, still): (Vec<Waiting>, Vec<Waiting>) =
             std::mem::take(&mut self.waiting).into_iter().partition(|w| w.generation <= generation);
         self.waiting = still;
-        for mut w in ready {
-            if w.in_value {
-                w.answer.reply.value = code;
-            } else {
-                w.answer.reply.stamps[0] = code as i64;
-            }
-            respond(gateway, w.token, &w.answer, w.client_id, Before::Nothing);
+        for w in ready {
+            w.answer_with(gateway, code);
         }
     }
 
