@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use frametree::{Buffer, StampedTransform};
 use futures::StreamExt as _;
-use ros2_client::Publisher;
+use ros2_client::dds::Publisher;
 
 use super::listeners::DdsProbe;
 use super::workload::{Arrivals, LOOKUP_PERIOD};
@@ -31,8 +31,8 @@ pub struct DdsPublisher {
     tf: Publisher<TfMessage>,
     tf_static: Publisher<TfMessage>,
     _spinner: std::thread::JoinHandle<()>,
-    _node: ros2_client::Node,
-    _context: ros2_client::Context,
+    _node: ros2_client::dds::Node,
+    _context: ros2_client::dds::Context,
 }
 
 impl DdsPublisher {
