@@ -37,15 +37,39 @@ impl ChildProcess {
 
     /// CPU time it used so far (user + system), from `/proc`.
     pub fn cpu_time(&self) -> Option<Duration> {
-        let stat = std::fs::read_to_string(format!("/proc/{}/stat", self.pid())).ok()?;
-        // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
-        let rest = &stat[stat.rfind(')')? + 2..];
-        let fields: Vec<&str> = rest.split_whitespace().collect();
-        let ticks: u64 = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
-        // SAFETY: sysconf has no preconditions.
-        let per_second = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as u64;
-        Some(Duration::from_nanos(ticks * 1_000_000_000 / per_second))
+        cpu_time_of(self.pid())
     }
+
+    /// CPU time it and its own children (a daemon's gateway) used so far.
+    pub fn cpu_time_with_children(&self) -> Option<Duration> {
+        let own = self.cpu_time()?;
+        Some(own + children_of(self.pid()).into_iter().filter_map(cpu_time_of).sum::<Duration>())
+    }
+}
+
+/// The fields of `/proc/PID/stat` after the parenthesised command name (state is the first).
+fn stat_fields(pid: u32) -> Option<Vec<String>> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    Some(stat[stat.rfind(')')? + 2..].split_whitespace().map(str::to_owned).collect())
+}
+
+/// CPU time process `pid` used so far (user + system), from `/proc`.
+pub fn cpu_time_of(pid: u32) -> Option<Duration> {
+    let fields = stat_fields(pid)?;
+    // utime is field 14 and stime 15 of the line, 11 and 12 after the command name.
+    let ticks: u64 = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
+    // SAFETY: sysconf has no preconditions.
+    let per_second = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as u64;
+    Some(Duration::from_nanos(ticks * 1_000_000_000 / per_second))
+}
+
+/// The pids of the live processes whose parent is `pid`.
+pub fn children_of(pid: u32) -> Vec<u32> {
+    let Ok(entries) = std::fs::read_dir("/proc") else { return Vec::new() };
+    entries
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|&p| stat_fields(p).and_then(|f| f.get(1)?.parse::<u32>().ok()) == Some(pid))
+        .collect()
 }
 
 impl Drop for ChildProcess {

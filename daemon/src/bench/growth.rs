@@ -261,7 +261,7 @@ fn daemon_cpu_at(
     send(&mut p, &mut k)?; // connects
     p.flush()?;
     let (before, _) = client.stats()?;
-    let cpu_before = daemon.process.cpu_time().unwrap_or_default();
+    let cpu_before = daemon.process.cpu_time_with_children().unwrap_or_default();
     let start = Instant::now();
     let mut batches = 0u64;
     while start.elapsed() < time {
@@ -274,7 +274,7 @@ fn daemon_cpu_at(
     }
     let elapsed = start.elapsed();
     p.flush()?;
-    let cpu = daemon.process.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
+    let cpu = daemon.process.cpu_time_with_children().unwrap_or_default().saturating_sub(cpu_before);
     let (after, _) = client.stats()?;
     Ok((cpu.as_secs_f64() / elapsed.as_secs_f64(), after.updates - before.updates, elapsed))
 }

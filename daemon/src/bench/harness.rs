@@ -143,7 +143,7 @@ pub(super) fn publish_at(
 ) -> anyhow::Result<Throughput> {
     let client = daemon.client(frametree::ipc::DEFAULT_SPIN)?;
     let (before, _) = client.stats()?;
-    let cpu_before = daemon.process.cpu_time().unwrap_or_default();
+    let cpu_before = daemon.process.cpu_time_with_children().unwrap_or_default();
     let sent = Arc::new(AtomicU64::new(0));
     let start = Instant::now();
     let threads: Vec<_> = (0..publishers)
@@ -184,7 +184,7 @@ pub(super) fn publish_at(
     }
     let elapsed = start.elapsed();
     let (after, _) = client.stats()?;
-    let cpu = daemon.process.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
+    let cpu = daemon.process.cpu_time_with_children().unwrap_or_default().saturating_sub(cpu_before);
     let sent = sent.load(Ordering::Relaxed);
     let received = after.updates - before.updates;
     let lost = sent.saturating_sub(received) + (after.gaps - before.gaps) + (after.refused - before.refused);

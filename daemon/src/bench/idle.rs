@@ -89,9 +89,14 @@ pub fn run(_opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow:
     }
     // Its start's own files are tightened and looked at by its first housekeeping rounds.
     std::thread::sleep(Duration::from_secs(3));
-    let before = cpu_of(daemon.pid());
+    // The daemon is two processes: the owner and its gateway child.
+    let both = || {
+        let owner = daemon.pid();
+        cpu_of(owner) + crate::child::children_of(owner).into_iter().map(cpu_of).sum::<Duration>()
+    };
+    let before = both();
     std::thread::sleep(IDLE);
-    let idle = cpu_of(daemon.pid()).saturating_sub(before).as_secs_f64() / IDLE.as_secs_f64();
+    let idle = both().saturating_sub(before).as_secs_f64() / IDLE.as_secs_f64();
     let polling = polling_cost(dir.path())?.as_secs_f64();
     drop(daemon);
     report.throughputs.push(Throughput {

@@ -323,10 +323,10 @@ fn ingest(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::R
     }
     step("idle daemon");
     std::thread::sleep(Duration::from_millis(300));
-    let cpu_before = daemon.process.cpu_time().unwrap_or_default();
+    let cpu_before = daemon.process.cpu_time_with_children().unwrap_or_default();
     let idle = Duration::from_secs(2);
     std::thread::sleep(idle);
-    let cpu = daemon.process.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
+    let cpu = daemon.process.cpu_time_with_children().unwrap_or_default().saturating_sub(cpu_before);
     report.throughputs.push(Throughput {
         name: "idle daemon".to_owned(),
         per_second: 0.0,

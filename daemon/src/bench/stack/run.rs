@@ -147,7 +147,8 @@ fn measure(system: System, n: usize, index: usize, opts: &Options) -> anyhow::Re
     let cpu = |p: &ChildProcess| p.cpu_time().unwrap_or_default();
     let cpu_all = || {
         (
-            daemon.as_ref().map(|d| cpu(&d.process)).unwrap_or_default(),
+            // The daemon is two processes: the owner and its gateway child.
+            daemon.as_ref().and_then(|d| d.process.cpu_time_with_children()).unwrap_or_default(),
             cpu(&publisher),
             listeners.iter().map(cpu).sum::<Duration>(),
         )
@@ -162,7 +163,10 @@ fn measure(system: System, n: usize, index: usize, opts: &Options) -> anyhow::Re
     let after = cpu_all();
     let elapsed = start.elapsed();
     let after_stats = stats(&client)?;
-    let pss_daemon = daemon.as_ref().map_or(0, |d| pss_kib(d.process.pid()));
+    let pss_daemon = daemon.as_ref().map_or(0, |d| {
+        let owner = d.process.pid();
+        pss_kib(owner) + crate::child::children_of(owner).into_iter().map(pss_kib).sum::<u64>()
+    });
     let pss_publisher = pss_kib(publisher.pid());
     let pss_listeners: u64 = listeners.iter().map(|l| pss_kib(l.pid())).sum();
     let (mirror_reserved_kib, mirror_resident_kib) = match &daemon {
