@@ -229,7 +229,7 @@ impl Client {
     /// [`ClientError::DaemonUnavailable`], [`ClientError::Timeout`], [`ClientError::Protocol`].
     pub fn hello(&self) -> Result<(), ClientError> {
         self.call(Request::new(RequestKind::Hello, self.inner.id), |reply, _| {
-            self.lookup_outcome(reply, "hello")
+            self.check_reply(reply, "hello")
         })
     }
 
@@ -316,7 +316,7 @@ impl Client {
     pub fn links(&self) -> Result<Vec<LinkStats>, ClientError> {
         let req = Request::new(RequestKind::Links, self.inner.id);
         self.call(req, |reply, records| {
-            self.lookup_outcome(reply, "links")?;
+            self.check_reply(reply, "links")?;
             records.iter().map(|r| self.link_stats(r)).collect()
         })
     }
@@ -338,7 +338,7 @@ impl Client {
     pub fn stats(&self) -> Result<(DaemonStats, Vec<PublisherRecord>), ClientError> {
         let req = Request::new(RequestKind::Stats, self.inner.id);
         self.call(req, |reply, records| {
-            self.lookup_outcome(reply, "stats")?;
+            self.check_reply(reply, "stats")?;
             let stats = records.first().map(|r| r.stats).unwrap_or_default();
             Ok((stats, records.iter().map(|r| r.publisher).filter(|p| p.publisher_id != 0).collect()))
         })
@@ -383,7 +383,7 @@ impl Client {
     pub(crate) fn open_stream(&self, target: &str, source: &str) -> Result<u64, ClientError> {
         let mut req = Request::new(RequestKind::OpenStream, self.inner.id);
         (req.target, req.source) = (WireName::new(target), WireName::new(source));
-        self.call(req, |reply, _| self.lookup_outcome(reply, "stream").map(|()| reply.value))
+        self.call(req, |reply, _| self.check_reply(reply, "stream").map(|()| reply.value))
     }
 
     /// Waits until `target` ← `source` can be looked up at `at`, for at most `timeout`: the
@@ -671,7 +671,9 @@ impl Client {
         }
     }
 
-    pub(crate) fn lookup_outcome(&self, reply: &Reply, what: &str) -> Result<(), ClientError> {
+    /// Whether the answer `reply` to a `what` request (hello, links, stats, stream, lookup) says
+    /// ok; else the lookup error or protocol error it carries.
+    pub(crate) fn check_reply(&self, reply: &Reply, what: &str) -> Result<(), ClientError> {
         match wire::lookup_error(reply).map_err(|e| self.wire_error(e))? {
             Decoded::Ok => Ok(()),
             Decoded::Failed(e) => Err(ClientError::Lookup(e)),
@@ -686,7 +688,7 @@ impl Client {
         target: &str,
         source: &str,
     ) -> Result<StampedTransform, ClientError> {
-        self.lookup_outcome(reply, "lookup")?;
+        self.check_reply(reply, "lookup")?;
         let record = records
             .first()
             .ok_or_else(|| ClientError::protocol(self.root(), "an answer without its transform"))?;

@@ -175,7 +175,7 @@ impl PoseStream {
     }
 
     fn decode(&self, s: &StreamSample) -> Result<StampedTransform, ClientError> {
-        self.client.lookup_outcome(&s.reply, "stream")?;
+        self.client.check_reply(&s.reply, "stream")?;
         let pose = s.transform.pose.decode().map_err(|e| ClientError::wire(self.client.root(), e))?;
         Ok(StampedTransform {
             parent: FrameName::new(&self.target),
