@@ -215,4 +215,29 @@ proptest! {
     fn prop_exp_log(a in arb_se2()) {
         prop_assert!(Se2::exp(a.log()).approx_eq(&a, 1e-9));
     }
+
+    /// θ, kept beside the rotation, stays its angle through long chains of every operation
+    /// (the one invariant of `Se2`'s two representations of its turn).
+    #[test]
+    fn prop_theta_matches_the_rotation(
+        start in arb_se2(),
+        steps in proptest::collection::vec((0..6u8, arb_se2(), 0.0..1.0f64), 1..200),
+    ) {
+        let mut t = start;
+        for (op, other, s) in steps {
+            t = match op {
+                0 => t * other,
+                1 => t.inverse(),
+                2 => t.inv_mul(&other),
+                3 => t.interpolate(&other, s),
+                4 => t.interpolate_geodesic(&other, s),
+                _ => Se2::exp(t.log()) * Se2::from_cos_sin(other.x(), other.y(), other.cos(), other.sin()),
+            };
+            let angle = t.sin().atan2(t.cos());
+            let gap = (t.theta() - angle).rem_euclid(std::f64::consts::TAU);
+            prop_assert!(gap.min(std::f64::consts::TAU - gap) < 1e-9, "θ {} but the rotation's angle {}", t.theta(), angle);
+            prop_assert!(t.theta() > -PI && t.theta() <= PI);
+            prop_assert!(((t.cos() * t.cos() + t.sin() * t.sin()) - 1.0).abs() < 1e-9);
+        }
+    }
 }

@@ -2,8 +2,8 @@
 //!
 //! An [`Se2`] is the homogeneous matrix `[[R, d], [0, 1]]` of a rotation `R` in SO(2) and a
 //! translation `d`. The rotation is stored as a unit complex number `(cos θ, sin θ)` (nalgebra's
-//! [`UnitComplex`]), never as a bare angle, so there is no seam at ±π; [`Se2::theta`] is
-//! computed on demand and lies in (-π, π].
+//! [`UnitComplex`]), never as a bare angle, so there is no seam at ±π; [`Se2::theta`] lies in
+//! (-π, π].
 //!
 //! # Notation
 //! Name values `a_from_b`: the pose of frame `b` expressed in frame `a`, the matrix that maps
@@ -23,7 +23,10 @@
 //!
 //! The angle θ is also kept beside the rotation (both are updated by every operation), so that
 //! [`Se2::theta`], interpolation and composition never need `atan2`: lookups through a chain of
-//! interpolated links do no library trigonometry for the small turns between samples.
+//! interpolated links do no library trigonometry for the small turns between samples. The two
+//! cannot drift apart: no public constructor takes both, and every operation computes the new
+//! angle from the old ones by the same arithmetic that turns the rotation (the property test
+//! `prop_theta_matches_the_rotation` in `tests/se2_laws.rs` checks it over long chains).
 //!
 //! # Interpolation
 //! [`Se2::interpolate`] is what tf2 does: the translation moves on the straight line between
