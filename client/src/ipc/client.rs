@@ -34,7 +34,6 @@ use iceoryx2::service::port_factory::request_response::PortFactory as RpcFactory
 use super::domain;
 use super::error::ClientError;
 use super::names::{self, Names, REQUESTS_IN_FLIGHT};
-use super::stream::PoseStream;
 use crate::buffer::{LinkInfo, LinkKind};
 use crate::error::LookupError;
 use crate::frame::{self, FrameName};
@@ -367,16 +366,6 @@ impl Client {
             wire::kind::STATIC => self.insert_static_persisted(transform).map(|_| ()),
             _ => self.insert_checked(transform, kind, false).map(|_| ()),
         }
-    }
-
-    /// Opens the pose stream of `source` in `target`: the daemon recomputes the pose whenever
-    /// a link on the path changes and publishes it once for every reader.
-    ///
-    /// # Errors
-    /// [`ClientError::Lookup`] for invalid frame ids, or a transport error.
-    pub fn stream(&self, target: &str, source: &str) -> Result<PoseStream, ClientError> {
-        validate_lookup(&[target, source])?;
-        PoseStream::open(self.clone(), target, source)
     }
 
     /// Asks the daemon to open (or join) the stream of `target` ← `source`; its id.
@@ -790,7 +779,7 @@ pub struct LinkStats {
 
 /// The same checks `Buffer::lookup` makes first, so bad ids never cost a round trip.
 #[inline]
-fn validate_lookup(frames: &[&str]) -> Result<(), LookupError> {
+pub(super) fn validate_lookup(frames: &[&str]) -> Result<(), LookupError> {
     for frame in frames {
         frame::validate(frame)
             .map_err(|reason| LookupError::InvalidFrame { frame: (*frame).to_owned(), reason })?;

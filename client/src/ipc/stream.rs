@@ -57,8 +57,22 @@ impl std::fmt::Debug for PoseStream {
     }
 }
 
+impl Client {
+    /// Opens the pose stream of `source` in `target`: the daemon recomputes the pose whenever
+    /// a link on the path changes and publishes it once for every reader.
+    ///
+    /// (Defined here, beside the stream, so that `client.rs` does not depend on this file.)
+    ///
+    /// # Errors
+    /// [`ClientError::Lookup`] for invalid frame ids, or a transport error.
+    pub fn stream(&self, target: &str, source: &str) -> Result<PoseStream, ClientError> {
+        super::client::validate_lookup(&[target, source])?;
+        PoseStream::open(self.clone(), target, source)
+    }
+}
+
 impl PoseStream {
-    pub(crate) fn open(client: Client, target: &str, source: &str) -> Result<PoseStream, ClientError> {
+    fn open(client: Client, target: &str, source: &str) -> Result<PoseStream, ClientError> {
         let mut stream = PoseStream {
             client,
             target: target.to_owned(),
