@@ -31,9 +31,18 @@ fn a_short_bench_measures_every_path_and_judges_the_goals() {
         "stream, frametree",
         "stream, raw iceoryx2 pub/sub",
         "in process, frametree Buffer",
-        "in process, transforms Registry",
     ] {
         assert!(names.contains(&want), "{want} measured: {names:?}");
+    }
+    // The in-process baseline is linked only with the `baselines` feature; without it the bench
+    // says so rather than dropping the row in silence.
+    let baseline = "in process, transforms Registry";
+    if cfg!(feature = "baselines") {
+        assert!(names.contains(&baseline), "{baseline} measured: {names:?}");
+    } else {
+        assert!(!names.contains(&baseline), "{names:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains("--features baselines"), "the missing baseline is said: {stderr}");
     }
     for l in report["latencies"].as_array().unwrap() {
         assert!(l["n"].as_u64().unwrap() > 0 && l["p50_us"].as_f64().unwrap() > 0.0, "{l}");

@@ -1,6 +1,6 @@
 //! How cost grows with the work, one curve per scenario (each its own `--scenarios` name):
 //! - `depth`: lookup time against path depth (1–64), the daemon's mirror and the in-process
-//!   `Buffer` beside the `transforms` crate;
+//!   `Buffer` beside the `transforms` crate (when the build has that baseline);
 //! - `frames`: lookup time of a depth-5 path against frames in the tree (10–100,000; the
 //!   others in an 8-ary tree of statics under the root), `Buffer` and `transforms`, and the
 //!   mirror up to 10,000 frames (a daemon made for them, 16 samples a link);
@@ -18,6 +18,7 @@ use frametree::ipc::PublisherBuilder;
 use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
 use serde::Serialize;
 
+use super::baseline;
 use super::harness::{Daemon, SAMPLES, frame, measure, query_stamp};
 use super::peers::chain_at;
 use super::report::{Options, Report};
@@ -65,25 +66,6 @@ fn point_time(opts: &Options) -> Duration {
     (opts.duration / 10).max(Duration::from_millis(200))
 }
 
-fn transforms_of(t: &StampedTransform, is_static: bool) -> anyhow::Result<transforms::geometry::Transform> {
-    use transforms::geometry::{Quaternion, Transform, Vector3};
-    use transforms::time::{Stamp as TfStamp, Timestamp};
-    let p = &t.transform;
-    let half = p.theta() / 2.0;
-    let stamp = match is_static {
-        true => TfStamp::Static,
-        false => TfStamp::At(Timestamp::from_nanos(t.stamp.as_nanos() as u64)),
-    };
-    Transform::new(
-        &t.parent,
-        &t.child,
-        Vector3::new(p.x(), p.y(), 0.0),
-        Quaternion::from_wxyz(half.cos(), 0.0, 0.0, half.sin()),
-        stamp,
-    )
-    .map_err(|e| anyhow::anyhow!("{e:?}"))
-}
-
 /// The median time of `op` over `time`, nanoseconds.
 fn p50_ns(time: Duration, op: impl FnMut(u64) -> anyhow::Result<()>) -> anyhow::Result<f64> {
     let (h, _) = measure(time, op)?;
@@ -94,20 +76,23 @@ fn curve(plot: &str, label: &str, x: &str, y: &str, points: Vec<(f64, f64)>) -> 
     Curve { plot: plot.into(), label: label.into(), x: x.into(), y: y.into(), points }
 }
 
-/// The two in-process trees of a point: frametree's `Buffer` and `transforms`' registry, fed
-/// the same transforms.
+/// The in-process trees of a point: frametree's `Buffer` and, when this build has it, the
+/// baseline's registry, fed the same transforms.
 struct InProcess {
     buffer: Buffer,
-    registry: transforms::Registry,
+    registry: Option<baseline::Registry>,
 }
 
 impl InProcess {
     fn new() -> InProcess {
-        InProcess { buffer: Buffer::new(), registry: transforms::Registry::new() }
+        let registry = baseline::Registry::new().map_err(|e| eprintln!("frametree bench: {e:#}")).ok();
+        InProcess { buffer: Buffer::new(), registry }
     }
 
     fn add(&mut self, t: StampedTransform, is_static: bool) -> anyhow::Result<()> {
-        self.registry.add_transform(transforms_of(&t, is_static)?).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        if let Some(registry) = &mut self.registry {
+            registry.add(&t, is_static)?;
+        }
         match is_static {
             true => self.buffer.insert_static(t)?,
             false => self.buffer.insert(t)?,
@@ -125,14 +110,14 @@ impl InProcess {
         Ok(())
     }
 
-    /// The median lookup of `f0 ← leaf` in each: (Buffer, transforms), ns.
-    fn p50s(&self, time: Duration, leaf: &str) -> anyhow::Result<(f64, f64)> {
+    /// The median lookup of `f0 ← leaf` in each: (Buffer, the baseline if built), ns.
+    fn p50s(&self, time: Duration, leaf: &str) -> anyhow::Result<(f64, Option<f64>)> {
         let buffer =
             p50_ns(time, |i| Ok(self.buffer.lookup("f0", leaf, At::Stamp(query_stamp(i))).map(drop)?))?;
-        let registry = p50_ns(time, |i| {
-            let at = transforms::time::Timestamp::from_nanos(query_stamp(i).as_nanos() as u64);
-            self.registry.get_transform("f0", leaf, at).map(drop).map_err(|e| anyhow::anyhow!("{e:?}"))
-        })?;
+        let registry = match &self.registry {
+            Some(registry) => Some(p50_ns(time, |i| registry.lookup("f0", leaf, query_stamp(i)))?),
+            None => None,
+        };
         Ok((buffer, registry))
     }
 }
@@ -142,24 +127,28 @@ fn mirror_p50(client: &frametree::ipc::Client, time: Duration, leaf: &str) -> an
     p50_ns(time, |i| Ok(client.lookup("f0", leaf, At::Stamp(query_stamp(i))).map(drop)?))
 }
 
-/// The three lookup curves of one plot: mirror, `Buffer`, `transforms`.
+/// The three lookup curves of one plot: mirror, `Buffer`, the baseline.
 #[derive(Default)]
 struct LookupCurves([Vec<(f64, f64)>; 3]);
 
 impl LookupCurves {
-    fn push(&mut self, x: f64, mirror: Option<f64>, (buffer, registry): (f64, f64)) {
+    fn push(&mut self, x: f64, mirror: Option<f64>, (buffer, registry): (f64, Option<f64>)) {
         if let Some(m) = mirror {
             self.0[0].push((x, m));
         }
         self.0[1].push((x, buffer));
-        self.0[2].push((x, registry));
+        if let Some(r) = registry {
+            self.0[2].push((x, r));
+        }
     }
 
     fn report(self, report: &mut Report, plot: &str, x: &str, y: &str) {
-        let labels =
-            ["frametree mirror (Client)", "frametree Buffer, in process", "transforms Registry, in process"];
+        let baseline = format!("{}, in process", baseline::LABEL);
+        let labels = ["frametree mirror (Client)", "frametree Buffer, in process", baseline.as_str()];
         for (label, points) in labels.into_iter().zip(self.0) {
-            report.curves.push(curve(plot, label, x, y, points));
+            if !points.is_empty() {
+                report.curves.push(curve(plot, label, x, y, points));
+            }
         }
     }
 }

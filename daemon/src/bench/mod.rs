@@ -15,7 +15,8 @@
 //! - `ingest`: updates per second from 1 and 4 publishers with zero loss (sequence numbers
 //!   checked by the daemon), the daemon's CPU, and its CPU when idle.
 //! - `fanout`: 1, 4 and 16 concurrent clients looking up: total lookups per second and p99.
-//! - `inprocess`: the `Buffer` against the `transforms` crate, for reference.
+//! - `inprocess`: the `Buffer` against the `transforms` crate, for reference (that baseline is
+//!   linked only with the `baselines` feature: `baseline.rs`).
 //! - `flood`: one client's lookups alone, then while a publisher floods flat out (p99 ratio),
 //!   and how long a SIGTERM takes to end the flooded daemon.
 //! - `soak`: 8 publishers × 100 links × 100 Hz and 4 lookup clients for the duration: sent =
@@ -28,6 +29,7 @@
 //!   shared tree against tf2's model (a buffer in every listener) over iceoryx2, a socket per
 //!   listener and DDS (see [`stack`]).
 
+mod baseline;
 mod flood;
 pub mod growth;
 mod harness;

@@ -14,6 +14,7 @@ use frametree::{At, Buffer, Stamp};
 use hdrhistogram::Histogram;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use super::baseline;
 use super::harness::{
     Daemon, SAMPLES, frame, histogram, measure, publish_for, query_stamp, still_measuring, uds_peer,
 };
@@ -370,37 +371,27 @@ fn fanout(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::R
 }
 
 fn in_process(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
-    step("in process: Buffer and transforms");
+    step("in process: Buffer and its baseline");
     let buffer = Buffer::new();
     peers::fill_chain(&buffer, opts.depth, SAMPLES);
-    let mut registry: transforms::Registry = transforms::Registry::new();
-    for k in 0..SAMPLES as i64 {
-        for t in chain_at(opts.depth, k) {
-            let p = &t.transform;
-            let half = p.theta() / 2.0;
-            let q = transforms::geometry::Quaternion::from_wxyz(half.cos(), 0.0, 0.0, half.sin());
-            let tf = transforms::geometry::Transform::new(
-                &t.parent,
-                &t.child,
-                transforms::geometry::Vector3::new(p.x(), p.y(), 0.0),
-                q,
-                transforms::time::Stamp::At(transforms::time::Timestamp::from_nanos(
-                    t.stamp.as_nanos() as u64
-                )),
-            )
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            registry.add_transform(tf).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        }
-    }
     let leaf = frame(opts.depth);
     let half = opts.duration / 2;
     let (h, t) = measure(half, |i| Ok(buffer.lookup("f0", &leaf, At::Stamp(query_stamp(i))).map(drop)?))?;
     report.latencies.push(Latency::of("in process, frametree Buffer", &h, t));
-    let (h, t) = measure(half, |i| {
-        let at = transforms::time::Timestamp::from_nanos(query_stamp(i).as_nanos() as u64);
-        registry.get_transform("f0", &leaf, at).map(drop).map_err(|e| anyhow::anyhow!("{e:?}"))
-    })?;
-    report.latencies.push(Latency::of("in process, transforms Registry", &h, t));
+    let mut registry = match baseline::Registry::new() {
+        Ok(registry) => registry,
+        Err(e) => {
+            eprintln!("frametree bench: in process: {e:#}");
+            return Ok(());
+        }
+    };
+    for k in 0..SAMPLES as i64 {
+        for t in chain_at(opts.depth, k) {
+            registry.add(&t, false)?;
+        }
+    }
+    let (h, t) = measure(half, |i| registry.lookup("f0", &leaf, query_stamp(i)))?;
+    report.latencies.push(Latency::of(&format!("in process, {}", baseline::LABEL), &h, t));
     Ok(())
 }
 
