@@ -20,8 +20,13 @@ const PERIOD_NS: i64 = 10_000_000;
 /// The bag: `/tf_static` (map -> odom, and a camera pitched down), `/tf` at 100 Hz (odom ->
 /// base_link, and a wheel rolled out of the plane), `/chatter` of another type.
 fn write_bag(path: &std::path::Path) -> i64 {
+    write_bag_with(path, Some(mcap::Compression::Zstd))
+}
+
+/// The same bag, its chunks compressed with `compression`.
+fn write_bag_with(path: &std::path::Path, compression: Option<mcap::Compression>) -> i64 {
     let origin = Stamp::now().as_nanos() - YEAR_NS;
-    let mut bag = ForeignBag::create(path, 768 * 1024);
+    let mut bag = ForeignBag::create_with(path, 768 * 1024, compression);
     let (statics, tf) = (bag.tf_channel("/tf_static"), bag.tf_channel("/tf"));
     let chatter = bag.channel("/chatter", "std_msgs/msg/String", "cdr");
     bag.write(
@@ -47,9 +52,27 @@ fn write_bag(path: &std::path::Path) -> i64 {
 
 #[test]
 fn a_ros2_recorders_bag_from_last_year_plays_with_tilts_refused_and_counted() {
+    plays_with_tilts_refused_and_counted(Some(mcap::Compression::Zstd));
+}
+
+/// rosbag2's recorder writes zstd by default, `--compression-format lz4` or none on request.
+#[test]
+fn a_foreign_bag_of_lz4_chunks_or_of_plain_ones_plays_the_same() {
+    plays_with_tilts_refused_and_counted(Some(mcap::Compression::Lz4));
+    plays_with_tilts_refused_and_counted(None);
+}
+
+fn plays_with_tilts_refused_and_counted(compression: Option<mcap::Compression>) {
     let dir = TempDir::new("mcap-foreign");
     let path = dir.0.join("rosbag2_2025_12_19-10_00_00_0.mcap");
-    let origin = write_bag(&path);
+    let origin = write_bag_with(&path, compression);
+    let bytes = std::fs::read(&path).expect("read the bag back");
+    let chunks = mcap::Summary::read(&bytes).expect("a summary").expect("indexed").chunk_indexes;
+    let want = compression.map_or("", |c| match c {
+        mcap::Compression::Zstd => "zstd",
+        mcap::Compression::Lz4 => "lz4",
+    });
+    assert!(!chunks.is_empty() && chunks.iter().all(|c| c.compression == want), "{want} chunks");
     let file = path.to_str().expect("UTF-8 path");
     let d = Daemon::start(&unique_root("mcap-foreign"), &[]);
     let out = run(&["play", file, "--service", &d.root, "--rate", "max"]);

@@ -1,5 +1,6 @@
 //! Bags laid out as ROS 2's recorder lays them out, written with the raw `mcap` crate and the
-//! bridge's own message types (not frametree's bag writer): profile `ros2`, zstd chunks,
+//! bridge's own message types (not frametree's bag writer): profile `ros2`, zstd chunks (or lz4,
+//! or none),
 //! `tf2_msgs/msg/TFMessage` in `ros2msg`, CDR messages, and no QoS metadata.
 
 #![allow(dead_code)] // each test file uses its own part
@@ -28,11 +29,16 @@ pub struct ForeignBag {
 impl ForeignBag {
     /// A `ros2` bag of zstd chunks of `chunk_size` bytes.
     pub fn create(path: &Path, chunk_size: u64) -> ForeignBag {
+        ForeignBag::create_with(path, chunk_size, Some(mcap::Compression::Zstd))
+    }
+
+    /// A `ros2` bag of chunks of `chunk_size` bytes compressed with `compression` (or not).
+    pub fn create_with(path: &Path, chunk_size: u64, compression: Option<mcap::Compression>) -> ForeignBag {
         let file = BufWriter::new(File::create(path).expect("create the bag"));
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
             .library("libmcap 1.4 (as rosbag2_storage_mcap)")
-            .compression(Some(mcap::Compression::Zstd))
+            .compression(compression)
             .chunk_size(Some(chunk_size))
             .create(file)
             .expect("mcap writer");
