@@ -5,16 +5,19 @@
 //! alive, the follower's lookups must never fail, the publisher's later updates must be
 //! stored again, the gateway's deaths must be counted, and what was lost must be counted.
 //!
-//! By default only the `.data` segments are scribbled on (the other kinds are not recovered
-//! from yet: `FRAMETREE_SCRIBBLE_ALL=1` runs them, see the scenario list).
+//! Every kind is a round of its own (own runtime directory, daemon, publisher, follower);
+//! `FRAMETREE_SCRIBBLE_KINDS=connections,dynamic` runs only the kinds named, and
+//! `FRAMETREE_SCRIBBLE_SEED` replays a run. After the garbage, the gateway is also killed by
+//! hand, so that every round sees a restart with the publisher running.
 //!
 //! It scribbles only inside a private mount namespace (`unshare --mount`) on a private tmpfs
 //! over `/dev/shm`, never on the host's files. Without `unshare` (or the right to use it) it
 //! cannot run, and fails saying so.
 //!
-//! The publisher runs as a process of its own (it maps iceoryx2's files, so garbage may kill
-//! it; a dead one is started again, as a robot's supervisor would); the follower reads only
-//! the daemon's mirror, which is not an iceoryx2 file.
+//! The publisher runs as a process of its own with one `Publisher` for its whole life, so it
+//! must come back by itself when the daemon's services are made anew (it maps iceoryx2's
+//! files, so garbage may kill it: a dead one is started again, as a robot's supervisor
+//! would); the follower reads only the daemon's mirror, which is not an iceoryx2 file.
 
 mod common;
 
@@ -26,8 +29,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use common::{HANG_GUARD, binary, lines_of, unique_root};
+use frametree::ipc::PublisherBuilder;
 use frametree::ipc::names::Names;
-use frametree::ipc::{PublisherBuilder, PublisherError};
 use frametree::mirror::MirrorReader;
 use frametree::{At, Se2, Stamp, StampedTransform};
 
@@ -66,25 +69,25 @@ fn garbage_in_any_iceoryx2_file_never_takes_the_tree_down() {
 #[ignore = "a child process of garbage_in_any_iceoryx2_file_never_takes_the_tree_down, not a test"]
 fn publisher_process() {
     let Ok(root) = std::env::var(PUBLISH_ROOT) else { return };
+    // One publisher for the process's life, as an application keeps it: it must come back
+    // by itself when the daemon's services are made anew. Only a failed build is retried.
     let mut publisher = None;
+    let mut lost = 0;
     loop {
-        // Errors (the gateway died, a port was damaged) drop the publisher; a new one
-        // connects on the next round, as an application would.
         if publisher.is_none() {
             publisher =
                 PublisherBuilder::new().service(&root).timeout(Duration::from_millis(200)).build().ok();
         }
         if let Some(p) = &mut publisher {
             let t = StampedTransform::new("odom", "base", Stamp::now(), Se2::new(1.0, 0.0, 0.0));
-            match p.send(&t) {
-                Ok(()) => {}
-                Err(e) => {
-                    // What the delivery contract counts lost, for the test to add up.
-                    if let PublisherError::DaemonUnavailable { lost, .. } = e {
-                        println!("lost {lost}");
-                    }
-                    publisher = None;
-                }
+            // Errors (the gateway died, its services were made anew) are the publisher's to
+            // recover from on a later send.
+            let _ = p.send(&t);
+            // What the delivery contract counts lost, for the test to add up.
+            let now_lost = p.delivery().lost;
+            if now_lost > lost {
+                println!("lost {}", now_lost - lost);
+                lost = now_lost;
             }
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -101,11 +104,8 @@ fn scribble_in_a_private_namespace() {
     mount_private_tmpfs();
     let mut rng = Rng::seeded();
     eprintln!("scribble: seed {:#x} (FRAMETREE_SCRIBBLE_SEED replays it)", rng.0);
-    // The kinds after the first are not recovered from yet (issue 24 §1: a gateway dies on
-    // them, and so does every new one, in iceoryx2's dead-node cleanup or as it opens the
-    // damaged service): the daemon itself survives them, but its publishers are not served
-    // again. FRAMETREE_SCRIBBLE_ALL=1 runs them too.
-    let all = std::env::var_os("FRAMETREE_SCRIBBLE_ALL").is_some_and(|v| v == "1");
+    // FRAMETREE_SCRIBBLE_KINDS=connections,… runs only the kinds named (by a word of theirs).
+    let only = std::env::var("FRAMETREE_SCRIBBLE_KINDS").ok();
     let kinds: [(&str, IsKind); 6] = [
         ("data segments", |p| has_extension(p, "data")),
         ("connections", |p| has_extension(p, "connection")),
@@ -114,9 +114,11 @@ fn scribble_in_a_private_namespace() {
         ("nodes' files", |p| p.components().any(|c| c.as_os_str() == "nodes")),
         ("management files", |p| has_extension(p, "global_mgmt") || has_extension(p, "event_mgmt")),
     ];
-    let kinds = if all { &kinds[..] } else { &kinds[..1] };
     let mut failed = Vec::new();
     for (n, &(kind, is_kind)) in kinds.iter().enumerate() {
+        if only.as_deref().is_some_and(|only| !only.split(',').any(|w| kind.contains(w))) {
+            continue;
+        }
         let outcome =
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| scenario(n, kind, is_kind, &mut rng)));
         match outcome {
@@ -210,27 +212,40 @@ fn scenario(n: usize, kind: &str, is_kind: IsKind, rng: &mut Rng) {
         assert!(daemon.0.try_wait().unwrap().is_none(), "the daemon died of garbage in {kind}");
         std::thread::sleep(Duration::from_millis(5));
     }
-    // What the garbage did not break the gateway is ended by hand, so that every kind sees a
-    // restart at least once.
-    if let Some(gateway) = gateway_of(daemon.0.id()) {
-        // SAFETY: kill(2) on the daemon's child.
-        unsafe { libc::kill(gateway as i32, libc::SIGKILL) };
-    }
+    // Outcomes: the publisher's updates are stored again, and a new client's request is
+    // answered, after whatever the garbage broke.
+    let mut stored_after = |since: i64| {
+        common::eventually(HANG_GUARD, || {
+            keep_publishing(&mut publisher, &root, &publisher_starts, &lost);
+            (newest.load(Ordering::Relaxed) > since).then_some(())
+        })
+        .is_some()
+    };
+    let answered = || {
+        common::eventually(HANG_GUARD, || {
+            let out = Command::new(binary()).args(["frames", "--json", "--service", &root]).output().ok()?;
+            (out.status.success() && String::from_utf8_lossy(&out.stdout).contains("base")).then_some(())
+        })
+        .is_some()
+    };
     let scribbled_until = Stamp::now().as_nanos();
-    // Outcomes: the daemon counted the death, stores the publisher's updates again, and
-    // answers a client's requests again.
-    let counted = common::eventually(HANG_GUARD, || (deaths(&log) > 0).then_some(()));
+    assert!(
+        stored_after(scribbled_until),
+        "after garbage in {kind}, the publisher's updates are stored again"
+    );
+    assert!(answered(), "after garbage in {kind}, a client's request is answered again");
+    // Then a gateway death while the publisher runs (whether or not the garbage killed one):
+    // counted and logged by the daemon, its queued updates counted lost by the publisher,
+    // and everything served again.
+    let before = deaths(&log);
+    let gateway = gateway_of(daemon.0.id()).expect("a gateway serves");
+    // SAFETY: kill(2) on the daemon's child.
+    unsafe { libc::kill(gateway as i32, libc::SIGKILL) };
+    let killed_at = Stamp::now().as_nanos();
+    let counted = common::eventually(HANG_GUARD, || (deaths(&log) > before).then_some(()));
     assert!(counted.is_some(), "the gateway's death after garbage in {kind} is counted and logged");
-    let stored = common::eventually(HANG_GUARD, || {
-        keep_publishing(&mut publisher, &root, &publisher_starts, &lost);
-        (newest.load(Ordering::Relaxed) > scribbled_until).then_some(())
-    });
-    assert!(stored.is_some(), "after garbage in {kind}, the publisher's updates are stored again");
-    let answered = common::eventually(HANG_GUARD, || {
-        let out = Command::new(binary()).args(["frames", "--json", "--service", &root]).output().ok()?;
-        (out.status.success() && String::from_utf8_lossy(&out.stdout).contains("base")).then_some(())
-    });
-    assert!(answered.is_some(), "after garbage in {kind}, a client's request is answered again");
+    assert!(stored_after(killed_at), "after garbage in {kind} and a restart, updates are stored again");
+    assert!(answered(), "after garbage in {kind} and a restart, a client's request is answered");
     assert!(daemon.0.try_wait().unwrap().is_none(), "the daemon died of garbage in {kind}");
     stop.store(true, Ordering::Relaxed);
     follower.join().unwrap();
@@ -245,7 +260,8 @@ fn scenario(n: usize, kind: &str, is_kind: IsKind, rng: &mut Rng) {
     assert!(written > 0, "garbage was written");
     // What was lost is counted: the updates that died with a gateway are counted lost by
     // the publishers (their delivery contract), and the deaths by the daemon.
-    assert!(lost.load(Ordering::Relaxed) > 0, "the updates lost with the gateways are counted");
+    let counted_lost = common::eventually(HANG_GUARD, || (lost.load(Ordering::Relaxed) > 0).then_some(()));
+    assert!(counted_lost.is_some(), "the updates lost with the gateways are counted");
     drop(publisher);
     // SAFETY: kill(2) on our own child.
     unsafe { libc::kill(daemon.0.id() as i32, libc::SIGTERM) };

@@ -341,13 +341,12 @@ impl Publisher {
         }
     }
 
-    /// Whether the daemon this publisher sends to is dead (its process gone, found by
-    /// iceoryx2's dead-node cleanup of the update service).
+    /// Whether the daemon this publisher sends to is dead (no live node holds the update
+    /// service's subscriber; the dead one's files are never read: see `domain::scrub`).
     fn daemon_died(&mut self) -> bool {
         self.last_check = Instant::now();
         let Some(conn) = &self.connection else { return false };
-        conn.updates.try_cleanup_dead_nodes();
-        conn.updates.dynamic_config().number_of_subscribers() == 0
+        !domain::subscriber_alive(&conn.updates)
     }
 
     /// The daemon is gone: forget the connection; what it had not taken is lost. The number lost.

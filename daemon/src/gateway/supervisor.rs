@@ -4,6 +4,13 @@
 //!
 //! A child that dies again soon after it started is restarted after a growing pause (50 ms,
 //! doubling, at most 2 s), so a damage that kills every new child cannot make the daemon spin.
+//!
+//! Before the next child starts, the dead one's world is scrubbed by path
+//! ([`frametree::ipc::domain::scrub`]): every dead node's entry, the daemon's own services and
+//! the dead nodes' port files are removed, so the next child neither cleans up a node whose
+//! services may be damaged nor opens a damaged service (the two places where iceoryx2 panics
+//! or faults on garbage in its files); it makes the daemon's services anew. The owner only
+//! lists, reads as text and unlinks these files: it never maps one.
 
 use std::collections::VecDeque;
 use std::os::unix::process::CommandExt as _;
@@ -11,7 +18,8 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use frametree::ipc::names::Limits;
+use frametree::ipc::domain;
+use frametree::ipc::names::{Limits, Names};
 use tracing::{info, warn};
 
 use super::channel::{Channel, MAX_MESSAGE, Received};
@@ -88,6 +96,8 @@ struct Link {
     heard: Instant,
     queue: VecDeque<Vec<u8>>,
     queued: usize,
+    /// The static configs of the daemon's services as they were when it started serving.
+    configs: Vec<(PathBuf, Vec<u8>)>,
 }
 
 /// The gateway, as the owner sees it.
@@ -144,8 +154,10 @@ impl Gateway {
                 }
             }
         }
+        let configs = gateway.static_configs();
         if let Some(link) = &mut gateway.link {
             link.ready = true;
+            link.configs = configs;
         }
         Ok(gateway)
     }
@@ -178,6 +190,10 @@ impl Gateway {
                         link.ready = true;
                         self.failed_starts = 0;
                         info!(pid = link.child.id(), "a new gateway serves");
+                        let configs = self.static_configs();
+                        if let Some(link) = &mut self.link {
+                            link.configs = configs;
+                        }
                         Some(Heard::Up)
                     }
                     Some(ToOwner::Failed { text, .. }) => {
@@ -248,13 +264,19 @@ impl Gateway {
         }
     }
 
-    /// Housekeeping: ends a child that hangs, starts a new one when one is due.
+    /// Housekeeping: ends a child that hangs, or whose services' static configs were written
+    /// over (no new peer could open them: the next child makes them anew), and starts a new
+    /// one when one is due.
     pub fn tick(&mut self, now: Instant) {
         if let Some(link) = &self.link {
+            let written_over =
+                |(path, bytes): &(PathBuf, Vec<u8>)| std::fs::read(path).ok().as_ref() != Some(bytes);
             if link.ready && now.duration_since(link.heard) > SILENT {
                 self.lose("it said nothing for 5 s");
             } else if !link.ready && now.duration_since(link.started) > STARTING {
                 self.lose("it did not start in time");
+            } else if link.ready && link.configs.iter().any(written_over) {
+                self.lose("a static config of its services was written over");
             }
         }
         if self.link.is_none() && now >= self.next_start {
@@ -292,6 +314,7 @@ impl Gateway {
         if !link.ready {
             self.failed_starts += 1;
         }
+        let scrubbed = self.scrub(pid);
         let lived = link.started.elapsed();
         // A child that lived long died of something new: restart at once. One that died soon
         // after it started dies of something lasting: wait longer each time.
@@ -308,8 +331,35 @@ impl Gateway {
             restarts = self.restarts,
             queued_dropped = link.queue.len(),
             next_in_ms = self.pause.as_millis() as u64,
+            scrubbed_nodes = scrubbed.nodes,
+            scrubbed_services = scrubbed.services,
+            scrubbed_files = scrubbed.files,
             "the gateway died or was ended: a new one is started (requests it held are lost; publishers and clients reconnect)"
         );
+    }
+}
+
+impl Gateway {
+    /// Removes what the dead gateway `pid` (and any other dead process) left that could take the
+    /// next one down: see the module's header.
+    fn scrub(&self, pid: u32) -> domain::Scrubbed {
+        let (fixed, streams) = self.services();
+        domain::scrub(&domain::runtime_dir(), pid, |name| {
+            fixed.iter().any(|f| f == name) || streams.as_ref().is_some_and(|s| name.starts_with(s))
+        })
+    }
+
+    /// The static configs of the services every gateway makes at start.
+    fn static_configs(&self) -> Vec<(PathBuf, Vec<u8>)> {
+        let (fixed, _) = self.services();
+        domain::static_configs(&domain::runtime_dir(), |name| fixed.iter().any(|f| f == name))
+    }
+
+    /// The names of the services every gateway makes at start, and the prefix of its streams'.
+    fn services(&self) -> (Vec<String>, Option<String>) {
+        let Ok(names) = Names::new(&self.launch.root) else { return (Vec::new(), None) };
+        let fixed = [names.rpc(), names.updates(), names.daemon_wake(), names.changed()];
+        (fixed.iter().map(|n| n.to_string()).collect(), Some(format!("{}/stream/", names.root())))
     }
 }
 
@@ -370,5 +420,6 @@ fn spawn(launch: &Launch, recover: bool) -> Result<Link, ServeError> {
         heard: now,
         queue: VecDeque::new(),
         queued: 0,
+        configs: Vec::new(),
     })
 }

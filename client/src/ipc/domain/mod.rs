@@ -26,6 +26,7 @@
 mod dir;
 mod gc;
 mod memory;
+mod scrub;
 mod watch;
 
 pub use dir::{
@@ -34,6 +35,7 @@ pub use dir::{
 };
 pub use gc::{Freed, collect, collect_mirrors, mib};
 pub use memory::{ReserveError, files_in, free_bytes, reserve};
+pub use scrub::{Scrubbed, scrub, static_configs, subscriber_alive};
 pub use watch::{DirWatch, Seen};
 
 use std::fmt::Debug;
@@ -111,6 +113,13 @@ pub fn config_in(dir: &Path) -> Config {
     if let Ok(prefix) = iceoryx2::prelude::FileName::new(format!("ft{owner}_").as_bytes()) {
         cfg.global.prefix = prefix;
     }
+    // iceoryx2's dead-node cleanup reads every service a dead node was in, and garbage there
+    // panics, aborts or faults the reader: only the daemon's gateway (whose death costs a
+    // restart, see `scrub`) cleans up, by calling it; no publisher or client does so behind
+    // its back as it makes a node, drops one or opens a service.
+    cfg.global.node.cleanup_dead_nodes_on_creation = false;
+    cfg.global.node.cleanup_dead_nodes_on_destruction = false;
+    cfg.global.service.cleanup_dead_nodes_on_open = false;
     cfg
 }
 
