@@ -221,10 +221,17 @@ fn scenario(n: usize, kind: &str, is_kind: IsKind, rng: &mut Rng) {
         })
         .is_some()
     };
+    // The newest failed answer, for the assertion's message.
+    let last_failure = Mutex::new(String::new());
     let answered = || {
         common::eventually(HANG_GUARD, || {
             let out = Command::new(binary()).args(["frames", "--json", "--service", &root]).output().ok()?;
-            (out.status.success() && String::from_utf8_lossy(&out.stdout).contains("base")).then_some(())
+            let ok = out.status.success() && String::from_utf8_lossy(&out.stdout).contains("base");
+            if !ok {
+                *last_failure.lock().unwrap() =
+                    format!("{}: {}", out.status, String::from_utf8_lossy(&out.stderr).trim());
+            }
+            ok.then_some(())
         })
         .is_some()
     };
@@ -233,10 +240,16 @@ fn scenario(n: usize, kind: &str, is_kind: IsKind, rng: &mut Rng) {
         stored_after(scribbled_until),
         "after garbage in {kind}, the publisher's updates are stored again"
     );
-    assert!(answered(), "after garbage in {kind}, a client's request is answered again");
+    assert!(
+        answered(),
+        "after garbage in {kind}, a client's request is answered again (last: {})",
+        last_failure.lock().unwrap()
+    );
     // Then a gateway death while the publisher runs (whether or not the garbage killed one):
     // counted and logged by the daemon, its queued updates counted lost by the publisher,
     // and everything served again.
+    // The publisher running now has its updates stored, so that it sees the death.
+    assert!(stored_after(Stamp::now().as_nanos()), "after garbage in {kind}, updates are stored");
     let before = deaths(&log);
     let gateway = gateway_of(daemon.0.id()).expect("a gateway serves");
     // SAFETY: kill(2) on the daemon's child.

@@ -72,6 +72,14 @@ impl Ledger {
 
     /// Takes an acknowledgement; whether it was news.
     pub(crate) fn on_ack(&mut self, ack: &Ack) -> bool {
+        // One that cannot be (garbage written into the mapped sample) settles nothing.
+        let span = ack.updates_through.checked_sub(ack.first_updates_before);
+        let counts = ack.stored.checked_add(ack.refused).filter(|&n| n <= ack.received);
+        if ack.updates_through > self.sent
+            || span.is_none_or(|span| counts.is_none_or(|_| ack.received > span))
+        {
+            return false;
+        }
         if self.finished == Some(ack.daemon_id) {
             return false;
         }
@@ -195,6 +203,24 @@ mod tests {
         l.on_ack(&ack(1, 0, 10, 10, 10, 0));
         let d = check(&l);
         assert_eq!((d.stored, d.lost, d.pending), (4, 6, 0), "late news of a dead daemon is ignored");
+    }
+
+    #[test]
+    fn an_acknowledgement_that_cannot_be_settles_nothing() {
+        let mut l = Ledger::default();
+        l.on_sent(10);
+        l.on_ack(&ack(1, 0, 4, 4, 4, 0));
+        for garbage in [
+            ack(7, 0, 11, 4, 4, 0),        // through more than was sent
+            ack(7, 6, 5, 0, 0, 0),         // starts after its end
+            ack(7, 0, 8, 9, 4, 0),         // received more than its span
+            ack(7, 0, 8, 4, 4, 1),         // settled more than it received
+            ack(7, 9, 10, 1, u64::MAX, 2), // counts that overflow
+        ] {
+            assert!(!l.on_ack(&garbage), "{garbage:?}");
+        }
+        let d = check(&l);
+        assert_eq!((d.stored, d.lost, d.pending), (4, 0, 6));
     }
 
     #[test]

@@ -96,8 +96,9 @@ struct Link {
     heard: Instant,
     queue: VecDeque<Vec<u8>>,
     queued: usize,
-    /// The static configs of the daemon's services as they were when it started serving.
-    configs: Vec<(PathBuf, Vec<u8>)>,
+    /// The files iceoryx2 writes once, as they began when it started serving (see
+    /// [`domain::written_once`]).
+    written_once: Vec<(PathBuf, Vec<u8>)>,
 }
 
 /// The gateway, as the owner sees it.
@@ -154,10 +155,10 @@ impl Gateway {
                 }
             }
         }
-        let configs = gateway.static_configs();
+        let written_once = gateway.written_once();
         if let Some(link) = &mut gateway.link {
             link.ready = true;
-            link.configs = configs;
+            link.written_once = written_once;
         }
         Ok(gateway)
     }
@@ -190,9 +191,9 @@ impl Gateway {
                         link.ready = true;
                         self.failed_starts = 0;
                         info!(pid = link.child.id(), "a new gateway serves");
-                        let configs = self.static_configs();
+                        let written_once = self.written_once();
                         if let Some(link) = &mut self.link {
-                            link.configs = configs;
+                            link.written_once = written_once;
                         }
                         Some(Heard::Up)
                     }
@@ -264,19 +265,20 @@ impl Gateway {
         }
     }
 
-    /// Housekeeping: ends a child that hangs, or whose services' static configs were written
-    /// over (no new peer could open them: the next child makes them anew), and starts a new
-    /// one when one is due.
+    /// Housekeeping: ends a child that hangs, or whose services' static configs or the node
+    /// counter's header were written over (no new peer could open those services or make a
+    /// node: the next child makes them anew), and starts a new one when one is due.
     pub fn tick(&mut self, now: Instant) {
         if let Some(link) = &self.link {
-            let written_over =
-                |(path, bytes): &(PathBuf, Vec<u8>)| std::fs::read(path).ok().as_ref() != Some(bytes);
+            let written_over = |(path, bytes): &(PathBuf, Vec<u8>)| {
+                std::fs::read(path).ok().is_none_or(|now| now.get(..bytes.len()) != Some(&bytes[..]))
+            };
             if link.ready && now.duration_since(link.heard) > SILENT {
                 self.lose("it said nothing for 5 s");
             } else if !link.ready && now.duration_since(link.started) > STARTING {
                 self.lose("it did not start in time");
-            } else if link.ready && link.configs.iter().any(written_over) {
-                self.lose("a static config of its services was written over");
+            } else if link.ready && link.written_once.iter().any(written_over) {
+                self.lose("a file iceoryx2 writes once was written over");
             }
         }
         if self.link.is_none() && now >= self.next_start {
@@ -349,10 +351,11 @@ impl Gateway {
         })
     }
 
-    /// The static configs of the services every gateway makes at start.
-    fn static_configs(&self) -> Vec<(PathBuf, Vec<u8>)> {
+    /// What iceoryx2 wrote once of the services every gateway makes at start, and the node
+    /// counter's header.
+    fn written_once(&self) -> Vec<(PathBuf, Vec<u8>)> {
         let (fixed, _) = self.services();
-        domain::static_configs(&domain::runtime_dir(), |name| fixed.iter().any(|f| f == name))
+        domain::written_once(&domain::runtime_dir(), |name| fixed.iter().any(|f| f == name))
     }
 
     /// The names of the services every gateway makes at start, and the prefix of its streams'.
@@ -420,6 +423,6 @@ fn spawn(launch: &Launch, recover: bool) -> Result<Link, ServeError> {
         heard: now,
         queue: VecDeque::new(),
         queued: 0,
-        configs: Vec::new(),
+        written_once: Vec::new(),
     })
 }

@@ -130,11 +130,20 @@ pub fn scrub(dir: &Path, dead_pid: u32, is_daemons: impl Fn(&str) -> bool) -> Sc
     done
 }
 
-/// The static configs (path and bytes) in `dir` of the services whose name `is_daemons`
-/// accepts: a later read that differs says a file was written over (a service's static
-/// config is written once, when it is made).
-pub fn static_configs(dir: &Path, is_daemons: impl Fn(&str) -> bool) -> Vec<(PathBuf, Vec<u8>)> {
+/// The bytes of `dir`'s files that iceoryx2 writes once, as a path and the bytes its file
+/// starts with: the static configs of the services whose name `is_daemons` accepts (written
+/// when a service is made), and the global management segment's header (its version, before
+/// the node counter). A later read that starts otherwise says a file was written over.
+pub fn written_once(dir: &Path, is_daemons: impl Fn(&str) -> bool) -> Vec<(PathBuf, Vec<u8>)> {
     let mut found = Vec::new();
+    for entry in read_dir(dir) {
+        if entry.file_name().to_string_lossy().ends_with(".global_mgmt")
+            && let Ok(bytes) = std::fs::read(entry.path())
+            && bytes.len() >= 8
+        {
+            found.push((entry.path(), bytes[..8].to_vec()));
+        }
+    }
     for entry in read_dir(&dir.join("services")) {
         let path = entry.path();
         if path.extension().is_none_or(|e| e != "service")
