@@ -99,9 +99,10 @@ impl Io {
         if recover {
             remove_daemon_services(&node, names);
         } else {
-            // A gateway that died (killed, or crashed on a damaged file) still holds the
-            // daemon's ports in the services' bookkeeping until its node is cleaned up: before
-            // they are opened again, or the daemon's own ports would be refused as taken.
+            // The owner scrubbed a dead gateway's node and the daemon's services before this
+            // one started (see `supervisor`); a daemon's first gateway, or one after a peer
+            // died since, cleans up here what dead nodes still hold, before the ports are
+            // opened, or the daemon's own ports could be refused as taken.
             let cleaned = node.blocking_cleanup_dead_nodes(Duration::from_millis(500));
             if cleaned.cleanups > 0 {
                 debug!(cleaned = cleaned.cleanups, "dead nodes cleaned up before the ports are opened");

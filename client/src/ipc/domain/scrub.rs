@@ -308,6 +308,26 @@ mod tests {
     }
 
     #[test]
+    fn what_is_written_once_is_the_daemons_static_configs_and_the_counters_header() {
+        let dir = std::env::temp_dir().join(format!("ft-scrub-once-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("services")).unwrap();
+        std::fs::write(dir.join("services/ft0_caac.service"), RPC).unwrap();
+        std::fs::write(dir.join("services/ft0_beef.service"), RPC.replace("probe/rpc", "other/rpc")).unwrap();
+        std::fs::write(dir.join("ft0_9204_node.0_10_0.global_mgmt"), [7u8; 16]).unwrap();
+        let mut once = written_once(&dir, |name| name == "probe/rpc");
+        once.sort();
+        assert_eq!(
+            once,
+            vec![
+                (dir.join("ft0_9204_node.0_10_0.global_mgmt"), vec![7u8; 8]),
+                (dir.join("services/ft0_caac.service"), RPC.as_bytes().to_vec()),
+            ]
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn a_node_is_dead_only_once_its_lock_is_free() {
         let file = std::env::temp_dir().join(format!("ft-scrub-lock-{}", std::process::id()));
         std::fs::write(&file, "").unwrap();
