@@ -4,6 +4,13 @@
 //!
 //! A child that dies again soon after it started is restarted after a growing pause (50 ms,
 //! doubling, at most 2 s), so a damage that kills every new child cannot make the daemon spin.
+//!
+//! Before the next child starts, the dead one's world is scrubbed by path
+//! ([`frametree::ipc::domain::scrub`]): every dead node's entry, the daemon's own services and
+//! the dead nodes' port files are removed, so the next child neither cleans up a node whose
+//! services may be damaged nor opens a damaged service (the two places where iceoryx2 panics
+//! or faults on garbage in its files); it makes the daemon's services anew. The owner only
+//! lists, reads as text and unlinks these files: it never maps one.
 
 use std::collections::VecDeque;
 use std::os::unix::process::CommandExt as _;
@@ -11,7 +18,8 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use frametree::ipc::names::Limits;
+use frametree::ipc::domain;
+use frametree::ipc::names::{Limits, Names};
 use tracing::{info, warn};
 
 use super::channel::{Channel, MAX_MESSAGE, Received};
@@ -88,6 +96,9 @@ struct Link {
     heard: Instant,
     queue: VecDeque<Vec<u8>>,
     queued: usize,
+    /// The files iceoryx2 writes once, as they began when it started serving (see
+    /// [`domain::written_once`]).
+    written_once: Vec<(PathBuf, Vec<u8>)>,
 }
 
 /// The gateway, as the owner sees it.
@@ -144,8 +155,10 @@ impl Gateway {
                 }
             }
         }
+        let written_once = gateway.written_once();
         if let Some(link) = &mut gateway.link {
             link.ready = true;
+            link.written_once = written_once;
         }
         Ok(gateway)
     }
@@ -178,6 +191,10 @@ impl Gateway {
                         link.ready = true;
                         self.failed_starts = 0;
                         info!(pid = link.child.id(), "a new gateway serves");
+                        let written_once = self.written_once();
+                        if let Some(link) = &mut self.link {
+                            link.written_once = written_once;
+                        }
                         Some(Heard::Up)
                     }
                     Some(ToOwner::Failed { text, .. }) => {
@@ -248,13 +265,20 @@ impl Gateway {
         }
     }
 
-    /// Housekeeping: ends a child that hangs, starts a new one when one is due.
+    /// Housekeeping: ends a child that hangs, or whose services' static configs or the node
+    /// counter's header were written over (no new peer could open those services or make a
+    /// node: the next child makes them anew), and starts a new one when one is due.
     pub fn tick(&mut self, now: Instant) {
         if let Some(link) = &self.link {
+            let written_over = |(path, bytes): &(PathBuf, Vec<u8>)| {
+                std::fs::read(path).ok().is_none_or(|now| now.get(..bytes.len()) != Some(&bytes[..]))
+            };
             if link.ready && now.duration_since(link.heard) > SILENT {
                 self.lose("it said nothing for 5 s");
             } else if !link.ready && now.duration_since(link.started) > STARTING {
                 self.lose("it did not start in time");
+            } else if link.ready && link.written_once.iter().any(written_over) {
+                self.lose("a file iceoryx2 writes once was written over");
             }
         }
         if self.link.is_none() && now >= self.next_start {
@@ -292,6 +316,7 @@ impl Gateway {
         if !link.ready {
             self.failed_starts += 1;
         }
+        let scrubbed = self.scrub(pid);
         let lived = link.started.elapsed();
         // A child that lived long died of something new: restart at once. One that died soon
         // after it started dies of something lasting: wait longer each time.
@@ -308,8 +333,36 @@ impl Gateway {
             restarts = self.restarts,
             queued_dropped = link.queue.len(),
             next_in_ms = self.pause.as_millis() as u64,
+            scrubbed_nodes = scrubbed.nodes,
+            scrubbed_services = scrubbed.services,
+            scrubbed_files = scrubbed.files,
             "the gateway died or was ended: a new one is started (requests it held are lost; publishers and clients reconnect)"
         );
+    }
+}
+
+impl Gateway {
+    /// Removes what the dead gateway `pid` (and any other dead process) left that could take the
+    /// next one down: see the module's header.
+    fn scrub(&self, pid: u32) -> domain::Scrubbed {
+        let (fixed, streams) = self.services();
+        domain::scrub(&domain::runtime_dir(), pid, |name| {
+            fixed.iter().any(|f| f == name) || streams.as_ref().is_some_and(|s| name.starts_with(s))
+        })
+    }
+
+    /// What iceoryx2 wrote once of the services every gateway makes at start, and the node
+    /// counter's header.
+    fn written_once(&self) -> Vec<(PathBuf, Vec<u8>)> {
+        let (fixed, _) = self.services();
+        domain::written_once(&domain::runtime_dir(), |name| fixed.iter().any(|f| f == name))
+    }
+
+    /// The names of the services every gateway makes at start, and the prefix of its streams'.
+    fn services(&self) -> (Vec<String>, Option<String>) {
+        let Ok(names) = Names::new(&self.launch.root) else { return (Vec::new(), None) };
+        let fixed = [names.rpc(), names.updates(), names.daemon_wake(), names.changed()];
+        (fixed.iter().map(|n| n.to_string()).collect(), Some(format!("{}/stream/", names.root())))
     }
 }
 
@@ -370,5 +423,6 @@ fn spawn(launch: &Launch, recover: bool) -> Result<Link, ServeError> {
         heard: now,
         queue: VecDeque::new(),
         queued: 0,
+        written_once: Vec::new(),
     })
 }
