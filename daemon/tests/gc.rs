@@ -57,9 +57,29 @@ impl Served {
         }
     }
 
+    /// SIGKILL, then waits until its gateway child, which the kernel sends after it, is gone
+    /// too: until then the gateway's iceoryx2 node is alive, and nothing of it is to free.
     fn kill9(mut self) {
+        let pid = self.child.id();
+        let children =
+            std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
         self.child.kill().unwrap();
         self.child.wait().unwrap();
+        for child in children.split_whitespace() {
+            let alive = || {
+                std::fs::read_to_string(format!("/proc/{child}/stat")).is_ok_and(|stat| {
+                    stat.rsplit(')').next().is_some_and(|rest| !rest.trim_start().starts_with('Z'))
+                })
+            };
+            let deadline = std::time::Instant::now() + Duration::from_secs(20);
+            while alive() {
+                assert!(
+                    std::time::Instant::now() < deadline,
+                    "the gateway {child} outlived its owner by 20 s"
+                );
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
     }
 }
 
