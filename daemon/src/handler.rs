@@ -1,5 +1,7 @@
 //! The request handler, pure: `(&Buffer, counters, streams, Request) -> Answer`. No shared
-//! memory here, so every status and every malformed request is unit-tested directly.
+//! memory here, so every status and every malformed request is unit-tested directly. The
+//! requests that only read the tree are answered by [`reads`](crate::reads), which the gateway
+//! also answers them with, from its mirror.
 //!
 //! Nothing a request holds can panic the daemon: names are decoded (terminated UTF-8) and
 //! validated, numbers checked, codes matched, and anything else is a `BadRequest` status.
@@ -9,11 +11,12 @@ use frametree::wire::{
     self, LinkRecord, PROTOCOL_VERSION, Record, Reply, Request, RequestKind, Status, WireError, WireName,
     WireTransform,
 };
-use frametree::{Buffer, LinkKind, LookupError, StampedTransform};
+use frametree::{Buffer, LinkKind, LookupError};
 use frametree::{Heap, Storage};
 use smallvec::{SmallVec, smallvec};
 
 use crate::ingest::{self, Ingest, Sender};
+use crate::reads;
 use crate::stats::Stats;
 use crate::streams::Streams;
 
@@ -54,7 +57,7 @@ pub struct Answer {
 }
 
 impl Answer {
-    fn reply(reply: Reply) -> Answer {
+    pub(crate) fn reply(reply: Reply) -> Answer {
         Answer { reply, records: SmallVec::new(), effect: Effect::None }
     }
 }
@@ -87,41 +90,15 @@ fn answer<S: Storage>(ctx: &mut Context<'_, S>, req: &Request) -> Result<Answer,
     }
     let buffer = ctx.buffer;
     Ok(match RequestKind::decode(req.kind)? {
-        RequestKind::Hello => Answer::reply(Reply::ok(u64::from(PROTOCOL_VERSION))),
-        RequestKind::Lookup => {
-            let (target, source, at) = (req.target.decode()?, req.source.decode()?, req.target_at.decode()?);
-            transform_answer(buffer.lookup(target, source, at))
-        }
-        RequestKind::LookupBetween => {
-            let (target, source, fixed) = (req.target.decode()?, req.source.decode()?, req.fixed.decode()?);
-            let (target_at, source_at) = (req.target_at.decode()?, req.source_at.decode()?);
-            transform_answer(buffer.lookup_between(target, target_at, source, source_at, fixed))
-        }
-        RequestKind::CanLookup => {
-            let (target, source, at) = (req.target.decode()?, req.source.decode()?, req.target_at.decode()?);
-            Answer::reply(Reply::ok(u64::from(buffer.can_lookup(target, source, at))))
-        }
+        kind @ (RequestKind::Hello
+        | RequestKind::Lookup
+        | RequestKind::LookupBetween
+        | RequestKind::CanLookup
+        | RequestKind::Chain) => match reads::answer_kind(&mut &*buffer, kind, req)? {
+            Ok(answer) => answer,
+            Err(never) => match never {},
+        },
         RequestKind::Links => links(ctx),
-        RequestKind::Chain => {
-            let (target, source, at) = (req.target.decode()?, req.source.decode()?, req.target_at.decode()?);
-            match buffer.chain(target, source, at) {
-                Ok(frames) => {
-                    let records: SmallVec<[Record; 1]> = frames
-                        .iter()
-                        .map(|f| {
-                            let transform =
-                                WireTransform { child: WireName::new(f), ..WireTransform::default() };
-                            Record {
-                                link: LinkRecord { transform, ..LinkRecord::default() },
-                                ..Record::default()
-                            }
-                        })
-                        .collect();
-                    Answer { reply: Reply::ok(records.len() as u64), records, effect: Effect::None }
-                }
-                Err(e) => Answer::reply(wire::encode_lookup_error(&e)),
-            }
-        }
         RequestKind::Insert => {
             let t = req.transform.decode()?;
             let is_static = req.transform.is_static()?;
@@ -197,19 +174,6 @@ fn answer<S: Storage>(ctx: &mut Context<'_, S>, req: &Request) -> Result<Answer,
     })
 }
 
-fn transform_answer(result: Result<StampedTransform, LookupError>) -> Answer {
-    match result {
-        Ok(t) => {
-            let link = LinkRecord {
-                transform: WireTransform::new(&t, wire::kind::DYNAMIC),
-                ..LinkRecord::default()
-            };
-            Answer { records: smallvec![Record { link, ..Record::default() }], ..Answer::reply(Reply::ok(1)) }
-        }
-        Err(e) => Answer::reply(wire::encode_lookup_error(&e)),
-    }
-}
-
 fn links<S: Storage>(ctx: &Context<'_, S>) -> Answer {
     let records: SmallVec<[Record; 1]> = ctx
         .buffer
@@ -251,7 +215,7 @@ fn links<S: Storage>(ctx: &Context<'_, S>) -> Answer {
 mod tests {
     use super::*;
     use frametree::wire::{Decoded, WireAt, kind};
-    use frametree::{At, Extrapolation, InsertError, Se2, Stamp};
+    use frametree::{At, Extrapolation, InsertError, Se2, Stamp, StampedTransform};
 
     struct Fixture {
         buffer: Buffer,

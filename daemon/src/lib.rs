@@ -22,6 +22,7 @@ pub mod logging;
 pub mod mirror;
 pub mod persist;
 pub mod planar;
+pub mod reads;
 pub mod realtime;
 #[cfg(feature = "ros2")]
 pub mod ros2;
