@@ -134,6 +134,14 @@ pub enum ToOwner {
         /// Batches dropped since the last tick (too large for the channel).
         dropped: u64,
     },
+    /// Requests the gateway answered itself (from the mirror) since it last said so: sent
+    /// before it forwards a request, and with each tick, so the owner's counters stay true.
+    Answered {
+        /// Requests answered.
+        requests: u64,
+        /// Of them, malformed ones (answered `BadRequest`).
+        bad_requests: u64,
+    },
 }
 
 /// What must happen before an answer is sent.
@@ -186,6 +194,11 @@ pub enum ToGateway {
     CheckPublisher(u64),
     /// Make the ports of a stream the owner holds open (after a gateway restart).
     OpenStream(u64),
+    /// The owner has handled this many of the batches and requests this gateway forwarded
+    /// (and sent whatever they caused): the mirror holds their updates.
+    Caught(u64),
+    /// The owner's mirror is made: the gateway may answer read-only requests from it.
+    Mirror,
 }
 
 /// A message, encoded: its head and its body parts, to be gathered by the channel.
@@ -218,12 +231,15 @@ mod tag {
     pub const PUBLISHER_GONE: u32 = 5;
     pub const STREAM_CLOSED: u32 = 6;
     pub const TICK: u32 = 7;
+    pub const ANSWERED: u32 = 8;
     pub const RESPOND: u32 = 20;
     pub const ACK: u32 = 21;
     pub const STREAM: u32 = 22;
     pub const CHANGED: u32 = 23;
     pub const CHECK_PUBLISHER: u32 = 24;
     pub const OPEN_STREAM: u32 = 25;
+    pub const CAUGHT: u32 = 26;
+    pub const MIRROR: u32 = 27;
 }
 
 impl ToOwner {
@@ -247,6 +263,9 @@ impl ToOwner {
             ToOwner::StreamClosed(id) => Encoded::new(tag::STREAM_CLOSED, 0, [*id, 0, 0], [&[], &[]]),
             ToOwner::Tick { cleaned, answers_refused, dropped } => {
                 Encoded::new(tag::TICK, 0, [*cleaned, *answers_refused, *dropped], [&[], &[]])
+            }
+            ToOwner::Answered { requests, bad_requests } => {
+                Encoded::new(tag::ANSWERED, 0, [*requests, *bad_requests, 0], [&[], &[]])
             }
         }
     }
@@ -273,6 +292,7 @@ impl ToOwner {
             tag::PUBLISHER_GONE if empty => ToOwner::PublisherGone(head.a),
             tag::STREAM_CLOSED if empty => ToOwner::StreamClosed(head.a),
             tag::TICK if empty => ToOwner::Tick { cleaned: head.a, answers_refused: head.b, dropped: head.c },
+            tag::ANSWERED if empty => ToOwner::Answered { requests: head.a, bad_requests: head.b },
             _ => return None,
         })
     }
@@ -304,6 +324,8 @@ impl ToGateway {
             ToGateway::Changed => Encoded::new(tag::CHANGED, 0, [0; 3], [&[], &[]]),
             ToGateway::CheckPublisher(id) => Encoded::new(tag::CHECK_PUBLISHER, 0, [*id, 0, 0], [&[], &[]]),
             ToGateway::OpenStream(id) => Encoded::new(tag::OPEN_STREAM, 0, [*id, 0, 0], [&[], &[]]),
+            ToGateway::Caught(n) => Encoded::new(tag::CAUGHT, 0, [*n, 0, 0], [&[], &[]]),
+            ToGateway::Mirror => Encoded::new(tag::MIRROR, 0, [0; 3], [&[], &[]]),
         }
     }
 
@@ -334,6 +356,8 @@ impl ToGateway {
             tag::CHANGED if empty => ToGateway::Changed,
             tag::CHECK_PUBLISHER if empty => ToGateway::CheckPublisher(head.a),
             tag::OPEN_STREAM if empty => ToGateway::OpenStream(head.a),
+            tag::CAUGHT if empty => ToGateway::Caught(head.a),
+            tag::MIRROR if empty => ToGateway::Mirror,
             _ => return None,
         })
     }
@@ -366,6 +390,7 @@ mod tests {
         round_trip_to_owner(ToOwner::PublisherGone(4));
         round_trip_to_owner(ToOwner::StreamClosed(5));
         round_trip_to_owner(ToOwner::Tick { cleaned: 1, answers_refused: 2, dropped: 3 });
+        round_trip_to_owner(ToOwner::Answered { requests: 4, bad_requests: 1 });
     }
 
     #[test]
@@ -390,6 +415,8 @@ mod tests {
             ToGateway::Changed,
             ToGateway::CheckPublisher(3),
             ToGateway::OpenStream(4),
+            ToGateway::Caught(5),
+            ToGateway::Mirror,
         ] {
             assert_eq!(ToGateway::decode(&m.encode().to_vec()), Some(m));
         }

@@ -3,6 +3,14 @@
 //! shared memory into a message to the owner, and sends out what the owner answers
 //! (responses, acknowledgements, stream samples, wake-ups).
 //!
+//! The requests that only read the tree (lookups, `can_lookup`, chains) it answers itself,
+//! from the owner's mirror mapped read-only ([`reads`](crate::reads), the owner's own code):
+//! one hop, as a one-process daemon had. It does so only when the owner has handled every
+//! batch and request forwarded before ([`ToGateway::Caught`]), so a client still sees the
+//! updates sent before its request; otherwise, and before the mirror is made, it forwards
+//! them. What it answered it reports to the owner ([`ToOwner::Answered`]), whose counters
+//! stay true.
+//!
 //! It keeps no state of the tree: when it dies (a damaged iceoryx2 file can make iceoryx2
 //! panic or fault in here), the owner starts another and loses only what was in flight.
 //! It ends when the owner's end of the channel closes, and ignores SIGINT and SIGTERM (the
@@ -13,6 +21,7 @@ use std::time::{Duration, Instant};
 
 use frametree::ipc::domain;
 use frametree::ipc::names::{Limits, Names};
+use frametree::mirror::MirrorReader;
 use frametree::wire::{self, Record, Reply, Status};
 use iceoryx2::port::ReceiveError;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -23,6 +32,8 @@ use super::channel::{Channel, MAX_MESSAGE, Received};
 use super::message::{Before, FailKind, ToGateway, ToOwner};
 use super::ports::{AckPort, Active, ClientWake, Io, StreamPorts, UpdateSample};
 use super::spin::Spin;
+use crate::handler::Answer;
+use crate::reads;
 use crate::server::{REQUESTS_PER_PASS, ServeError, UPDATES_PER_PASS};
 
 /// The environment variable that carries the channel's descriptor to the child.
@@ -70,6 +81,17 @@ pub(crate) struct Gate {
     cleanup: bool,
     counts: Counts,
     buf: Vec<u8>,
+    /// The owner's mirror, read-only, once the owner said it is made (`None` again when it
+    /// cannot be read).
+    mirror: Option<MirrorReader>,
+    /// Batches and requests forwarded to the owner.
+    forwarded: u64,
+    /// Of them, handled by the owner (as it last said).
+    caught: u64,
+    /// When the last was forwarded: the loop spins for the owner's answer until
+    /// `await_limit` after it.
+    forwarded_at: Instant,
+    await_limit: Duration,
 }
 
 #[derive(Default)]
@@ -77,6 +99,10 @@ struct Counts {
     cleaned: u64,
     answers_refused: u64,
     dropped: u64,
+    /// Requests answered from the mirror, not reported yet.
+    requests: u64,
+    /// Of them, malformed.
+    bad_requests: u64,
 }
 
 /// Why the gateway ended.
@@ -139,6 +165,11 @@ pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<
         cleanup: !recover,
         counts: Counts::default(),
         buf: Vec::with_capacity(MAX_MESSAGE),
+        mirror: None,
+        forwarded: 0,
+        caught: 0,
+        forwarded_at: Instant::now(),
+        await_limit: spin,
     };
     gate.serve(Spin::new(spin));
     Ok(())
@@ -160,6 +191,12 @@ impl Gate {
                 self.housekeeping(now);
                 next_housekeeping = now + PERIOD;
             }
+            if work == 0 && self.awaiting() {
+                // The owner's answer comes within microseconds: caught spinning, it costs
+                // the gateway no wake-up.
+                std::thread::yield_now();
+                continue;
+            }
             if spin.after_pass(work > 0) {
                 continue;
             }
@@ -173,6 +210,18 @@ impl Gate {
             }
             spin.woken();
         }
+    }
+
+    /// Whether the owner has not yet handled what was forwarded to it, forwarded just now.
+    fn awaiting(&self) -> bool {
+        self.forwarded != self.caught && self.forwarded_at.elapsed() < self.await_limit
+    }
+
+    /// Sends a batch or a request to the owner, counted as forwarded.
+    fn forward(&mut self, message: &ToOwner) {
+        self.send(message);
+        self.forwarded += 1;
+        self.forwarded_at = Instant::now();
     }
 
     fn send(&mut self, message: &ToOwner) {
@@ -211,7 +260,7 @@ impl Gate {
                 self.sweep_publishers();
                 self.open_acks(header.publisher_id);
             }
-            self.send(&message);
+            self.forward(&message);
         }
         batches
     }
@@ -254,12 +303,55 @@ impl Gate {
             let before = self.forward_updates(budget);
             budget = budget.saturating_sub(before);
             let request = *active.payload();
+            let active = match self.answer_here(active, &request) {
+                Some(active) => active,
+                None => continue,
+            };
+            // Before a request the owner answers, the counts of those answered here: a
+            // `Stats` request counts them all.
+            self.report_answered();
             let token = self.next_token;
             self.next_token += 1;
             self.pending.insert(token, Pending { active, chunks: Vec::new() });
-            self.send(&ToOwner::Request { token, request });
+            self.forward(&ToOwner::Request { token, request });
         }
         forwarded
+    }
+
+    /// Answers `request` from the mirror if it only reads the tree and the mirror holds
+    /// everything forwarded before it; else hands `active` back, to be forwarded.
+    fn answer_here(&mut self, active: Active, request: &wire::Request) -> Option<Active> {
+        let Some(mirror) = self.mirror.as_mut().filter(|_| self.forwarded == self.caught) else {
+            return Some(active);
+        };
+        let answer: Answer = match reads::answer(mirror, request) {
+            None => return Some(active),
+            Some(Ok(answer)) => answer,
+            Some(Err(e)) => {
+                // The owner stopped or died (or its mirror is broken): it answers, if it can.
+                debug!(error = %e, "the mirror cannot be read: requests go to the owner");
+                self.mirror = None;
+                return Some(active);
+            }
+        };
+        self.counts.requests += 1;
+        if answer.reply.status == Status::BadRequest as u8 {
+            self.counts.bad_requests += 1;
+            debug!(kind = request.kind, detail = answer.reply.detail, "bad request");
+        }
+        let chunks =
+            answer.reply.chunks(&answer.records).map(|(reply, part)| (reply, part.to_vec())).collect();
+        self.respond(Pending { active, chunks }, Before::Nothing, request.client_id);
+        None
+    }
+
+    /// Tells the owner how many requests were answered here since it was last told.
+    fn report_answered(&mut self) {
+        let (requests, bad_requests) = (self.counts.requests, self.counts.bad_requests);
+        if requests > 0 {
+            (self.counts.requests, self.counts.bad_requests) = (0, 0);
+            self.send(&ToOwner::Answered { requests, bad_requests });
+        }
     }
 
     /// Handles what the owner sent; their number, or `None` when the owner is gone.
@@ -319,6 +411,11 @@ impl Gate {
                     self.send(&ToOwner::StreamClosed(id));
                 }
             }
+            ToGateway::Caught(n) => self.caught = n,
+            ToGateway::Mirror => match MirrorReader::open(&self.names.mirror_path()) {
+                Ok(mirror) => self.mirror = Some(mirror),
+                Err(e) => warn!(error = %e, "cannot read the mirror: every request goes to the owner"),
+            },
         }
     }
 
@@ -455,6 +552,7 @@ impl Gate {
             debug!(stream = id, "idle stream closed");
             self.send(&ToOwner::StreamClosed(id));
         }
+        self.report_answered();
         let counts = std::mem::take(&mut self.counts);
         self.send(&ToOwner::Tick {
             cleaned: counts.cleaned,

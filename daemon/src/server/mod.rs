@@ -226,6 +226,10 @@ struct Core {
     to_check: Vec<u64>,
     /// The tree changed in this pass (the gateway wakes who waits for a transform).
     changed: bool,
+    /// Batches and requests heard from the current gateway.
+    heard: u64,
+    /// Of them, how many the gateway was told were handled.
+    told: u64,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -270,7 +274,7 @@ impl Server {
         // A daemon killed just now may hold the root a moment longer: its gateway ends when
         // the kernel tells it its owner died (PR_SET_PDEATHSIG), not at once.
         let since = std::time::Instant::now();
-        let gateway = loop {
+        let mut gateway = loop {
             match Gateway::start(launch.clone()) {
                 Err(ServeError::AlreadyServed { .. }) if since.elapsed() < Duration::from_secs(1) => {
                     std::thread::sleep(Duration::from_millis(100));
@@ -323,7 +327,11 @@ impl Server {
             checked: HashMap::new(),
             to_check: Vec::new(),
             changed: false,
+            heard: 0,
+            told: 0,
         };
+        // The mirror is made: the gateway answers read-only requests from it.
+        gateway.send(&crate::gateway::message::ToGateway::Mirror);
         Ok(Server { gateway, core, spin: opts.spin, housekeeping: opts.housekeeping })
     }
 

@@ -49,6 +49,7 @@ impl Server {
             let work = self.core.pass(&mut self.gateway);
             self.core.after_pass(&mut self.gateway);
             self.core.publish_streams(&mut self.gateway);
+            self.core.tell_caught(&mut self.gateway);
             self.gateway.flush();
             let now = Instant::now();
             if now >= next_housekeeping {
@@ -89,10 +90,12 @@ impl Core {
             handled += 1;
             match heard {
                 Heard::Message(ToOwner::Batch { header, records }) => {
+                    self.heard += 1;
                     updates = updates.saturating_sub(records.len().max(1));
                     self.apply_batch(&header, &records);
                 }
                 Heard::Message(ToOwner::Request { token, request }) => {
+                    self.heard += 1;
                     requests -= 1;
                     self.answer(gateway, token, &request);
                 }
@@ -107,10 +110,18 @@ impl Core {
                     totals.answers_refused = totals.answers_refused.saturating_add(answers_refused);
                     totals.bad_batches = totals.bad_batches.saturating_add(dropped);
                 }
+                Heard::Message(ToOwner::Answered { requests, bad_requests }) => {
+                    let totals = &mut self.stats.totals;
+                    totals.requests = totals.requests.saturating_add(requests);
+                    totals.bad_requests = totals.bad_requests.saturating_add(bad_requests);
+                }
                 // Only the supervisor reads these.
                 Heard::Message(ToOwner::Ready | ToOwner::Failed { .. }) => {}
                 Heard::Lost => self.gateway_lost(),
                 Heard::Up => {
+                    // A new gateway has forwarded nothing yet, and reads the mirror too.
+                    (self.heard, self.told) = (0, 0);
+                    gateway.send(&ToGateway::Mirror);
                     // The new gateway holds no stream ports: it makes those of every open
                     // stream, and each gets its current pose.
                     for id in self.streams.ids() {
@@ -130,6 +141,7 @@ impl Core {
 
     /// The gateway died: the answers waiting for a save can no longer be sent.
     fn gateway_lost(&mut self) {
+        (self.heard, self.told) = (0, 0);
         let lost = self.waiting.len() as u64;
         self.waiting.clear();
         self.checked.clear();
@@ -286,6 +298,16 @@ impl Core {
                 }
             }
             _ => respond(gateway, token, &answer, req.client_id, before),
+        }
+    }
+
+    /// Tells the gateway how many of its batches and requests were handled, once all they
+    /// caused is sent (acknowledgements, stream samples, answers but those waiting for a save): it answers read-only
+    /// requests from the mirror only when nothing it forwarded is still in flight.
+    pub(super) fn tell_caught(&mut self, gateway: &mut Gateway) {
+        if self.heard != self.told {
+            self.told = self.heard;
+            gateway.send(&ToGateway::Caught(self.heard));
         }
     }
 
