@@ -62,7 +62,7 @@ pub(crate) struct Header {
 }
 
 /// How often the daemon's mirror writes its heartbeat.
-pub(crate) const HEARTBEAT_PERIOD_NS: u64 = 50_000_000;
+pub(crate) const HEARTBEAT_PERIOD_NS: u64 = 100_000_000;
 
 const _: () = assert!(size_of::<Header>() <= HEADER_BYTES);
 

@@ -4,7 +4,7 @@
 //!
 //! The file is opened read-only and mapped `PROT_READ`, so a client cannot change the tree.
 //! Liveness: the daemon holds an exclusive lock on the file while it lives, and a thread of
-//! it writes a heartbeat (`CLOCK_MONOTONIC`) into the header every 50 ms. A query reads the
+//! it writes a heartbeat (`CLOCK_MONOTONIC`) into the header every 100 ms. A query reads the
 //! clock and the heartbeat; only when the heartbeat is late (or a read found a write that
 //! never ended) does the reader try a shared lock, at most every [`LIVENESS_PERIOD`]: getting
 //! it means the daemon is gone, and every query fails from then on. So a live daemon costs a

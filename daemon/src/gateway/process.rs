@@ -179,6 +179,9 @@ impl Gate {
     /// The loop: until the owner's end closes.
     fn serve(&mut self, mut spin: Spin) {
         let mut next_housekeeping = Instant::now();
+        // Whether the last pass went on spinning: a pass with nothing to do spins only then,
+        // so a housekeeping wake-up costs one pass.
+        let mut spinning = false;
         loop {
             let mut work = self.forward_updates(UPDATES_PER_PASS);
             work += self.forward_requests();
@@ -197,7 +200,8 @@ impl Gate {
                 std::thread::yield_now();
                 continue;
             }
-            if spin.after_pass(work > 0) {
+            spinning = (work > 0 || spinning) && spin.after_pass(work > 0);
+            if spinning {
                 continue;
             }
             let wait = next_housekeeping.saturating_duration_since(Instant::now());

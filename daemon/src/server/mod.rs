@@ -56,7 +56,8 @@ pub struct ServeOptions {
     pub spin: Duration,
     /// How many peers the services are made for.
     pub limits: Limits,
-    /// How often housekeeping runs (and the longest the loop blocks).
+    /// How often housekeeping runs when the gateway is silent (it runs with each of the
+    /// gateway's ticks, once a second, and on its own after twice this without one).
     pub housekeeping: Duration,
     /// The rules of what goes into the tree (ownership, clock check, bounds).
     pub rules: Rules,
@@ -230,6 +231,8 @@ struct Core {
     heard: u64,
     /// Of them, how many the gateway was told were handled.
     told: u64,
+    /// The gateway's housekeeping tick came: the owner's housekeeping runs with it.
+    ticked: bool,
 }
 
 /// A running daemon: [`Server::new`] claims the root, [`Server::run`] serves it.
@@ -329,6 +332,7 @@ impl Server {
             changed: false,
             heard: 0,
             told: 0,
+            ticked: false,
         };
         // The mirror is made: the gateway answers read-only requests from it.
         gateway.send(&crate::gateway::message::ToGateway::Mirror);

@@ -28,6 +28,10 @@ pub const REQUESTS_PER_PASS: usize = 32;
 /// How often the loop looks whether the saver finished, while an answer waits for it.
 const SAVE_POLL: Duration = Duration::from_millis(1);
 
+/// Housekeeping periods without a tick of the gateway after which the loop does its
+/// housekeeping on its own.
+const IDLE_TICKS: u32 = 2;
+
 /// How often the gateway is asked at most whether one publisher is gone.
 const CHECK_EVERY: Duration = Duration::from_millis(100);
 
@@ -43,8 +47,13 @@ impl Server {
             gateway = self.gateway.pid().unwrap_or(0),
             "serving"
         );
-        let mut next_housekeeping = Instant::now() + self.housekeeping;
+        // Housekeeping runs when the gateway's tick comes (each of its housekeeping periods),
+        // so an idle daemon wakes once a period, not twice; without ticks (no gateway, or a
+        // silent one) it runs every `IDLE_TICKS` periods on its own, to see to the gateway.
+        let fallback = self.housekeeping * IDLE_TICKS;
+        let mut next_housekeeping = Instant::now() + fallback;
         let mut spin = Spin::new(self.spin);
+        let mut spinning = false;
         while !stop.load(Ordering::Relaxed) {
             let work = self.core.pass(&mut self.gateway);
             self.core.after_pass(&mut self.gateway);
@@ -52,13 +61,16 @@ impl Server {
             self.core.tell_caught(&mut self.gateway);
             self.gateway.flush();
             let now = Instant::now();
-            if now >= next_housekeeping {
+            if now >= next_housekeeping || std::mem::take(&mut self.core.ticked) {
                 self.core.housekeeping(now);
                 self.gateway.tick(now);
                 self.core.stats.totals.gateway_restarts = self.gateway.restarts;
-                next_housekeeping = now + self.housekeeping;
+                next_housekeeping = now + fallback;
             }
-            if spin.after_pass(work > 0) {
+            // Batches and requests come in bursts: spin for more after them (while it pays),
+            // not after a tick or other news.
+            spinning = (work > 0 || spinning) && spin.after_pass(work > 0);
+            if spinning {
                 continue;
             }
             // Until housekeeping is due: SIGINT/SIGTERM interrupt the wait, and the gateway's
@@ -82,19 +94,21 @@ impl Server {
 }
 
 impl Core {
-    /// Handles what the gateway sent while the pass's budgets last; the number of messages.
+    /// Handles what the gateway sent while the pass's budgets last; the number of batches and
+    /// requests among them.
     fn pass(&mut self, gateway: &mut Gateway) -> usize {
         let (mut updates, mut requests, mut handled) = (UPDATES_PER_PASS, REQUESTS_PER_PASS, 0);
         while updates > 0 && requests > 0 {
             let Some(heard) = gateway.hear() else { break };
-            handled += 1;
             match heard {
                 Heard::Message(ToOwner::Batch { header, records }) => {
+                    handled += 1;
                     self.heard += 1;
                     updates = updates.saturating_sub(records.len().max(1));
                     self.apply_batch(&header, &records);
                 }
                 Heard::Message(ToOwner::Request { token, request }) => {
+                    handled += 1;
                     self.heard += 1;
                     requests -= 1;
                     self.answer(gateway, token, &request);
@@ -105,6 +119,7 @@ impl Core {
                 }
                 Heard::Message(ToOwner::StreamClosed(id)) => self.streams.close(id),
                 Heard::Message(ToOwner::Tick { cleaned, answers_refused, dropped }) => {
+                    self.ticked = true;
                     let totals = &mut self.stats.totals;
                     totals.dead_nodes_cleaned = totals.dead_nodes_cleaned.saturating_add(cleaned);
                     totals.answers_refused = totals.answers_refused.saturating_add(answers_refused);
