@@ -11,7 +11,12 @@
 //! predecessor's node before it opens the services: the tree and the mirror never stop
 //! answering, and what was in flight is counted and logged.
 //!
-//! Both loops spin only while spinning pays ([`spin`]), and block on events otherwise.
+//! The requests that only read the tree the gateway answers itself, from the owner's mirror
+//! mapped read-only, with the owner's own code ([`reads`](crate::reads)): a lookup costs one
+//! hop and never wakes the owner.
+//!
+//! Both loops spin only while spinning pays ([`spin`]), and block on events otherwise; after
+//! forwarding a batch or a request the gateway spins for the owner's answer.
 
 pub mod channel;
 pub mod message;

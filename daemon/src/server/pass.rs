@@ -56,8 +56,10 @@ impl Server {
         let mut spinning = false;
         while !stop.load(Ordering::Relaxed) {
             let work = self.core.pass(&mut self.gateway);
-            self.core.after_pass(&mut self.gateway);
+            // The streams' new samples first: they are what a reader waits for, while
+            // acknowledgements and change notices are not.
             self.core.publish_streams(&mut self.gateway);
+            self.core.after_pass(&mut self.gateway);
             self.core.tell_caught(&mut self.gateway);
             self.gateway.flush();
             let now = Instant::now();
