@@ -30,20 +30,28 @@ pub trait TreeRead {
     ///
     /// # Errors
     /// As [`TreeRead::lookup`].
-    fn lookup_between(
-        &mut self,
-        target: &str,
-        target_at: At,
-        source: &str,
-        source_at: At,
-        fixed: &str,
-    ) -> Result<StampedTransform, Failed<Self::Gone>>;
+    fn lookup_between(&mut self, q: &Between<'_>) -> Result<StampedTransform, Failed<Self::Gone>>;
 
     /// As [`Buffer::chain`].
     ///
     /// # Errors
     /// As [`TreeRead::lookup`].
     fn chain(&mut self, target: &str, source: &str, at: At) -> Result<Vec<String>, Failed<Self::Gone>>;
+}
+
+/// The arguments of a time-travel lookup, as [`Buffer::lookup_between`] takes them.
+#[derive(Clone, Copy, Debug)]
+pub struct Between<'a> {
+    /// The target frame.
+    pub target: &'a str,
+    /// When the target is taken.
+    pub target_at: At,
+    /// The source frame.
+    pub source: &'a str,
+    /// When the source is taken.
+    pub source_at: At,
+    /// The frame fixed in time between the two.
+    pub fixed: &'a str,
 }
 
 /// Why a read of the tree failed.
@@ -62,15 +70,9 @@ impl<S: Storage> TreeRead for &Buffer<S> {
         Buffer::lookup(self, target, source, at).map_err(Failed::Lookup)
     }
 
-    fn lookup_between(
-        &mut self,
-        target: &str,
-        target_at: At,
-        source: &str,
-        source_at: At,
-        fixed: &str,
-    ) -> Result<StampedTransform, Failed<Infallible>> {
-        Buffer::lookup_between(self, target, target_at, source, source_at, fixed).map_err(Failed::Lookup)
+    fn lookup_between(&mut self, q: &Between<'_>) -> Result<StampedTransform, Failed<Infallible>> {
+        Buffer::lookup_between(self, q.target, q.target_at, q.source, q.source_at, q.fixed)
+            .map_err(Failed::Lookup)
     }
 
     fn chain(&mut self, target: &str, source: &str, at: At) -> Result<Vec<String>, Failed<Infallible>> {
@@ -97,15 +99,8 @@ impl TreeRead for MirrorReader {
         from_mirror(MirrorReader::lookup(self, target, source, at))
     }
 
-    fn lookup_between(
-        &mut self,
-        target: &str,
-        target_at: At,
-        source: &str,
-        source_at: At,
-        fixed: &str,
-    ) -> Result<StampedTransform, Failed<MirrorError>> {
-        from_mirror(MirrorReader::lookup_between(self, target, target_at, source, source_at, fixed))
+    fn lookup_between(&mut self, q: &Between<'_>) -> Result<StampedTransform, Failed<MirrorError>> {
+        from_mirror(MirrorReader::lookup_between(self, q.target, q.target_at, q.source, q.source_at, q.fixed))
     }
 
     fn chain(&mut self, target: &str, source: &str, at: At) -> Result<Vec<String>, Failed<MirrorError>> {
@@ -158,7 +153,13 @@ pub(crate) fn answer_kind<R: TreeRead>(
     if kind == RequestKind::LookupBetween {
         let fixed = req.fixed.decode()?;
         let (target_at, source_at) = (req.target_at.decode()?, req.source_at.decode()?);
-        return Ok(lookup_answer(tree.lookup_between(target, target_at, source, source_at, fixed)));
+        return Ok(lookup_answer(tree.lookup_between(&Between {
+            target,
+            target_at,
+            source,
+            source_at,
+            fixed,
+        })));
     }
     let at = req.target_at.decode()?;
     Ok(match kind {
