@@ -28,6 +28,10 @@ pub const REQUESTS_PER_PASS: usize = 32;
 /// How often the loop looks whether the saver finished, while an answer waits for it.
 const SAVE_POLL: Duration = Duration::from_millis(1);
 
+/// Housekeeping periods without a tick of the gateway after which the loop does its
+/// housekeeping on its own.
+const IDLE_TICKS: u32 = 2;
+
 /// How often the gateway is asked at most whether one publisher is gone.
 const CHECK_EVERY: Duration = Duration::from_millis(100);
 
@@ -43,21 +47,32 @@ impl Server {
             gateway = self.gateway.pid().unwrap_or(0),
             "serving"
         );
-        let mut next_housekeeping = Instant::now() + self.housekeeping;
+        // Housekeeping runs when the gateway's tick comes (each of its housekeeping periods),
+        // so an idle daemon wakes once a period, not twice; without ticks (no gateway, or a
+        // silent one) it runs every `IDLE_TICKS` periods on its own, to see to the gateway.
+        let fallback = self.housekeeping * IDLE_TICKS;
+        let mut next_housekeeping = Instant::now() + fallback;
         let mut spin = Spin::new(self.spin);
+        let mut spinning = false;
         while !stop.load(Ordering::Relaxed) {
             let work = self.core.pass(&mut self.gateway);
-            self.core.after_pass(&mut self.gateway);
+            // The streams' new samples first: they are what a reader waits for, while
+            // acknowledgements and change notices are not.
             self.core.publish_streams(&mut self.gateway);
+            self.core.after_pass(&mut self.gateway);
+            self.core.tell_caught(&mut self.gateway);
             self.gateway.flush();
             let now = Instant::now();
-            if now >= next_housekeeping {
+            if now >= next_housekeeping || std::mem::take(&mut self.core.ticked) {
                 self.core.housekeeping(now);
                 self.gateway.tick(now);
                 self.core.stats.totals.gateway_restarts = self.gateway.restarts;
-                next_housekeeping = now + self.housekeeping;
+                next_housekeeping = now + fallback;
             }
-            if spin.after_pass(work > 0) {
+            // Batches and requests come in bursts: spin for more after them (while it pays),
+            // not after a tick or other news.
+            spinning = (work > 0 || spinning) && spin.after_pass(work > 0);
+            if spinning {
                 continue;
             }
             // Until housekeeping is due: SIGINT/SIGTERM interrupt the wait, and the gateway's
@@ -81,18 +96,22 @@ impl Server {
 }
 
 impl Core {
-    /// Handles what the gateway sent while the pass's budgets last; the number of messages.
+    /// Handles what the gateway sent while the pass's budgets last; the number of batches and
+    /// requests among them.
     fn pass(&mut self, gateway: &mut Gateway) -> usize {
         let (mut updates, mut requests, mut handled) = (UPDATES_PER_PASS, REQUESTS_PER_PASS, 0);
         while updates > 0 && requests > 0 {
             let Some(heard) = gateway.hear() else { break };
-            handled += 1;
             match heard {
                 Heard::Message(ToOwner::Batch { header, records }) => {
+                    handled += 1;
+                    self.heard += 1;
                     updates = updates.saturating_sub(records.len().max(1));
                     self.apply_batch(&header, &records);
                 }
                 Heard::Message(ToOwner::Request { token, request }) => {
+                    handled += 1;
+                    self.heard += 1;
                     requests -= 1;
                     self.answer(gateway, token, &request);
                 }
@@ -102,15 +121,24 @@ impl Core {
                 }
                 Heard::Message(ToOwner::StreamClosed(id)) => self.streams.close(id),
                 Heard::Message(ToOwner::Tick { cleaned, answers_refused, dropped }) => {
+                    self.ticked = true;
                     let totals = &mut self.stats.totals;
                     totals.dead_nodes_cleaned = totals.dead_nodes_cleaned.saturating_add(cleaned);
                     totals.answers_refused = totals.answers_refused.saturating_add(answers_refused);
                     totals.bad_batches = totals.bad_batches.saturating_add(dropped);
                 }
+                Heard::Message(ToOwner::Answered { requests, bad_requests }) => {
+                    let totals = &mut self.stats.totals;
+                    totals.requests = totals.requests.saturating_add(requests);
+                    totals.bad_requests = totals.bad_requests.saturating_add(bad_requests);
+                }
                 // Only the supervisor reads these.
                 Heard::Message(ToOwner::Ready | ToOwner::Failed { .. }) => {}
                 Heard::Lost => self.gateway_lost(),
                 Heard::Up => {
+                    // A new gateway has forwarded nothing yet, and reads the mirror too.
+                    (self.heard, self.told) = (0, 0);
+                    gateway.send(&ToGateway::Mirror);
                     // The new gateway holds no stream ports: it makes those of every open
                     // stream, and each gets its current pose.
                     for id in self.streams.ids() {
@@ -130,6 +158,7 @@ impl Core {
 
     /// The gateway died: the answers waiting for a save can no longer be sent.
     fn gateway_lost(&mut self) {
+        (self.heard, self.told) = (0, 0);
         let lost = self.waiting.len() as u64;
         self.waiting.clear();
         self.checked.clear();
@@ -286,6 +315,16 @@ impl Core {
                 }
             }
             _ => respond(gateway, token, &answer, req.client_id, before),
+        }
+    }
+
+    /// Tells the gateway how many of its batches and requests were handled, once all they
+    /// caused is sent (acknowledgements, stream samples, answers but those waiting for a save): it answers read-only
+    /// requests from the mirror only when nothing it forwarded is still in flight.
+    pub(super) fn tell_caught(&mut self, gateway: &mut Gateway) {
+        if self.heard != self.told {
+            self.told = self.heard;
+            gateway.send(&ToGateway::Caught(self.heard));
         }
     }
 
