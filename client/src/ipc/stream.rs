@@ -10,7 +10,6 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
@@ -141,10 +140,12 @@ impl PoseStream {
         Ok(Ports { service, subscriber, _wake_service: wake_service, wake })
     }
 
-    /// Registers again when the daemon that served the stream is gone (rate-limited).
+    /// Registers again when the daemon that served the stream is gone (rate-limited): no live
+    /// node publishes on it (a daemon that ended, or a gateway that died and whose services the
+    /// next one made anew).
     fn ensure_ports(&mut self) -> Result<(), ClientError> {
         let gone = match &self.ports {
-            Some(p) => p.service.dynamic_config().number_of_publishers() == 0,
+            Some(p) => !domain::publisher_alive(&p.service),
             None => true,
         };
         if !gone {

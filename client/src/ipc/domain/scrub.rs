@@ -175,10 +175,37 @@ where
         subscribers.insert(s.node_id);
         CallbackProgression::Continue
     });
+    any_alive(service, &subscribers)
+}
+
+/// Whether a live node holds a publisher of `service` (a pose stream's daemon serves it). A
+/// publisher whose node is dead, or was scrubbed away, is not.
+pub fn publisher_alive<Payload, Header>(service: &PubSubFactory<Service, Payload, Header>) -> bool
+where
+    Payload: std::fmt::Debug + iceoryx2_bb_elementary_traits::iceoryx_send::IceoryxSend + ?Sized,
+    Header: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
+{
+    let mut publishers = HashSet::new();
+    service.dynamic_config().list_publishers(|p| {
+        publishers.insert(p.node_id);
+        CallbackProgression::Continue
+    });
+    any_alive(service, &publishers)
+}
+
+/// Whether one of the nodes of `service` that is alive is in `ids`.
+fn any_alive<Payload, Header>(
+    service: &PubSubFactory<Service, Payload, Header>,
+    ids: &HashSet<iceoryx2::identifiers::UniqueNodeId>,
+) -> bool
+where
+    Payload: std::fmt::Debug + iceoryx2_bb_elementary_traits::iceoryx_send::IceoryxSend + ?Sized,
+    Header: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
+{
     let mut alive = false;
     let _ = service.nodes(|state| {
         if let NodeState::Alive(view) = state
-            && subscribers.contains(view.id())
+            && ids.contains(view.id())
         {
             alive = true;
             return CallbackProgression::Stop;
