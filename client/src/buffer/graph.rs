@@ -197,16 +197,19 @@ impl<'g, S: Storage> Frames<'g, S> {
         self.storage.link(id, entry, self.guard)
     }
 
-    /// The link whose child is `id` (an id from this tree).
+    /// The link whose child is `id`, an id of this tree's own frame table (never one read from
+    /// a link: [`Graph::link`] takes those).
     #[inline]
     pub(crate) fn link(&self, id: FrameId) -> S::Link<'g> {
-        let entry = self.entry(id.0).expect("ids come from this tree");
+        let entry = self.entry(id.0).expect("ids of the frame table are in it");
         self.link_of(id, &entry.link)
     }
 
+    /// The name of `id`, or `None` for an id this tree does not know (a parent id read from a
+    /// mirror's ring, which another process may have scribbled on).
     #[inline]
-    pub(crate) fn name_ref(&self, id: u32) -> &'g FrameName {
-        &self.entry(id).expect("ids come from this tree").name
+    pub(crate) fn name_ref(&self, id: u32) -> Option<&'g FrameName> {
+        self.entry(id).map(|e| &e.name)
     }
 }
 
@@ -281,7 +284,7 @@ impl<'g, S: Storage> Graph for Frames<'g, S> {
     }
 
     fn name(&self, id: u32) -> FrameName {
-        self.name_ref(id).clone()
+        self.name_ref(id).cloned().unwrap_or_else(unknown_frame)
     }
 
     #[inline]
@@ -310,6 +313,12 @@ impl<'g, S: Storage> Graph for Frames<'g, S> {
     fn uniform_history(&self) -> bool {
         self.storage.mixed_links().load(Ordering::Acquire) == 0
     }
+}
+
+/// The name given to a parent id the frame table does not hold (only a scribbled mirror ring
+/// can hold one).
+pub(crate) fn unknown_frame() -> FrameName {
+    FrameName::new("?")
 }
 
 /// The published table.

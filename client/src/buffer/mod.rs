@@ -396,7 +396,7 @@ impl<S: Storage> Buffer<S> {
                 };
                 Some(LinkInfo {
                     child: child.clone(),
-                    parent: frames.name_ref(parent).clone(),
+                    parent: frames.name_ref(parent).cloned().unwrap_or_else(graph::unknown_frame),
                     kind,
                     samples: summary.samples,
                     oldest: summary.oldest,

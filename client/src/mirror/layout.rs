@@ -31,7 +31,7 @@ pub const STATE_STOPPED: u64 = 2;
 
 const HEADER_BYTES: usize = 4096;
 const NAME_BYTES: usize = MAX_FRAME_LEN + 1;
-const CELLS_STRIDE: usize = 192;
+pub(crate) const CELLS_STRIDE: usize = 192;
 const RING_ALIGN: usize = 64;
 
 const _: () = assert!(size_of::<LinkCells>() <= CELLS_STRIDE);
@@ -154,9 +154,24 @@ impl Region {
         unsafe { &*(self.ptr as *const Header) }
     }
 
-    /// The link of frame `id`, or `None` for an id not below `max_frames`.
+    /// The link of frame `id` as a reader sees it (its cells in the region), or `None` for an
+    /// id not below `max_frames`.
     #[inline(always)]
     pub(crate) fn link<'a>(&'a self, id: usize, stalled: Option<&'a AtomicBool>) -> Option<FixedLink<'a>> {
+        self.parts(id).map(|(cells, slots)| FixedLink::new(cells, slots, stalled))
+    }
+
+    /// The link of frame `id` as the writer keeps it: its cells in the writer's memory
+    /// (`private`), published to the region's at each write; `None` for an id not below
+    /// `max_frames`.
+    #[inline(always)]
+    pub(crate) fn owned_link<'a>(&'a self, id: usize, private: &'a LinkCells) -> Option<FixedLink<'a>> {
+        self.parts(id).map(|(cells, slots)| FixedLink::owned(private, cells, slots))
+    }
+
+    /// The cells and the ring's place of frame `id` in the region.
+    #[inline(always)]
+    fn parts(&self, id: usize) -> Option<(&LinkCells, &[Slot])> {
         if id >= self.layout.max_frames {
             return None;
         }
@@ -168,7 +183,7 @@ impl Region {
             let cells = &*(self.ptr.add(cells) as *const LinkCells);
             let slots =
                 std::slice::from_raw_parts(self.ptr.add(ring) as *const Slot, self.layout.ring_capacity);
-            Some(FixedLink::new(cells, slots, stalled))
+            Some((cells, slots))
         }
     }
 

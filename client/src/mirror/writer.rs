@@ -6,6 +6,12 @@
 //!
 //! It is the [`Storage`] of the daemon's buffer ([`MirrorWriter::into_buffer`]): every link of
 //! that buffer lives in the region, so what the buffer holds is what readers read.
+//!
+//! The file sits on a tmpfs that any process of the same user may write, so the daemon never
+//! trusts what it reads back from it: the frame table, each link's cells (ring head, length,
+//! capacity, kind, parent tracking, static sample) and the counts are kept in its own memory
+//! and published to the file; of the file it reads only the rings' samples, whose garbage can
+//! make its own answers wrong but never makes it panic, hang or index out of bounds.
 
 use std::fs::{File, OpenOptions};
 use std::os::fd::AsRawFd;
@@ -19,7 +25,7 @@ use super::MirrorError;
 use super::layout::{
     HEARTBEAT_PERIOD_NS, LAYOUT_VERSION, Layout, MAGIC, Region, STATE_SERVING, STATE_STOPPED,
 };
-use crate::buffer::{Buffer, BufferConfig, FixedLink, Sealed, Storage};
+use crate::buffer::{Buffer, BufferConfig, FixedLink, LinkCells, Sealed, Storage};
 use crate::frame::FrameId;
 use crate::host::{monotonic_ns, random_id};
 
@@ -215,14 +221,16 @@ impl MirrorWriter {
 impl Sealed for MirrorWriter {}
 
 impl Storage for MirrorWriter {
-    /// Nothing: a link is found in the region by its frame's id.
-    type Entry = ();
+    /// The link's cells, in the daemon's own memory: what its writes trust (the file's copy
+    /// is only published to, never read back: a same-user process can write the file).
+    type Entry = LinkCells;
     type Link<'g> = FixedLink<'g>;
 
     #[inline(always)]
-    fn link<'g>(&'g self, id: FrameId, (): &'g (), _: &'g crossbeam_epoch::Guard) -> FixedLink<'g> {
-        // The buffer refuses frames past the region's capacity, so every id it has is inside.
-        self.region.link(id.index(), None).expect("a frame of the buffer has a link in its mirror")
+    fn link<'g>(&'g self, id: FrameId, cells: &'g LinkCells, _: &'g crossbeam_epoch::Guard) -> FixedLink<'g> {
+        // The buffer refuses frames past the region's capacity (`max_frames`), so every id of
+        // its own frame table is inside.
+        self.region.owned_link(id.index(), cells).expect("a frame of the buffer has a link in its mirror")
     }
 
     fn max_frames(&self) -> Option<usize> {
@@ -268,5 +276,104 @@ impl Drop for MirrorWriter {
         if ours {
             let _ = std::fs::remove_file(&self.path);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::os::unix::fs::FileExt;
+
+    use super::*;
+    use crate::buffer::Slot;
+    use crate::mirror::layout::CELLS_STRIDE;
+    use crate::{At, LinkKind, Se2, Stamp, StampedTransform};
+
+    /// xorshift64*: deterministic garbage, no dependency.
+    struct Garbage(u64);
+
+    impl Garbage {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+        }
+
+        fn below(&mut self, n: usize) -> usize {
+            (self.next() % n as u64) as usize
+        }
+    }
+
+    /// Another process's `write(2)` into the mirror: garbage anywhere, and in the places the
+    /// writer must not trust (every cell of a link, the parent ids of the ring's samples).
+    /// Whatever it writes, the writer's inserts, statics, re-parents, clears and removals
+    /// never panic, and what it keeps of its own (the statics, every link's structure) stays
+    /// its own: after the garbage stops, every link answers from what the writer wrote.
+    #[test]
+    fn garbage_written_into_the_file_never_panics_the_writer_and_its_links_stay_its_own() {
+        let path = std::env::temp_dir().join(format!("frametree-scribble-{}.mirror", std::process::id()));
+        let buffer = MirrorWriter::create(&path, Capacity { frames: 8, samples_per_link: 16 })
+            .unwrap()
+            .into_buffer(BufferConfig::default());
+        let layout = *buffer.storage().region().layout();
+        let file = OpenOptions::new().write(true).open(&path).unwrap();
+        let mut garbage = Garbage(0x9e37_79b9_7f4a_7c15);
+        let ms = |k: usize| Stamp::from_nanos(1_000_000 * k as i64);
+        let dynamic = |parent: &str, k: usize| {
+            StampedTransform::new(parent, "base", ms(k), Se2::new(k as f64, 0.0, 0.0))
+        };
+        let laser = StampedTransform::new("base", "laser", Stamp::ZERO, Se2::new(0.2, 0.0, 0.0));
+        buffer
+            .insert_static(StampedTransform::new("map", "odom", Stamp::ZERO, Se2::new(5.0, 0.0, 0.0)))
+            .unwrap();
+        buffer.insert_static(laser.clone()).unwrap();
+
+        for k in 1..4_000 {
+            let at = match k % 3 {
+                0 => garbage.below(layout.total_len - 16),
+                1 => layout.cells_offset + garbage.below(4) * CELLS_STRIDE + garbage.below(CELLS_STRIDE),
+                _ => {
+                    let sample = garbage.below(layout.ring_capacity) * std::mem::size_of::<Slot>();
+                    layout.rings_offset + garbage.below(4) * layout.ring_stride + sample + 8
+                }
+            };
+            let bytes = garbage.next().to_le_bytes();
+            file.write_at(&bytes[..1 + garbage.below(8)], at as u64).unwrap();
+
+            // The writer's changes: accepted or refused with an error, never a panic.
+            let parent = if k % 500 < 250 { "odom" } else { "map" };
+            let _ = buffer.insert(dynamic(parent, k));
+            match k % 97 {
+                0 => drop(buffer.clear_link("base")),
+                1 => drop(buffer.remove_link("laser")),
+                2 => drop(buffer.insert_static(laser.clone())),
+                3 => buffer.clear(),
+                _ => {}
+            }
+            // Its own reads: any answer or error, never a panic.
+            let _ = buffer.lookup("map", "laser", At::Latest);
+            let _ = buffer.lookup("map", "base", At::Stamp(ms(k)));
+            let _ = buffer.chain("map", "laser", At::Latest);
+            let _ = buffer.latest_common_time("map", "base");
+            let _ = (buffer.links(), buffer.frames());
+        }
+
+        // The garbage stops: the links answer from what the writer wrote since.
+        buffer.insert_static(laser).unwrap();
+        for k in 5_000..5_020 {
+            buffer.insert(dynamic("odom", k)).unwrap();
+        }
+        let base = buffer.lookup("odom", "base", At::Stamp(ms(5_019))).unwrap();
+        assert!(base.transform.approx_eq(&Se2::new(5_019.0, 0.0, 0.0), 1e-9));
+        let links = buffer.links();
+        let odom = links.iter().find(|l| l.child == "odom").unwrap();
+        assert_eq!(
+            (odom.parent.as_str(), odom.kind, odom.value),
+            ("map", LinkKind::Static, Se2::new(5.0, 0.0, 0.0))
+        );
+        let laser = links.iter().find(|l| l.child == "laser").unwrap();
+        assert_eq!((laser.parent.as_str(), laser.kind), ("base", LinkKind::Static));
+        let map_from_laser = buffer.lookup("map", "laser", At::Stamp(ms(5_019))).unwrap();
+        assert!(map_from_laser.transform.approx_eq(&Se2::new(5_024.2, 0.0, 0.0), 1e-9));
     }
 }

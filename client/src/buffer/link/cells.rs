@@ -9,7 +9,7 @@
 
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering, fence};
 
-use super::slot::{RawSample, Slot, raw};
+use super::slot::{RawSample, Slot, copy_slot, raw};
 
 pub(super) const KIND_DYNAMIC: u64 = 0;
 pub(super) const KIND_STATIC: u64 = 1;
@@ -69,6 +69,27 @@ impl LinkCells {
         self.seq.store(seq.wrapping_add(2), Ordering::Release);
     }
 
+    /// Copies every cell but the sequence into `to` (the writer's private cells into the
+    /// region's, inside a write of both: see `fixed.rs`).
+    #[inline]
+    pub(super) fn copy_into(&self, to: &LinkCells) {
+        for (from, into) in [
+            (&self.kind, &to.kind),
+            (&self.capacity, &to.capacity),
+            (&self.head, &to.head),
+            (&self.len, &to.len),
+            (&self.inserts, &to.inserts),
+            (&self.pruned, &to.pruned),
+            (&self.mixed_until, &to.mixed_until),
+            (&self.per_ns, &to.per_ns),
+        ] {
+            into.store(from.load(Ordering::Relaxed), Ordering::Relaxed);
+        }
+        to.oldest.store(self.oldest.load(Ordering::Relaxed), Ordering::Relaxed);
+        to.newest.store(self.newest.load(Ordering::Relaxed), Ordering::Relaxed);
+        copy_slot(&self.static_sample, &to.static_sample);
+    }
+
     /// Empties the dynamic history (inside a write).
     #[inline]
     pub(super) fn empty_ring(&self) {
@@ -81,5 +102,5 @@ impl LinkCells {
 /// `counter += n` for a counter only the writer changes (no read-modify-write needed).
 #[inline]
 pub(super) fn bump(counter: &AtomicU64, n: u64) {
-    counter.store(counter.load(Ordering::Relaxed) + n, Ordering::Relaxed);
+    counter.store(counter.load(Ordering::Relaxed).wrapping_add(n), Ordering::Relaxed);
 }

@@ -14,10 +14,12 @@ use super::ring::RingView;
 use super::slot::RawSample;
 use crate::time::Stamp;
 
-/// Whether the history in `ring` may name more than one parent (writer only).
+/// Whether the history in `ring` may name more than one parent (writer only). It reads the
+/// cells only (the oldest stamp from them, not from the ring), so that for the mirror it
+/// depends on the writer's private memory alone and the count of mixed links stays exact.
 #[inline]
 pub(super) fn is_mixed(cells: &LinkCells, ring: &RingView<'_>) -> bool {
-    !cells.is_static() && ring.len > 1 && biased(ring.stamp(0)) < cells.mixed_until.load(Ordering::Relaxed)
+    !cells.is_static() && ring.len > 1 && biased(ring.oldest) < cells.mixed_until.load(Ordering::Relaxed)
 }
 
 /// Records where a sample `(stamp, parent)` placed between `older` and `newer` makes the

@@ -64,7 +64,8 @@ impl<'a> RingView<'a> {
     /// The slot of sample `i` (`i < len`, so the ring is not empty).
     #[inline(always)]
     pub(super) fn slot(&self, i: usize) -> &'a Slot {
-        &self.slots[(self.head + i) & (self.slots.len() - 1)]
+        // Wrapping: a reader of another process's file may find any head there.
+        &self.slots[self.head.wrapping_add(i) & (self.slots.len() - 1)]
     }
 
     #[inline(always)]
@@ -102,7 +103,7 @@ impl<'a> RingView<'a> {
     /// The index of the first sample at or after `t` (writer: where a new sample goes).
     #[inline]
     pub(super) fn first_at_or_after(&self, t: Stamp) -> usize {
-        if self.len == 0 || self.stamp(self.len - 1) < t {
+        if self.len == 0 || self.newest < t {
             // The common case: a sample newer than all.
             return self.len;
         }

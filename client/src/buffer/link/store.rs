@@ -19,7 +19,7 @@ use super::guess::per_ns;
 use super::interpolate::SampleAt;
 use super::parents::{is_mixed, mark_parent_changes};
 use super::ring::{LinkRead, RingView, Sampled};
-use super::slot::{Slot, copy_slot, new_ring, raw, stamp_of, write_slot};
+use super::slot::{Slot, copy_slot, new_ring, parent_of, raw, stamp_of, write_slot};
 use super::stall;
 use crate::buffer::write::WriteToken;
 use crate::se2::Se2;
@@ -70,8 +70,7 @@ fn newest_in(cells: &LinkCells, ring: &RingView<'_>) -> Newest {
     if ring.len == 0 {
         return Newest::Root;
     }
-    let newest = ring.raw(ring.len - 1);
-    Newest::Dynamic { parent: newest.parent, stamp: newest.stamp }
+    Newest::Dynamic { parent: parent_of(ring.slot(ring.len - 1)), stamp: ring.newest }
 }
 
 /// Where a link's cells and ring live. Every read and write of a link is a provided method,
@@ -87,6 +86,17 @@ pub trait Store {
     /// Makes `ring` the link's ring (writer only, inside a write; its first `live` slots hold
     /// the samples, from the oldest).
     fn install_ring(&self, w: &WriteToken<'_>, ring: Box<[Slot]>, live: usize);
+    /// Starts a change (writer only): makes the link's sequence odd; what
+    /// [`Store::end_write`] takes.
+    #[inline(always)]
+    fn begin_write(&self, _w: &WriteToken<'_>) -> u64 {
+        self.cells().begin_write()
+    }
+    /// Ends the change [`Store::begin_write`] started, publishing it.
+    #[inline(always)]
+    fn end_write(&self, _w: &WriteToken<'_>, seq: u64) {
+        self.cells().end_write(seq)
+    }
     /// Whether a reader that found a write in progress `spins` times in a row gives up (and
     /// takes a possibly torn value, flagged); before that it waits ([`stall::pause`]).
     #[inline]
@@ -144,7 +154,7 @@ pub trait Store {
             Summary {
                 newest: newest_in(cells, ring),
                 samples: if is_static { 1 } else { ring.len },
-                oldest: (!is_static && ring.len > 0).then(|| ring.stamp(0)),
+                oldest: (!is_static && ring.len > 0).then_some(ring.oldest),
                 static_stamp: cells.static_raw().stamp,
                 value: if is_static {
                     cells.static_raw().value()
@@ -172,41 +182,41 @@ pub trait Store {
     }
 
     /// Makes the link static with `parent_from_child = value` (the stamp is kept for stats).
-    fn set_static(&self, _w: &WriteToken<'_>, parent: u32, stamp: Stamp, value: &Se2) {
+    fn set_static(&self, w: &WriteToken<'_>, parent: u32, stamp: Stamp, value: &Se2) {
         let cells = self.cells();
-        let seq = cells.begin_write();
+        let seq = self.begin_write(w);
         cells.kind.store(KIND_STATIC, Ordering::Relaxed);
         write_slot(&cells.static_sample, stamp, parent, value);
         cells.empty_ring();
         bump(&cells.inserts, 1);
-        cells.end_write(seq);
+        self.end_write(w, seq);
     }
 
     /// Drops the dynamic history (a static value stays); whether there was any. The ring's
     /// memory stays for the samples to come.
-    fn clear_dynamic(&self, _w: &WriteToken<'_>) -> bool {
+    fn clear_dynamic(&self, w: &WriteToken<'_>) -> bool {
         let cells = self.cells();
         if cells.is_static() || cells.len.load(Ordering::Relaxed) == 0 {
             return false;
         }
-        let seq = cells.begin_write();
+        let seq = self.begin_write(w);
         cells.empty_ring();
-        cells.end_write(seq);
+        self.end_write(w, seq);
         true
     }
 
     /// Empties the link, static or dynamic, so that its child becomes a root; whether it held
     /// anything.
-    fn remove(&self, _w: &WriteToken<'_>) -> bool {
+    fn remove(&self, w: &WriteToken<'_>) -> bool {
         let cells = self.cells();
         let held = cells.is_static() || cells.len.load(Ordering::Relaxed) > 0;
         if !held {
             return false;
         }
-        let seq = cells.begin_write();
+        let seq = self.begin_write(w);
         cells.kind.store(KIND_DYNAMIC, Ordering::Relaxed);
         cells.empty_ring();
-        cells.end_write(seq);
+        self.end_write(w, seq);
         true
     }
 
@@ -226,13 +236,13 @@ pub trait Store {
         let view = if was_static { RingView::empty(self.slots()) } else { self.ring() };
         let pos = view.first_at_or_after(stamp);
         if pos < view.len && view.stamp(pos) == stamp {
-            let seq = cells.begin_write();
+            let seq = self.begin_write(w);
             let older = (pos > 0).then(|| view.raw(pos - 1));
             let newer = (pos + 1 < view.len).then(|| view.raw(pos + 1));
             mark_parent_changes(cells, (stamp, parent), older, newer);
             write_slot(view.slot(pos), stamp, parent, value);
             bump(&cells.inserts, 1);
-            cells.end_write(seq);
+            self.end_write(w, seq);
             return;
         }
 
@@ -254,7 +264,7 @@ pub trait Store {
             ring
         });
 
-        let seq = cells.begin_write();
+        let seq = self.begin_write(w);
         if was_static {
             cells.kind.store(KIND_DYNAMIC, Ordering::Relaxed);
             cells.mixed_until.store(0, Ordering::Relaxed);
@@ -279,7 +289,10 @@ pub trait Store {
         write_slot(at(pos), stamp, parent, value);
         let len = len + 1;
         // Prune by age: keep the samples at or after newest − window.
-        let newest = stamp_of(at(len - 1));
+        // The newest stamp from the writer's own knowledge, not read back from the ring (which
+        // another process may have scribbled on, for the mirror): the new sample's, or the one
+        // before.
+        let newest = if pos + 1 == len { stamp } else { view.newest };
         let limit = newest.saturating_sub(window);
         let mut first = 0;
         while len - first > 1 && stamp_of(at(first)) < limit {
@@ -295,6 +308,6 @@ pub trait Store {
         cells.per_ns.store(per_ns(len, newest.as_nanos().wrapping_sub(oldest)).to_bits(), Ordering::Relaxed);
         bump(&cells.inserts, 1);
         bump(&cells.pruned, dropped);
-        cells.end_write(seq);
+        self.end_write(w, seq);
     }
 }
