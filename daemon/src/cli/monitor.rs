@@ -1,7 +1,9 @@
 //! `frametree monitor [TARGET SOURCE]`: a live view of the daemon's links, refreshed in place,
 //! as tf2_monitor: per link the update rate, the average and largest delay (arrival − stamp), the
 //! publisher and its lost batches and refused updates; with a pair, the chain between them and
-//! its net delay (now − the latest common time). Ctrl-C ends it.
+//! its net delay (now − the latest common time). Its header says how often the daemon's gateway
+//! (its iceoryx2 child) was restarted and how many answers were lost with a dead one. Ctrl-C
+//! ends it.
 
 use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
@@ -10,7 +12,7 @@ use std::time::Duration;
 use anyhow::Context as _;
 use clap::Args;
 use frametree::ipc::{ClientBuilder, ClientError, LinkStats};
-use frametree::wire::PublisherRecord;
+use frametree::wire::{DaemonStats, PublisherRecord};
 use frametree::{At, LinkKind, Stamp};
 
 use super::Service;
@@ -58,13 +60,21 @@ fn ms(ns: i64) -> String {
 /// One refresh of the view.
 pub fn render(
     links: &[LinkStats],
+    daemon: &DaemonStats,
     publishers: &[PublisherRecord],
     owners: &[LinkOwner],
     chain: Option<&Chain>,
     now: Stamp,
 ) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "frametree monitor at {}: {} links", utc(now), links.len());
+    let _ = writeln!(
+        out,
+        "frametree monitor at {}: {} links; gateway restarts {}, answers lost {}",
+        utc(now),
+        links.len(),
+        daemon.gateway_restarts,
+        daemon.gateway_lost_answers
+    );
     if links.is_empty() {
         let _ = writeln!(out, "the frame tree is empty");
     } else {
@@ -157,14 +167,14 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
     let mut shown = 0u64;
     loop {
         let view = match (client.links(), client.stats()) {
-            (Ok(links), Ok((_, publishers))) => {
+            (Ok(links), Ok((daemon, publishers))) => {
                 let chain = args.target.as_ref().zip(args.source.as_ref()).map(|(target, source)| Chain {
                     pair: (target.clone(), source.clone()),
                     frames: client.chain(target, source, At::Latest).map_err(|e| e.to_string()),
                     latest: client.lookup(target, source, At::Latest).ok().map(|t| t.stamp),
                 });
                 let owners = client.owners().unwrap_or_default();
-                render(&links, &publishers, &owners, chain.as_ref(), Stamp::now())
+                render(&links, &daemon, &publishers, &owners, chain.as_ref(), Stamp::now())
             }
             (Err(e @ ClientError::DaemonUnavailable { .. }), _)
             | (_, Err(e @ ClientError::DaemonUnavailable { .. })) => {
@@ -225,7 +235,12 @@ mod tests {
             frames: Ok(vec!["base".into(), "odom".into(), "map".into()]),
             latest: Some(Stamp::from_nanos(9_000_000_000)),
         };
-        let view = render(&links, &publishers, &[], Some(&chain), Stamp::from_nanos(9_020_000_000));
+        let daemon = DaemonStats { gateway_restarts: 3, gateway_lost_answers: 5, ..DaemonStats::default() };
+        let view = render(&links, &daemon, &publishers, &[], Some(&chain), Stamp::from_nanos(9_020_000_000));
+        assert!(
+            view.lines().next().unwrap().ends_with("2 links; gateway restarts 3, answers lost 5"),
+            "{view}"
+        );
         let base = view.lines().find(|l| l.starts_with("odom -> base")).unwrap();
         for field in ["dynamic", "49.5 Hz", "1.5 ms", "4.0 ms", "0000000000000007", " 1 ", " 2"] {
             assert!(base.contains(field), "{field} in {base:?}");
@@ -233,9 +248,10 @@ mod tests {
         assert!(view.lines().any(|l| l.starts_with("map -> odom") && l.contains("static")));
         assert!(view.contains("chain base -> map: base -> odom -> map; net delay 20.0 ms"), "{view}");
         assert!(view.contains("(latest common time t = 9.000 s)"), "{view}");
-        let wall = render(&links, &[], &[], None, Stamp::from_nanos(1_797_311_649_505_839_005));
+        let none = DaemonStats::default();
+        let wall = render(&links, &none, &[], &[], None, Stamp::from_nanos(1_797_311_649_505_839_005));
         assert!(wall.starts_with("frametree monitor at 2026-12-15 05:14:09.505 UTC: 2 links"), "{wall}");
-        assert!(render(&[], &[], &[], None, Stamp::ZERO).contains("the frame tree is empty"));
+        assert!(render(&[], &none, &[], &[], None, Stamp::ZERO).contains("the frame tree is empty"));
     }
 
     #[test]
@@ -272,7 +288,7 @@ mod tests {
             contender: Some((8, "slam".into())),
             contended: 12,
         }];
-        let view = render(&links, &publishers, &owners, None, Stamp::ZERO);
+        let view = render(&links, &DaemonStats::default(), &publishers, &owners, None, Stamp::ZERO);
         assert!(view.contains("wheels (dead)"), "{view}");
         assert!(view.contains("base: owned by wheels; 12 updates refused from slam"), "{view}");
     }
