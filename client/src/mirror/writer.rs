@@ -279,6 +279,12 @@ impl Drop for MirrorWriter {
     }
 }
 
+// The workspace's deterministic generator (xorshift64*), as the daemon's tests use it.
+#[cfg(test)]
+#[path = "../../../tests/support/rng.rs"]
+#[allow(dead_code)] // only part of it is used here
+mod rng;
+
 #[cfg(test)]
 mod tests {
     use std::os::unix::fs::FileExt;
@@ -288,20 +294,10 @@ mod tests {
     use crate::mirror::layout::CELLS_STRIDE;
     use crate::{At, LinkKind, Se2, Stamp, StampedTransform};
 
-    /// xorshift64*: deterministic garbage, no dependency.
-    struct Garbage(u64);
+    use super::rng::Rng;
 
-    impl Garbage {
-        fn next(&mut self) -> u64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-        }
-
-        fn below(&mut self, n: usize) -> usize {
-            (self.next() % n as u64) as usize
-        }
+    fn below(rng: &mut Rng, n: usize) -> usize {
+        rng.below(n as u64) as usize
     }
 
     /// Another process's `write(2)` into the mirror: garbage anywhere, and in the places the
@@ -317,7 +313,7 @@ mod tests {
             .into_buffer(BufferConfig::default());
         let layout = *buffer.storage().region().layout();
         let file = OpenOptions::new().write(true).open(&path).unwrap();
-        let mut garbage = Garbage(0x9e37_79b9_7f4a_7c15);
+        let mut garbage = Rng(0x9e37_79b9_7f4a_7c15);
         let ms = |k: usize| Stamp::from_nanos(1_000_000 * k as i64);
         let dynamic = |parent: &str, k: usize| {
             StampedTransform::new(parent, "base", ms(k), Se2::new(k as f64, 0.0, 0.0))
@@ -330,15 +326,19 @@ mod tests {
 
         for k in 1..4_000 {
             let at = match k % 3 {
-                0 => garbage.below(layout.total_len - 16),
-                1 => layout.cells_offset + garbage.below(4) * CELLS_STRIDE + garbage.below(CELLS_STRIDE),
+                0 => below(&mut garbage, layout.total_len - 16),
+                1 => {
+                    layout.cells_offset
+                        + below(&mut garbage, 4) * CELLS_STRIDE
+                        + below(&mut garbage, CELLS_STRIDE)
+                }
                 _ => {
-                    let sample = garbage.below(layout.ring_capacity) * std::mem::size_of::<Slot>();
-                    layout.rings_offset + garbage.below(4) * layout.ring_stride + sample + 8
+                    let sample = below(&mut garbage, layout.ring_capacity) * std::mem::size_of::<Slot>();
+                    layout.rings_offset + below(&mut garbage, 4) * layout.ring_stride + sample + 8
                 }
             };
             let bytes = garbage.next().to_le_bytes();
-            file.write_at(&bytes[..1 + garbage.below(8)], at as u64).unwrap();
+            file.write_at(&bytes[..1 + below(&mut garbage, 8)], at as u64).unwrap();
 
             // The writer's changes: accepted or refused with an error, never a panic.
             let parent = if k % 500 < 250 { "odom" } else { "map" };
