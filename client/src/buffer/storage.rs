@@ -4,10 +4,13 @@
 //! mapped region that clients read, so that the daemon's buffer *is* the mirror and each
 //! change is written once.
 //!
-//! The frame table (names and the index that finds them) is the buffer's own in both cases;
-//! a storage also learns each new frame's name ([`Storage::name_frame`]: the mirror writes it
-//! into the region for its readers), keeps the count of mixed histories readers check, and
-//! hears of every change.
+//! The frame table (names and the index that finds them) is the buffer's own in both cases,
+//! and each frame's entry holds what the storage keeps of its link in the process's own
+//! memory ([`Storage::Entry`]: the whole link for the heap; the link's cells for the mirror,
+//! whose file other processes of the user can write, so that nothing the writer trusts is
+//! read back from it). A storage also learns each new frame's name ([`Storage::name_frame`]:
+//! the mirror writes it into the region for its readers), keeps the count of mixed histories
+//! readers check, and hears of every change.
 
 use std::sync::atomic::AtomicU64;
 

@@ -19,8 +19,9 @@
 //! - `store.rs`: every read and write of a link, written once over [`Store`]; `tail.rs`: a
 //!   recorder's read of what came since its last visit;
 //! - `heap.rs` ([`Link`], with reclamation through the epoch) and `fixed.rs` ([`FixedLink`],
-//!   a link in a mapped region): the two stores, laid out alike, so that the same code
-//!   writes the in-process buffer and the daemon's mirror.
+//!   a link in a mapped region, whose writer keeps the cells in its own memory and publishes
+//!   them to the region): the two stores, laid out alike, so that the same code writes the
+//!   in-process buffer and the daemon's mirror.
 
 mod cells;
 mod fixed;
