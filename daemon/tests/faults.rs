@@ -104,15 +104,21 @@ fn a_killed_publisher_is_cleaned_up_and_the_daemon_keeps_serving() {
         (!listed).then_some(())
     });
     assert!(gone.is_some(), "the dead publisher's node was cleaned up");
-    // and it keeps serving: lookups, and a new publisher gets a slot
+    // and it keeps serving: lookups, and a new publisher gets a slot. Its first updates may be
+    // refused (the link is the dead publisher's until the daemon has seen it gone): it sends
+    // until one is stored.
     let mut publisher = PublisherBuilder::new().service(&daemon.root).build().unwrap();
-    publisher
-        .send(&StampedTransform::new("odom", "base", Stamp::from_nanos(1 << 40), Se2::identity()))
-        .unwrap();
+    let mut stamp = 1 << 40;
     let newest = eventually(HANG_GUARD, || {
-        client.lookup("odom", "base", At::Latest).ok().filter(|t| t.stamp.as_nanos() == 1 << 40)
+        stamp += 1;
+        publisher
+            .send(&StampedTransform::new("odom", "base", Stamp::from_nanos(stamp), Se2::identity()))
+            .unwrap();
+        let _ = publisher.flush();
+        client.lookup("odom", "base", At::Latest).ok().filter(|t| t.stamp.as_nanos() == stamp)
     });
-    assert!(newest.is_some());
+    assert!(newest.is_some(), "the new publisher's updates are stored");
+    assert_eq!(publisher.delivery().lost, 0, "{:?}", publisher.delivery());
     let (stats, _) = client.stats().unwrap();
     assert_eq!(stats.gaps, 0, "the killed publisher lost nothing it had sent");
 }
