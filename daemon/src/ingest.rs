@@ -13,12 +13,18 @@
 //!    reset, the one far-future sample before) has its dynamic history cleared once, as tf2
 //!    does on a jump back in time, and goes on.
 
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::BTreeMap;
 use std::time::Duration;
 
 use frametree::Storage;
 use frametree::wire::{self, Ack, OwnerRecord, PROTOCOL_VERSION, PublisherRecord, Refusal, Reply, WireName};
 use frametree::{Buffer, FrameName, InsertError, Stamp, StampedTransform};
+
+/// The tables here are looked up for every update: foldhash, much cheaper than std's SipHash
+/// for these short keys. Its seed is random per process, so a publisher cannot precompute
+/// colliding frame names, and the tables are bounded anyway.
+type HashMap<K, V> = std::collections::HashMap<K, V, foldhash::fast::RandomState>;
+type HashSet<K> = std::collections::HashSet<K, foldhash::fast::RandomState>;
 
 /// The limits of the rules.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -143,8 +149,8 @@ impl Ingest {
             rules,
             cache,
             daemon_id,
-            owners: HashMap::new(),
-            publishers: HashMap::new(),
+            owners: HashMap::default(),
+            publishers: HashMap::default(),
             statics: BTreeMap::new(),
             generation: 0,
             events: Vec::new(),
@@ -212,8 +218,8 @@ impl Ingest {
                 alive: true,
                 since_ns: wall_ns,
                 newest: None,
-                owns: HashSet::new(),
-                contending: HashSet::new(),
+                owns: HashSet::default(),
+                contending: HashSet::default(),
                 ack,
                 dirty: false,
             };
@@ -284,7 +290,6 @@ impl Ingest {
         if from.id != 0 {
             self.watch_clock(buffer, from.id, t.stamp);
         }
-        let child = t.child.clone();
         let cache_ns = i64::try_from(self.cache.as_nanos()).unwrap_or(i64::MAX);
         let future = |s: Stamp| s.as_nanos() > wall_ns.saturating_add(cache_ns);
         match buffer.insert(t.clone()) {
@@ -293,7 +298,7 @@ impl Ingest {
             {
                 // The link's newest is far ahead of the daemon's clock and this stamp is not:
                 // one bad sample must not wedge the link. Start it again from this sample.
-                buffer.clear_link(&child);
+                buffer.clear_link(&t.child);
                 self.time_jumps += 1;
                 self.events.push(Event::TimeJump {
                     publisher: self.name_of(from.id),
@@ -313,15 +318,17 @@ impl Ingest {
 
     /// Applies the ownership rule; the sender owns `t.child` afterwards when it is a publisher.
     fn own(&mut self, from: Sender, t: &StampedTransform, wall_ns: i64) -> Result<(), Refusal> {
+        // The common case, a publisher updating its own link, with one lookup.
+        if let Some(o) = self.owners.get_mut(&t.child)
+            && o.id == from.id
+        {
+            if o.parent != t.parent {
+                o.parent = t.parent.clone();
+            }
+            return Ok(());
+        }
         let current = self.owners.get(&t.child).map(|o| o.id);
         let previous = match current {
-            Some(id) if id == from.id => {
-                let o = self.owners.get_mut(&t.child).expect("present");
-                if o.parent != t.parent {
-                    o.parent = t.parent.clone();
-                }
-                return Ok(());
-            }
             Some(id) if id != 0 && self.alive(id) && !from.takeover => {
                 let (owner, contender) = (self.name_of(id), self.name_of(from.id));
                 let o = self.owners.get_mut(&t.child).expect("present");

@@ -28,20 +28,7 @@ pub(crate) fn each_transform<E: From<CdrError>>(
     bytes: &[u8],
     mut each: impl FnMut(usize, TransformRef<'_>) -> Result<(), E>,
 ) -> Result<(), E> {
-    if bytes.len() < 4 {
-        return Err(CdrError::TooShort { len: bytes.len() }.into());
-    }
-    let (head, body) = bytes.split_at(4);
-    let big = match [head[0], head[1]] {
-        [0x00, 0x01] => false,
-        [0x00, 0x00] => true,
-        _ => return Err(CdrError::Encapsulation { kind: u16::from_be_bytes([head[0], head[1]]) }.into()),
-    };
-    let mut cdr = Cdr { body, at: 0, big };
-    let count = cdr.u32()? as usize;
-    if count > body.len() / MIN_TRANSFORM {
-        return Err(malformed(format!("{count} transforms cannot fit in {} bytes", body.len())).into());
-    }
+    let (mut cdr, count) = open(bytes)?;
     for index in 0..count {
         let stamp = Time { sec: cdr.u32()? as i32, nanosec: cdr.u32()? };
         let frame_id = cdr.str()?;
@@ -54,6 +41,31 @@ pub(crate) fn each_transform<E: From<CdrError>>(
         each(index, TransformRef { stamp, frame_id, child_frame_id, transform })?;
     }
     Ok(())
+}
+
+/// How many transforms `bytes` says it holds (0 for bytes that are not a `TFMessage`): room
+/// to reserve before [`each_transform`].
+pub(crate) fn count(bytes: &[u8]) -> usize {
+    open(bytes).map_or(0, |(_, count)| count)
+}
+
+/// The body's reader after the count, and the count (checked to fit in the body).
+fn open(bytes: &[u8]) -> Result<(Cdr<'_>, usize), CdrError> {
+    if bytes.len() < 4 {
+        return Err(CdrError::TooShort { len: bytes.len() });
+    }
+    let (head, body) = bytes.split_at(4);
+    let big = match [head[0], head[1]] {
+        [0x00, 0x01] => false,
+        [0x00, 0x00] => true,
+        _ => return Err(CdrError::Encapsulation { kind: u16::from_be_bytes([head[0], head[1]]) }),
+    };
+    let mut cdr = Cdr { body, at: 0, big };
+    let count = cdr.u32()? as usize;
+    if count > body.len() / MIN_TRANSFORM {
+        return Err(malformed(format!("{count} transforms cannot fit in {} bytes", body.len())));
+    }
+    Ok((cdr, count))
 }
 
 fn malformed(detail: String) -> CdrError {

@@ -432,7 +432,7 @@ impl<'a> Messages<'a> {
             topic: topic.to_owned(),
             detail: Box::new(detail),
         };
-        let (mut links, mut tilted) = (Vec::new(), Vec::new());
+        let (mut links, mut tilted) = (Vec::with_capacity(in_place::count(data)), Vec::new());
         let planar = self.options.planar;
         let read = in_place::each_transform(data, |index, t| {
             match to_stamped(t.frame_id, t.child_frame_id, t.stamp, &t.transform, planar) {

@@ -43,6 +43,11 @@ use crate::wire::{self, Ack, PROTOCOL_VERSION, UpdateHeader, WireName, WireTrans
 /// its daemon still lives.
 const LIVENESS_CHECK: Duration = Duration::from_millis(200);
 
+/// How recent the last acknowledgement with news must be for a flush to wait for the next
+/// one rather than make a round trip: a daemon that acknowledges is awake and working through
+/// what was sent, and the round trip's client (a node of its own) costs more than the wait.
+const ACK_GRACE: Duration = Duration::from_millis(20);
+
 /// How long a send waits for room in the daemon's queue unless told otherwise.
 pub const DEFAULT_SEND_TIMEOUT: Duration = Duration::from_millis(500);
 
@@ -295,6 +300,10 @@ impl Publisher {
             let pending = self.ledger.delivery().pending;
             if pending == 0 {
                 return Ok(());
+            }
+            if self.last_news.elapsed() < ACK_GRACE && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_micros(200));
+                continue;
             }
             if self.flusher.is_none() {
                 let client = ClientBuilder::new().service(&root).timeout(self.timeout).build();

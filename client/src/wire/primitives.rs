@@ -100,7 +100,9 @@ impl WirePose {
     /// θ is its angle (to 1e-9).
     pub fn decode(&self) -> Result<Se2, WireError> {
         let finite = [self.x, self.y, self.cos, self.sin, self.theta].iter().all(|v| v.is_finite());
-        let norm = self.cos.hypot(self.sin);
+        // Not `hypot`: the numbers are finite, and a square that overflows to ∞ is refused as
+        // not unit all the same.
+        let norm = (self.cos * self.cos + self.sin * self.sin).sqrt();
         if !finite
             || (norm - 1.0).abs() > 1e-6
             || self.theta <= -std::f64::consts::PI
@@ -108,14 +110,21 @@ impl WirePose {
         {
             return Err(WireError::BadNumber);
         }
-        let t = Se2::from_cos_sin(self.x, self.y, self.cos, self.sin);
-        let off = (t.theta() - self.theta).abs();
-        if off > 1e-9 && (std::f64::consts::TAU - off) > 1e-9 {
-            return Err(WireError::BadNumber);
-        }
+        let is_its_angle = |angle: f64| {
+            let off = (angle - self.theta).abs();
+            off <= 1e-9 || (std::f64::consts::TAU - off) <= 1e-9
+        };
         if (norm - 1.0).abs() <= 1e-12 {
-            // Unit to rounding: keep the exact bits the sender had.
+            // Unit to rounding (what every sender's `Se2` is): keep the exact bits the sender
+            // had, without normalising first.
+            if !is_its_angle(self.sin.atan2(self.cos)) {
+                return Err(WireError::BadNumber);
+            }
             return Ok(Se2::from_stored_parts(self.x, self.y, self.cos, self.sin, self.theta));
+        }
+        let t = Se2::from_cos_sin(self.x, self.y, self.cos, self.sin);
+        if !is_its_angle(t.theta()) {
+            return Err(WireError::BadNumber);
         }
         Ok(t)
     }
