@@ -29,6 +29,12 @@ pub struct PublisherResult {
     pub failed: u64,
     /// Nanoseconds each send took (wall clock, in the publisher's thread).
     pub send_ns: Vec<u64>,
+    /// The process's CPU time (`CLOCK_PROCESS_CPUTIME_ID`, ns) from the first recorded send
+    /// to the end of the last: the cost of `batches` ticks, the sleeps and wake-ups between
+    /// them included, to the nanosecond (`/proc`'s utime and stime count 10 ms ticks, a
+    /// tenth of a 1,000-batch window's figure).
+    #[serde(default)]
+    pub cpu_ns: u64,
     /// frametree only: updates the daemon reported stored, refused and lost for this
     /// publisher over its whole life (from its acknowledgements, after a flush).
     pub stored: u64,
@@ -143,18 +149,22 @@ pub fn run(system: System, root: &str, out: &std::path::Path, stop: &AtomicBool)
     sender.send(&statics(), kind::STATIC)?;
     let (start, started) = (Stamp::now(), Instant::now());
     let mut tick = 0u64;
+    let mut cpu_from = None;
     while !stop.load(Ordering::Relaxed) {
         let due = started + TICK * tick as u32;
         let now = Instant::now();
         if due > now {
             std::thread::sleep(due - now);
         }
+        let cpu_before = process_cpu_ns();
         sender.tick()?;
         let b = batch(tick, stamp_of(start, tick));
         let t0 = monotonic_ns();
         let sent = sender.send(&b, kind::DYNAMIC);
         let took = (monotonic_ns() - t0).max(1) as u64;
         if recording.load(Ordering::Relaxed) {
+            let from = *cpu_from.get_or_insert(cpu_before);
+            result.cpu_ns = process_cpu_ns().saturating_sub(from);
             match sent {
                 Ok(()) => {
                     result.batches += 1;
@@ -169,4 +179,15 @@ pub fn run(system: System, root: &str, out: &std::path::Path, stop: &AtomicBool)
     sender.finish(&mut result);
     let json = serde_json::to_vec(&result).map_err(|e| e.to_string())?;
     std::fs::write(out, json).map_err(|e| format!("cannot write {}: {e}", out.display()))
+}
+
+/// The CPU time of this process so far, ns.
+fn process_cpu_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid timespec for the call to write.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    (ts.tv_sec as u64).saturating_mul(1_000_000_000).saturating_add(ts.tv_nsec as u64)
 }

@@ -230,7 +230,11 @@ fn measure(system: System, n: usize, index: usize, opts: &Options) -> anyhow::Re
         sent: published.updates,
         delivered,
         lost,
-        publisher_us_per_batch: publisher_cpu.as_secs_f64() * 1e6 / published.batches.max(1) as f64,
+        // The publisher's own count, to the nanosecond, over the batches it counted.
+        publisher_us_per_batch: match published.cpu_ns {
+            0 => publisher_cpu.as_secs_f64() * 1e6 / published.batches.max(1) as f64,
+            ns => ns as f64 / 1e3 / published.batches.max(1) as f64,
+        },
         send_p50_us: sends.value_at_quantile(0.5) as f64 / 1e3,
     })
 }
