@@ -48,6 +48,9 @@ const LIVENESS_CHECK: Duration = Duration::from_millis(200);
 /// what was sent, and the round trip's client (a node of its own) costs more than the wait.
 const ACK_GRACE: Duration = Duration::from_millis(20);
 
+/// The batch a publisher's shared memory is first made for unless told otherwise.
+const DEFAULT_BATCH: usize = 64;
+
 /// How long a send waits for room in the daemon's queue unless told otherwise.
 pub const DEFAULT_SEND_TIMEOUT: Duration = Duration::from_millis(500);
 
@@ -58,6 +61,7 @@ pub struct PublisherBuilder {
     timeout: Duration,
     name: Option<String>,
     takeover: bool,
+    batch: usize,
 }
 
 impl Default for PublisherBuilder {
@@ -74,6 +78,7 @@ impl PublisherBuilder {
             timeout: DEFAULT_SEND_TIMEOUT,
             name: None,
             takeover: false,
+            batch: DEFAULT_BATCH,
         }
     }
 
@@ -100,6 +105,15 @@ impl PublisherBuilder {
     /// hand-over); without it, updates of a child another live publisher owns are refused.
     pub fn takeover(mut self, takeover: bool) -> PublisherBuilder {
         self.takeover = takeover;
+        self
+    }
+
+    /// The largest batch expected (default 64): the shared-memory segment is made for it when
+    /// the publisher connects. A larger batch still goes; the segment grows to it first (a new
+    /// segment the daemon maps, at each doubling), which a publisher of large batches pays on
+    /// its first sends.
+    pub fn batch(mut self, updates: usize) -> PublisherBuilder {
+        self.batch = updates.max(1);
         self
     }
 
@@ -139,6 +153,7 @@ impl PublisherBuilder {
             .map_err(|e| transport(format!("cannot subscribe to acknowledgements: {e}")))?;
         let name = self.name.unwrap_or_else(default_name);
         Ok(Publisher {
+            batch: self.batch,
             names,
             node,
             timeout: self.timeout,
@@ -182,6 +197,8 @@ struct Connection {
 /// # Ok::<(), frametree::ipc::PublisherError>(())
 /// ```
 pub struct Publisher {
+    /// Updates the shared-memory segment is first made for.
+    batch: usize,
     names: Names,
     node: Node<domain::Service>,
     timeout: Duration,
@@ -458,7 +475,7 @@ impl Publisher {
         let timeout = self.timeout;
         let port = updates
             .publisher_builder()
-            .initial_max_slice_len(64)
+            .initial_max_slice_len(self.batch)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .set_backpressure_handler(move |info: &BackpressureInfo| {

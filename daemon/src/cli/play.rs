@@ -254,12 +254,16 @@ pub fn run(args: PlayArgs) -> anyhow::Result<()> {
         None => first_log_time(&reader, &options).context("the bag holds no message to play")?,
     };
     let timeout = Duration::try_from_secs_f64(args.timeout).context("--timeout must be a positive number")?;
-    let publisher = PublisherBuilder::new()
+    let mut publisher = PublisherBuilder::new()
         .service(&args.service.root)
         .name(&args.name)
         .takeover(args.takeover)
-        .timeout(timeout)
-        .build()?;
+        .timeout(timeout);
+    if rate == Rate::Max {
+        // Every batch is `--batch` long: its shared memory is made for that at once.
+        publisher = publisher.batch(args.batch);
+    }
+    let publisher = publisher.build()?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))
