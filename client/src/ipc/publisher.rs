@@ -43,6 +43,14 @@ use crate::wire::{self, Ack, PROTOCOL_VERSION, UpdateHeader, WireName, WireTrans
 /// its daemon still lives.
 const LIVENESS_CHECK: Duration = Duration::from_millis(200);
 
+/// How recent the last acknowledgement with news must be for a flush to wait for the next
+/// one rather than make a round trip: a daemon that acknowledges is awake and working through
+/// what was sent, and the round trip's client (a node of its own) costs more than the wait.
+const ACK_GRACE: Duration = Duration::from_millis(20);
+
+/// The batch a publisher's shared memory is first made for unless told otherwise.
+const DEFAULT_BATCH: usize = 64;
+
 /// How long a send waits for room in the daemon's queue unless told otherwise.
 pub const DEFAULT_SEND_TIMEOUT: Duration = Duration::from_millis(500);
 
@@ -53,6 +61,7 @@ pub struct PublisherBuilder {
     timeout: Duration,
     name: Option<String>,
     takeover: bool,
+    batch: usize,
 }
 
 impl Default for PublisherBuilder {
@@ -69,6 +78,7 @@ impl PublisherBuilder {
             timeout: DEFAULT_SEND_TIMEOUT,
             name: None,
             takeover: false,
+            batch: DEFAULT_BATCH,
         }
     }
 
@@ -95,6 +105,15 @@ impl PublisherBuilder {
     /// hand-over); without it, updates of a child another live publisher owns are refused.
     pub fn takeover(mut self, takeover: bool) -> PublisherBuilder {
         self.takeover = takeover;
+        self
+    }
+
+    /// The largest batch expected (default 64): the shared-memory segment is made for it when
+    /// the publisher connects. A larger batch still goes; the segment grows to it first (a new
+    /// segment the daemon maps, at each doubling), which a publisher of large batches pays on
+    /// its first sends.
+    pub fn batch(mut self, updates: usize) -> PublisherBuilder {
+        self.batch = updates.max(1);
         self
     }
 
@@ -134,6 +153,7 @@ impl PublisherBuilder {
             .map_err(|e| transport(format!("cannot subscribe to acknowledgements: {e}")))?;
         let name = self.name.unwrap_or_else(default_name);
         Ok(Publisher {
+            batch: self.batch,
             names,
             node,
             timeout: self.timeout,
@@ -177,6 +197,8 @@ struct Connection {
 /// # Ok::<(), frametree::ipc::PublisherError>(())
 /// ```
 pub struct Publisher {
+    /// Updates the shared-memory segment is first made for.
+    batch: usize,
     names: Names,
     node: Node<domain::Service>,
     timeout: Duration,
@@ -295,6 +317,10 @@ impl Publisher {
             let pending = self.ledger.delivery().pending;
             if pending == 0 {
                 return Ok(());
+            }
+            if self.last_news.elapsed() < ACK_GRACE && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_micros(200));
+                continue;
             }
             if self.flusher.is_none() {
                 let client = ClientBuilder::new().service(&root).timeout(self.timeout).build();
@@ -448,7 +474,7 @@ impl Publisher {
         let timeout = self.timeout;
         let port = updates
             .publisher_builder()
-            .initial_max_slice_len(64)
+            .initial_max_slice_len(self.batch)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .set_backpressure_handler(move |info: &BackpressureInfo| {
