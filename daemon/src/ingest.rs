@@ -112,6 +112,20 @@ struct Publisher {
     contending: HashSet<FrameName>,
     ack: Ack,
     dirty: bool,
+    /// Its next batch starts a new acknowledgement series (a gateway died with what it had
+    /// not forwarded: the publisher counts that lost and takes the new series as a new start).
+    new_series: bool,
+}
+
+/// The acknowledgement of a series that starts with a batch after `updates_before`.
+fn first_ack(daemon_id: u64, updates_before: u64) -> Ack {
+    Ack {
+        version: PROTOCOL_VERSION,
+        daemon_id,
+        first_updates_before: updates_before,
+        updates_through: updates_before,
+        ..Ack::default()
+    }
 }
 
 /// The rules' state.
@@ -206,13 +220,7 @@ impl Ingest {
                     }
                 }
             }
-            let ack = Ack {
-                version: PROTOCOL_VERSION,
-                daemon_id: self.daemon_id,
-                first_updates_before: header.updates_before,
-                updates_through: header.updates_before,
-                ..Ack::default()
-            };
+            let ack = first_ack(self.daemon_id, header.updates_before);
             let p = Publisher {
                 name: header.name,
                 alive: true,
@@ -222,10 +230,14 @@ impl Ingest {
                 contending: HashSet::default(),
                 ack,
                 dirty: false,
+                new_series: false,
             };
             self.publishers.insert(header.publisher_id, p);
         }
         let p = self.publishers.get_mut(&header.publisher_id).expect("tracked above");
+        if std::mem::take(&mut p.new_series) {
+            p.ack = first_ack(self.daemon_id, header.updates_before);
+        }
         if header.name != p.name && header.name.decode().is_ok() {
             p.name = header.name;
         }
@@ -246,6 +258,15 @@ impl Ingest {
             }
         }
         p.dirty = true;
+    }
+
+    /// A new gateway serves: every publisher's next batch starts a new acknowledgement series,
+    /// since its updates the dead gateway held never arrived (the publisher, having found its
+    /// daemon gone, counted them lost and settles the new series from its first batch).
+    pub fn new_ack_series(&mut self) {
+        for p in self.publishers.values_mut() {
+            p.new_series = true;
+        }
     }
 
     /// The acknowledgements that changed since the last call.

@@ -39,6 +39,11 @@ impl Settled {
     }
 }
 
+/// Which series of acknowledgements `ack` belongs to: a daemon's, from one first update on.
+fn series(ack: &Ack) -> (u64, u64) {
+    (ack.daemon_id, ack.first_updates_before)
+}
+
 /// The ledger of one publisher.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Ledger {
@@ -49,8 +54,9 @@ pub(crate) struct Ledger {
     mark: u64,
     /// The newest acknowledgement of the daemon served now.
     current: Option<Ack>,
-    /// The daemon last found gone: its late acknowledgements are ignored.
-    finished: Option<u64>,
+    /// The series (daemon id, first update) last found gone: its late acknowledgements are
+    /// ignored. A daemon whose gateway died keeps its id and acknowledges in a new series.
+    finished: Option<(u64, u64)>,
     last_refusal: Option<Refusal>,
 }
 
@@ -80,11 +86,11 @@ impl Ledger {
         {
             return false;
         }
-        if self.finished == Some(ack.daemon_id) {
+        if self.finished == Some(series(ack)) {
             return false;
         }
         match self.current {
-            Some(c) if c.daemon_id == ack.daemon_id => {
+            Some(c) if series(&c) == series(ack) => {
                 if ack.updates_through < c.updates_through || *ack == c {
                     return false;
                 }
@@ -93,7 +99,7 @@ impl Ledger {
                 }
             }
             Some(c) => {
-                // Another daemon: the one before was restarted.
+                // Another series: the daemon before was restarted, or its gateway.
                 self.finish(c);
                 self.start(ack);
             }
@@ -124,7 +130,7 @@ impl Ledger {
         self.done.refused += s.refused;
         self.done.lost += s.lost;
         self.mark = self.mark.max(c.updates_through);
-        self.finished = Some(c.daemon_id);
+        self.finished = Some(series(&c));
     }
 
     /// The daemon is gone (dead, or its queue dropped): everything pending is lost. The number
@@ -233,6 +239,25 @@ mod tests {
         l.on_ack(&ack(2, 12, 15, 3, 3, 0));
         let d = check(&l);
         assert_eq!((d.stored, d.lost, d.pending), (7, 8, 0));
+    }
+
+    #[test]
+    fn a_daemon_whose_gateway_died_settles_in_a_new_series_of_its_own_id() {
+        let mut l = Ledger::default();
+        l.on_sent(10);
+        l.on_ack(&ack(1, 0, 4, 4, 4, 0));
+        assert_eq!(l.daemon_gone(), 6, "the dead gateway held 4..10");
+        l.on_sent(5);
+        // The same daemon, a new series from update 10 on (the publisher's next batch).
+        assert!(l.on_ack(&ack(1, 10, 15, 5, 5, 0)));
+        assert!(!l.on_ack(&ack(1, 0, 10, 6, 6, 0)), "the old series' late news is ignored");
+        let d = check(&l);
+        assert_eq!((d.stored, d.lost, d.pending), (9, 6, 0));
+        // Found before the publisher saw its daemon gone: what fell between is lost.
+        l.on_sent(10);
+        assert!(l.on_ack(&ack(1, 18, 25, 7, 7, 0)));
+        let d = check(&l);
+        assert_eq!((d.stored, d.lost, d.pending), (16, 9, 0));
     }
 
     #[test]

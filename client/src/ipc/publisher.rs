@@ -136,21 +136,7 @@ impl PublisherBuilder {
             false => transport(e.to_string()),
         })?;
         let id = names::random_id();
-        let acks_service = node
-            .service_builder(&names.publisher_acks(id))
-            .publish_subscribe::<Ack>()
-            .max_publishers(1)
-            .max_subscribers(1)
-            .max_nodes(4)
-            .history_size(1)
-            .subscriber_max_buffer_size(2)
-            .enable_safe_overflow(true)
-            .create()
-            .map_err(|e| transport(format!("cannot create the acknowledgement service: {e}")))?;
-        let acks = acks_service
-            .subscriber_builder()
-            .create()
-            .map_err(|e| transport(format!("cannot subscribe to acknowledgements: {e}")))?;
+        let acks = acks_of(&node, &names, id, Make::Create).map_err(transport)?;
         let name = self.name.unwrap_or_else(default_name);
         Ok(Publisher {
             batch: self.batch,
@@ -163,13 +149,51 @@ impl PublisherBuilder {
             seq: 0,
             connection: None,
             flusher: None,
-            _acks_service: acks_service,
-            acks,
+            acks: Some(acks),
+            acks_stale: false,
             ledger: Ledger::default(),
             last_news: Instant::now(),
             last_check: Instant::now(),
         })
     }
+}
+
+/// Whether [`acks_of`] must make the service or may open one that exists.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Make {
+    Create,
+    OpenOrCreate,
+}
+
+/// A publisher's acknowledgement service (`<root>/publisher/<id>/acks`: the daemon its only
+/// publisher, this publisher its only subscriber) and its subscriber port.
+struct Acks {
+    /// Held so that the service lives as long as the publisher.
+    _service: PubSubFactory<domain::Service, Ack, ()>,
+    subscriber: Subscriber<domain::Service, Ack, ()>,
+}
+
+/// Makes (or, with [`Make::OpenOrCreate`], opens) the acknowledgement service of publisher `id`.
+fn acks_of(node: &Node<domain::Service>, names: &Names, id: u64, make: Make) -> Result<Acks, String> {
+    let builder = node
+        .service_builder(&names.publisher_acks(id))
+        .publish_subscribe::<Ack>()
+        .max_publishers(1)
+        .max_subscribers(1)
+        .max_nodes(4)
+        .history_size(1)
+        .subscriber_max_buffer_size(2)
+        .enable_safe_overflow(true);
+    let service = match make {
+        Make::Create => builder.create().map_err(|e| e.to_string()),
+        Make::OpenOrCreate => builder.open_or_create().map_err(|e| e.to_string()),
+    }
+    .map_err(|e| format!("cannot create the acknowledgement service: {e}"))?;
+    let subscriber = service
+        .subscriber_builder()
+        .create()
+        .map_err(|e| format!("cannot subscribe to acknowledgements: {e}"))?;
+    Ok(Acks { _service: service, subscriber })
 }
 
 /// The program's file name and pid.
@@ -209,8 +233,10 @@ pub struct Publisher {
     connection: Option<Connection>,
     /// The client a flush makes its round trip with.
     flusher: Option<Client>,
-    _acks_service: PubSubFactory<domain::Service, Ack, ()>,
-    acks: Subscriber<domain::Service, Ack, ()>,
+    /// Its acknowledgement service; `None` only if it could not be made again.
+    acks: Option<Acks>,
+    /// The daemon was found gone: make the acknowledgement service again on connecting.
+    acks_stale: bool,
     ledger: Ledger,
     /// When the last acknowledgement with news arrived.
     last_news: Instant,
@@ -358,7 +384,8 @@ impl Publisher {
 
     /// Takes the daemon's acknowledgements (copied out of shared memory before use).
     fn read_acks(&mut self) {
-        while let Ok(Some(sample)) = self.acks.receive() {
+        let Some(acks) = &self.acks else { return };
+        while let Ok(Some(sample)) = acks.subscriber.receive() {
             let ack: Ack = *sample.payload();
             drop(sample);
             if ack.version == PROTOCOL_VERSION && self.ledger.on_ack(&ack) {
@@ -375,9 +402,25 @@ impl Publisher {
         !domain::subscriber_alive(&conn.updates)
     }
 
+    /// Makes the acknowledgement service again, once connected to the daemon that follows a
+    /// dead one: a gateway that died had its port in it, and `domain::scrub` removed its files
+    /// before the next gateway started, so the next one finds it only if it is made anew (a
+    /// service still there, as after a daemon's restart, is opened instead).
+    fn renew_acks(&mut self) {
+        // The old ports go first: dropped after the new service is made, they could remove its
+        // files, which have the same names.
+        self.acks = None;
+        self.acks = acks_of(&self.node, &self.names, self.id, Make::OpenOrCreate)
+            .map_err(
+                |e| tracing::warn!(error = %e, "no acknowledgements from the daemon: updates stay pending"),
+            )
+            .ok();
+    }
+
     /// The daemon is gone: forget the connection; what it had not taken is lost. The number lost.
     fn gone(&mut self) -> u64 {
         self.connection = None;
+        self.acks_stale = true;
         self.ledger.daemon_gone()
     }
 
@@ -399,6 +442,9 @@ impl Publisher {
         }
         if self.connection.is_none() {
             self.connection = Some(self.connect()?);
+            if std::mem::take(&mut self.acks_stale) {
+                self.renew_acks();
+            }
         }
         self.deliver(batch, kind)
     }
@@ -471,6 +517,10 @@ impl Publisher {
             }
             Err(e) => return Err(transport("cannot open the daemon's update service", &e)),
         };
+        // A dead daemon's service (its gateway died and the next has not made it anew yet).
+        if !domain::subscriber_alive(&updates) {
+            return Err(PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 });
+        }
         let timeout = self.timeout;
         let port = updates
             .publisher_builder()

@@ -287,8 +287,32 @@ impl Gate {
         })();
         if port.is_none() {
             debug!(publisher = format_args!("{publisher_id:016x}"), "a publisher without acknowledgements");
+            let ack = self.acks_missing.get(&publisher_id).and_then(|&(_, ack)| ack);
+            self.acks_missing.insert(publisher_id, (Instant::now(), ack));
+        } else {
+            self.acks_missing.remove(&publisher_id);
         }
         self.acks.insert(publisher_id, port);
+        let acks = &self.acks;
+        self.acks_missing.retain(|id, _| acks.contains_key(id));
+    }
+
+    /// Gives a publisher without an acknowledgement port its newest acknowledgement `ack`:
+    /// opens the port again (at most every 100 ms; a publisher makes its service anew after a
+    /// gateway died with a port in it, see `domain::scrub`) and sends it, or keeps it for the
+    /// next try (the next acknowledgement, or housekeeping).
+    pub(crate) fn retry_acks(&mut self, publisher_id: u64, ack: Option<Ack>) {
+        let Some(entry) = self.acks_missing.get_mut(&publisher_id) else { return };
+        entry.1 = ack.or(entry.1);
+        if entry.0.elapsed() < Duration::from_millis(100) {
+            return;
+        }
+        let ack = entry.1;
+        self.acks.remove(&publisher_id);
+        self.open_acks(publisher_id);
+        if let (Some(Some(port)), Some(ack)) = (self.acks.get(&publisher_id), ack) {
+            let _ = port.publisher.send_copy(ack);
+        }
     }
 
     /// Whether a publisher's process is gone (its acknowledgement service lost its

@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 use frametree::ipc::domain;
 use frametree::ipc::names::{Limits, Names};
 use frametree::mirror::MirrorReader;
-use frametree::wire::{self, Record, Reply, Status};
+use frametree::wire::{self, Ack, Record, Reply, Status};
 use iceoryx2::port::ReceiveError;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
@@ -64,6 +64,9 @@ pub(crate) struct Gate {
     pub(crate) clients: HashMap<u64, Option<ClientWake>>,
     /// The acknowledgement port of each publisher (`None`: it has no feedback service).
     pub(crate) acks: HashMap<u64, Option<AckPort>>,
+    /// Publishers heard from whose acknowledgement port could not be opened: when it was
+    /// last tried, and the newest acknowledgement it could not be given.
+    pub(crate) acks_missing: HashMap<u64, (Instant, Option<Ack>)>,
     pending: HashMap<u64, Pending>,
     next_token: u64,
     /// Update batches handed out by iceoryx2, not forwarded yet (see `take_turns`).
@@ -154,6 +157,7 @@ pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<
         stream_ports: HashMap::new(),
         clients: HashMap::new(),
         acks: HashMap::new(),
+        acks_missing: HashMap::new(),
         pending: HashMap::new(),
         next_token: 1,
         taken: VecDeque::new(),
@@ -388,11 +392,13 @@ impl Gate {
                     self.respond(pending, before, client_id);
                 }
             }
-            ToGateway::Ack { publisher_id, ack } => {
-                if let Some(Some(port)) = self.acks.get(&publisher_id) {
+            ToGateway::Ack { publisher_id, ack } => match self.acks.get(&publisher_id) {
+                Some(Some(port)) => {
                     let _ = port.publisher.send_copy(ack);
                 }
-            }
+                Some(None) => self.retry_acks(publisher_id, Some(ack)),
+                None => {}
+            },
             ToGateway::Stream { id, sample } => {
                 if let Some(ports) = self.stream_ports.get(&id) {
                     if let Err(e) = ports.publisher.send_copy(sample) {
@@ -494,6 +500,17 @@ impl Gate {
     }
 
     fn housekeeping(&mut self, now: Instant) {
+        // Acknowledgements that found no port: tried again (the publisher may have made its
+        // service anew since).
+        let missing: Vec<(u64, Option<Ack>)> = self
+            .acks_missing
+            .iter()
+            .filter(|(_, (_, ack))| ack.is_some())
+            .map(|(&id, &(_, ack))| (id, ack))
+            .collect();
+        for (id, ack) in missing {
+            self.retry_acks(id, ack);
+        }
         // What appeared or ended in the runtime directory since (see `domain::DirWatch`):
         // iceoryx2 makes its files 0666 (see `domain::tighten`), so what peers made is
         // tightened; a process that ends closes its node's lock file, so dead nodes are looked

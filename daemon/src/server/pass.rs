@@ -145,8 +145,10 @@ impl Core {
                         gateway.send(&ToGateway::OpenStream(id));
                     }
                     self.streams.all_changed();
-                    // Nor acknowledgement ports: it opens them (acknowledgements go on), and
-                    // says which publishers went while no gateway looked.
+                    // Nor acknowledgement ports: it opens them (acknowledgements go on, each
+                    // publisher's in a new series), and says which publishers went while no
+                    // gateway looked.
+                    self.ingest.new_ack_series();
                     for id in self.ingest.publisher_ids() {
                         gateway.send(&ToGateway::CheckPublisher(id));
                     }
