@@ -1,6 +1,6 @@
 //! The request handler, pure: `(&Buffer, counters, streams, Request) -> Answer`. No shared
 //! memory here, so every status and every malformed request is unit-tested directly. The
-//! requests that only read the tree are answered by [`reads`](crate::reads), which the gateway
+//! requests that only read the tree are answered by [`reads`], which the gateway
 //! also answers them with, from its mirror.
 //!
 //! Nothing a request holds can panic the daemon: names are decoded (terminated UTF-8) and

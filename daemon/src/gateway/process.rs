@@ -4,7 +4,7 @@
 //! (responses, acknowledgements, stream samples, wake-ups).
 //!
 //! The requests that only read the tree (lookups, `can_lookup`, chains) it answers itself,
-//! from the owner's mirror mapped read-only ([`reads`](crate::reads), the owner's own code):
+//! from the owner's mirror mapped read-only ([`reads`], the owner's own code):
 //! one hop, as a one-process daemon had. It does so only when the owner has handled every
 //! batch and request forwarded before ([`ToGateway::Caught`]), so a client still sees the
 //! updates sent before its request; otherwise, and before the mirror is made, it forwards
