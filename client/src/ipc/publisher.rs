@@ -517,10 +517,6 @@ impl Publisher {
             }
             Err(e) => return Err(transport("cannot open the daemon's update service", &e)),
         };
-        // A dead daemon's service (its gateway died and the next has not made it anew yet).
-        if !domain::subscriber_alive(&updates) {
-            return Err(PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 });
-        }
         let timeout = self.timeout;
         let port = updates
             .publisher_builder()

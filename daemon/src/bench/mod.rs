@@ -24,6 +24,7 @@
 //! - `sporadic` and `readers`: lookups now and then through every path, and ingest under 16
 //!   reader processes (see [`sporadic`]).
 //! - `idle`: a daemon serving nobody for 30 s, against polling housekeeping.
+//! - `recovery`: how soon after its gateway's death the peers connected before are served again.
 //! - `depth`, `frames`, `batch`, `rate`: how cost grows with the work (see [`growth`]).
 //! - `stack`: the host's CPU and memory for a robot workload and N listener processes, one
 //!   shared tree against tf2's model (a buffer in every listener) over iceoryx2, a socket per
@@ -35,6 +36,7 @@ pub mod growth;
 mod harness;
 mod idle;
 pub mod peers;
+mod recovery;
 mod report;
 mod scenarios;
 mod soak;

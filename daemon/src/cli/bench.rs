@@ -22,7 +22,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 5, value_name = "N")]
     depth: usize,
     /// Which scenarios, comma-separated: lookup, stream, ingest, fanout, inprocess, sporadic,
-    /// readers, flood, soak, idle, stack, depth, frames, batch, rate (default all).
+    /// readers, flood, soak, idle, recovery, stack, depth, frames, batch, rate (default all).
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     scenarios: Vec<String>,
     /// Print the report as JSON.
