@@ -48,6 +48,9 @@ use crate::wire::{
 /// How long a client waits for an answer unless told otherwise.
 pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(1);
 
+/// How late an answer may be before the client checks that its daemon's server still lives.
+const SERVER_CHECK: Duration = Duration::from_millis(100);
+
 /// How long a client spins for an answer before it blocks, unless told otherwise.
 pub const DEFAULT_SPIN: Duration = Duration::from_micros(50);
 
@@ -132,7 +135,7 @@ impl ClientBuilder {
 
 /// The ports of one connection to the daemon.
 struct Connection {
-    _rpc: RpcFactory<domain::Service, Request, (), [Record], Reply>,
+    rpc: RpcFactory<domain::Service, Request, (), [Record], Reply>,
     port: RpcPort<domain::Service, Request, (), [Record], Reply>,
     _daemon_wake: EventFactory<domain::Service>,
     wake_daemon: Notifier<domain::Service>,
@@ -549,7 +552,7 @@ impl Client {
             .map_err(|e| transport("cannot create the client's wake-up event", &e))?;
         let woken =
             my_wake.listener_builder().create().map_err(|e| transport("cannot listen for answers", &e))?;
-        Ok(Connection { _rpc: rpc, port, _daemon_wake: daemon_wake, wake_daemon, _my_wake: my_wake, woken })
+        Ok(Connection { rpc, port, _daemon_wake: daemon_wake, wake_daemon, _my_wake: my_wake, woken })
     }
 
     /// Sends `req` and hands the answer to `read`; reconnects on the next call after any
@@ -591,6 +594,9 @@ impl Client {
         // A failed notify only costs latency: the daemon also wakes on its own interval.
         let _ = conn.wake_daemon.notify();
         let spin_until = Instant::now() + self.inner.spin;
+        // A server whose process died (a gateway killed by garbage in iceoryx2's files) stays
+        // listed as connected: its node's liveness is looked at while the answer is late.
+        let mut next_liveness_check = Instant::now() + SERVER_CHECK;
         // An answer longer than `wire::ANSWER_CHUNK` records comes in several responses; they
         // are gathered until the one without `more`.
         let mut first: Option<Reply> = None;
@@ -636,6 +642,12 @@ impl Client {
                 // Yield rather than burn the core: on a busy host the daemon may need this one.
                 std::thread::yield_now();
                 continue;
+            }
+            if now >= next_liveness_check {
+                if !domain::server_alive(&conn.rpc) {
+                    return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
+                }
+                next_liveness_check = now + SERVER_CHECK;
             }
             let wait = (deadline - now).min(Duration::from_millis(20));
             conn.woken

@@ -35,7 +35,7 @@ pub use dir::{
 };
 pub use gc::{Freed, collect, collect_mirrors, mib};
 pub use memory::{ReserveError, files_in, free_bytes, reserve};
-pub use scrub::{Scrubbed, publisher_alive, scrub, subscriber_alive, written_once};
+pub use scrub::{Scrubbed, publisher_alive, scrub, server_alive, subscriber_alive, written_once};
 pub use watch::{DirWatch, Seen};
 
 use std::fmt::Debug;

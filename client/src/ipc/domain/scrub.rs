@@ -30,9 +30,10 @@ use std::collections::HashSet;
 use std::os::fd::AsRawFd as _;
 use std::path::{Path, PathBuf};
 
+use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::{NodeState, NodeView as _};
 use iceoryx2::prelude::CallbackProgression;
-use iceoryx2::service::port_factory::PortFactory as _;
+use iceoryx2::service::port_factory::PortFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 use super::Service;
@@ -193,15 +194,33 @@ where
     any_alive(service, &publishers)
 }
 
-/// Whether one of the nodes of `service` that is alive is in `ids`.
-fn any_alive<Payload, Header>(
-    service: &PubSubFactory<Service, Payload, Header>,
-    ids: &HashSet<iceoryx2::identifiers::UniqueNodeId>,
+/// Whether a live node holds a server of `service` (a client's daemon serves its requests).
+/// A server whose node is dead, or was scrubbed away, is not.
+pub fn server_alive<Req, ReqHeader, Res, ResHeader>(
+    service: &iceoryx2::service::port_factory::request_response::PortFactory<
+        Service,
+        Req,
+        ReqHeader,
+        Res,
+        ResHeader,
+    >,
 ) -> bool
 where
-    Payload: std::fmt::Debug + iceoryx2_bb_elementary_traits::iceoryx_send::IceoryxSend + ?Sized,
-    Header: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
+    Req: std::fmt::Debug + iceoryx2_bb_elementary_traits::iceoryx_send::IceoryxSend + ?Sized,
+    ReqHeader: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
+    Res: std::fmt::Debug + iceoryx2_bb_elementary_traits::iceoryx_send::IceoryxSend + ?Sized,
+    ResHeader: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
 {
+    let mut servers = HashSet::new();
+    service.dynamic_config().list_servers(|s| {
+        servers.insert(s.node_id);
+        CallbackProgression::Continue
+    });
+    any_alive(service, &servers)
+}
+
+/// Whether one of the nodes of `service` that is alive is in `ids`.
+fn any_alive(service: &impl PortFactory<Service = Service>, ids: &HashSet<UniqueNodeId>) -> bool {
     let mut alive = false;
     let _ = service.nodes(|state| {
         if let NodeState::Alive(view) = state
