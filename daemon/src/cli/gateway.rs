@@ -21,6 +21,9 @@ pub struct GatewayArgs {
     /// Make the daemon's services anew (the gateways before died as they opened them).
     #[arg(long)]
     recover: bool,
+    /// Serve at this `SCHED_FIFO` priority, as the owner does (`serve --realtime`).
+    #[arg(long, value_name = "PRIORITY")]
+    realtime: Option<u8>,
 }
 
 /// Runs the gateway until the daemon closes its channel.
@@ -37,6 +40,10 @@ pub fn run(args: GatewayArgs) -> anyhow::Result<()> {
         anyhow::bail!("--limits takes six numbers, not {}", n.len());
     };
     let limits = Limits { clients, publishers, update_queue, streams, stream_subscribers, answer_records };
+    if let Some(priority) = args.realtime {
+        crate::realtime::make_current_thread_realtime(priority)
+            .map_err(|e| anyhow::anyhow!("--realtime: {e}"))?;
+    }
     crate::gateway::run(
         &args.service.root,
         limits,

@@ -94,6 +94,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         tracing::info!(path = %path.display(), "static links are saved in the state file");
     }
     opts.spin = Duration::from_micros(args.spin_us);
+    // The gateway serves at the owner's priority: both are on the path of every update.
+    opts.realtime = args.realtime;
     // This binary runs the gateway (`frametree __gateway`), whatever its file is called.
     opts.gateway_exe = Some(std::env::current_exe().context("cannot find this binary to run the gateway")?);
     opts.limits.clients = args.max_clients.max(1);

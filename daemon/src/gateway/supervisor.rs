@@ -38,6 +38,8 @@ pub struct Launch {
     pub limits: Limits,
     /// How long its loop spins for more work before it blocks.
     pub spin: Duration,
+    /// `SCHED_FIFO` priority of its loop, as the owner's (`serve --realtime`).
+    pub realtime: Option<u8>,
 }
 
 impl Launch {
@@ -57,6 +59,9 @@ impl Launch {
         ];
         if recover {
             args.push("--recover".into());
+        }
+        if let Some(priority) = self.realtime {
+            args.extend(["--realtime".into(), priority.to_string()]);
         }
         args
     }

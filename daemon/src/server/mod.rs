@@ -69,6 +69,8 @@ pub struct ServeOptions {
     /// The `frametree` binary that runs the gateway (`None`: this process's own if it is
     /// `frametree`, else one beside it; `frametree serve` gives its own).
     pub gateway_exe: Option<PathBuf>,
+    /// `SCHED_FIFO` priority of the gateway's loop (`serve --realtime`; `None`: normal).
+    pub realtime: Option<u8>,
 }
 
 /// A group given access to the daemon (`serve --group NAME [--group-write]`).
@@ -99,6 +101,7 @@ impl ServeOptions {
             max_frames: crate::mirror::DEFAULT_MAX_FRAMES,
             group: None,
             gateway_exe: None,
+            realtime: None,
         }
     }
 }
@@ -273,7 +276,8 @@ impl Server {
             Some(exe) => exe.clone(),
             None => frametree_binary()?,
         };
-        let launch = Launch { exe, root: opts.root.clone(), limits, spin: opts.spin };
+        let launch =
+            Launch { exe, root: opts.root.clone(), limits, spin: opts.spin, realtime: opts.realtime };
         // A daemon killed just now may hold the root a moment longer: its gateway ends when
         // the kernel tells it its owner died (PR_SET_PDEATHSIG), not at once.
         let since = std::time::Instant::now();
