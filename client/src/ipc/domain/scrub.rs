@@ -171,12 +171,7 @@ where
     Payload: std::fmt::Debug + iceoryx2_bb_elementary_traits::iceoryx_send::IceoryxSend + ?Sized,
     Header: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
 {
-    let mut subscribers = HashSet::new();
-    service.dynamic_config().list_subscribers(|s| {
-        subscribers.insert(s.node_id);
-        CallbackProgression::Continue
-    });
-    any_alive(service, &subscribers)
+    pubsub_side_alive(service, false)
 }
 
 /// Whether a live node holds a publisher of `service` (a pose stream's daemon serves it). A
@@ -186,12 +181,31 @@ where
     Payload: std::fmt::Debug + iceoryx2_bb_elementary_traits::iceoryx_send::IceoryxSend + ?Sized,
     Header: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
 {
-    let mut publishers = HashSet::new();
-    service.dynamic_config().list_publishers(|p| {
-        publishers.insert(p.node_id);
-        CallbackProgression::Continue
-    });
-    any_alive(service, &publishers)
+    pubsub_side_alive(service, true)
+}
+
+/// Whether a live node holds a port of one side of `service`: its publishers, or its subscribers.
+fn pubsub_side_alive<Payload, Header>(
+    service: &PubSubFactory<Service, Payload, Header>,
+    publishers: bool,
+) -> bool
+where
+    Payload: std::fmt::Debug + iceoryx2_bb_elementary_traits::iceoryx_send::IceoryxSend + ?Sized,
+    Header: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
+{
+    let mut nodes = HashSet::new();
+    let config = service.dynamic_config();
+    match publishers {
+        true => config.list_publishers(|p| {
+            nodes.insert(p.node_id);
+            CallbackProgression::Continue
+        }),
+        false => config.list_subscribers(|s| {
+            nodes.insert(s.node_id);
+            CallbackProgression::Continue
+        }),
+    }
+    any_alive(service, &nodes)
 }
 
 /// Whether a live node holds a server of `service` (a client's daemon serves its requests).
