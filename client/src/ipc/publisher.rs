@@ -517,6 +517,11 @@ impl Publisher {
             }
             Err(e) => return Err(transport("cannot open the daemon's update service", &e)),
         };
+        // The service of a daemon that died (its files stay until the next daemon or gateway
+        // scrubs them): no daemon serves; the caller hears so.
+        if !domain::subscriber_alive(&updates) {
+            return Err(PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 });
+        }
         let timeout = self.timeout;
         let port = updates
             .publisher_builder()
