@@ -351,9 +351,13 @@ impl Gateway {
     /// next one down: see the module's header.
     fn scrub(&self, pid: u32) -> domain::Scrubbed {
         let (fixed, streams) = self.services();
-        domain::scrub(&domain::runtime_dir(), pid, |name| {
-            fixed.iter().any(|f| f == name) || streams.as_ref().is_some_and(|s| name.starts_with(s))
-        })
+        let root = format!("{}/", self.launch.root);
+        domain::scrub(
+            &domain::runtime_dir(),
+            pid,
+            |name| fixed.iter().any(|f| f == name) || streams.as_ref().is_some_and(|s| name.starts_with(s)),
+            |name| name.starts_with(&root),
+        )
     }
 
     /// What iceoryx2 wrote once of the services every gateway makes at start, and the node

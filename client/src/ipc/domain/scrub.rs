@@ -55,10 +55,33 @@ const MAX_STATIC_CONFIG: u64 = 64 << 10;
 /// Removes from the runtime directory `dir` the dead nodes (the process `dead_pid`'s always),
 /// the services whose name `is_daemons` accepts, and the port files of the dead nodes.
 /// Errors of single files are skipped (the next gateway's death scrubs again).
-pub fn scrub(dir: &Path, dead_pid: u32, is_daemons: impl Fn(&str) -> bool) -> Scrubbed {
+///
+/// The dead nodes that were only in other roots' services are left alone, and of the dead
+/// nodes' services only the root's (`in_root`) are taken away: another root's dead nodes and
+/// services are its own daemon's to clean, and its live peers keep using them.
+pub fn scrub(
+    dir: &Path,
+    dead_pid: u32,
+    is_daemons: impl Fn(&str) -> bool,
+    in_root: impl Fn(&str) -> bool,
+) -> Scrubbed {
     let mut done = Scrubbed::default();
     let mut dead_ports = HashSet::new();
     let mut dead_nodes_services = HashSet::new();
+    // The hash of every service of the root (a node's service tags name services by hash),
+    // and of every static config that cannot be read (it may be the root's, written over).
+    let roots_services: HashSet<String> = read_dir(&dir.join("services"))
+        .filter_map(|entry| {
+            let path = entry.path();
+            let hash = path.file_stem()?.to_str()?.rsplit('_').next()?.to_owned();
+            let small = entry.metadata().is_ok_and(|m| m.len() <= MAX_STATIC_CONFIG);
+            let config = small.then(|| std::fs::read_to_string(&path).ok()).flatten();
+            match config.as_deref().and_then(StaticConfig::parse) {
+                Some(c) => in_root(&c.name).then_some(hash),
+                None => Some(hash),
+            }
+        })
+        .collect();
     let nodes = dir.join("nodes");
     for entry in read_dir(&nodes) {
         let name = entry.file_name().to_string_lossy().into_owned();
@@ -66,18 +89,26 @@ pub fn scrub(dir: &Path, dead_pid: u32, is_daemons: impl Fn(&str) -> bool) -> Sc
             continue;
         };
         let node_dir = nodes.join(id);
-        if !dead_pid_is(&node_dir, dead_pid) && locked(&entry.path()) {
+        let the_dead_gateway = dead_pid_is(&node_dir, dead_pid);
+        if !the_dead_gateway && locked(&entry.path()) {
             continue;
         }
+        let (mut ports, mut services) = (Vec::new(), Vec::new());
         for tag in read_dir(&node_dir) {
             let tag = tag.file_name().to_string_lossy().into_owned();
             if let Some(port) = tag.strip_suffix(".port_tag").and_then(|t| t.rsplit('_').next()) {
-                dead_ports.insert(port.to_owned());
+                ports.push(port.to_owned());
             } else if let Some(service) = tag.strip_suffix(".service_tag").and_then(|t| t.rsplit('_').next())
             {
-                dead_nodes_services.insert(service.to_owned());
+                services.push(service.to_owned());
             }
         }
+        // A dead node only in other roots' services is theirs; one in none is nobody's.
+        if !the_dead_gateway && !services.is_empty() && !services.iter().any(|h| roots_services.contains(h)) {
+            continue;
+        }
+        dead_ports.extend(ports);
+        dead_nodes_services.extend(services);
         if std::fs::remove_dir_all(&node_dir).is_ok() {
             done.files += 1;
         }
@@ -101,7 +132,7 @@ pub fn scrub(dir: &Path, dead_pid: u32, is_daemons: impl Fn(&str) -> bool) -> Sc
         let hash = path.file_stem().and_then(|s| s.to_str()).and_then(|s| s.rsplit('_').next());
         let dead_nodes = hash.is_some_and(|h| dead_nodes_services.contains(h));
         let remove = match text.as_deref().and_then(StaticConfig::parse) {
-            Some(config) if dead_nodes || is_daemons(&config.name) => {
+            Some(config) if (dead_nodes && in_root(&config.name)) || is_daemons(&config.name) => {
                 dead_services.insert(config.unique_id.to_string());
                 true
             }
@@ -333,13 +364,22 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         let (nodes, services) = (dir.join("nodes"), dir.join("services"));
         std::fs::create_dir_all(nodes.join("111")).unwrap();
+        std::fs::create_dir_all(nodes.join("222")).unwrap();
         std::fs::create_dir_all(&services).unwrap();
         let write = |p: std::path::PathBuf, s: &str| std::fs::write(p, s).unwrap();
+        // Node 111, dead, was in the root's request service and in another root's service.
         write(nodes.join("ft0_111.node_monitor"), "");
         write(nodes.join("ft0_111.node_monitor_context"), "0123456789abcdef");
         write(nodes.join("111/ft0_node.details"), "process = 4242\n");
         write(nodes.join("111/ft0_77.port_tag"), "");
         write(nodes.join("111/ft0_ac.service_tag"), "");
+        write(nodes.join("111/ft0_caac.service_tag"), "");
+        // Node 222, dead, was only in another root's service: that root's daemon cleans it.
+        write(nodes.join("ft0_222.node_monitor"), "");
+        write(nodes.join("ft0_222.node_monitor_context"), "0123456789abcdef");
+        write(nodes.join("222/ft0_node.details"), "process = 4343\n");
+        write(nodes.join("222/ft0_66.port_tag"), "");
+        write(nodes.join("222/ft0_ac.service_tag"), "");
         write(services.join("ft0_ac.service"), &RPC.replace("probe/rpc", "other/publisher/1/acks"));
         write(services.join("ft0_caac.service"), RPC);
         write(services.join("ft0_beef.service"), &RPC.replace("probe/rpc", "other/rpc"));
@@ -347,22 +387,32 @@ mod tests {
         write(dir.join("ft0_h_79228248460258316820431262735.dynamic"), "x");
         write(dir.join("ft0_h_88.dynamic"), "x");
         write(dir.join("ft0_h_77.data"), "x");
+        write(dir.join("ft0_h_66.data"), "x");
         write(dir.join("ft0_h_77_99.connection"), "x");
         write(dir.join("ft0_h_98_99.connection"), "x");
         write(dir.join("probe.0123.mirror"), "x");
         write(dir.join("ft0_9204_node.0_10_0.global_mgmt"), "x");
-        // No process holds the monitor's lock: the node is dead.
-        let done = scrub(&dir, 1, |name| name.starts_with("probe/"));
-        assert_eq!(done, Scrubbed { nodes: 1, services: 3, files: 10 });
+        // No process holds the monitors' locks: both nodes are dead.
+        let done = scrub(&dir, 1, |name| name == "probe/rpc", |name| name.starts_with("probe/"));
+        assert_eq!(done, Scrubbed { nodes: 1, services: 2, files: 9 });
         let mut left = HashSet::new();
         for sub in [&dir, &nodes, &services] {
             for entry in read_dir(sub).filter(|e| e.path().is_file()) {
                 left.insert(entry.path().strip_prefix(&dir).unwrap().to_string_lossy().into_owned());
             }
         }
-        assert!(!nodes.join("111").exists(), "the dead node's directory is removed");
-        let expected =
-            ["services/ft0_beef.service", "ft0_h_88.dynamic", "ft0_h_98_99.connection", "probe.0123.mirror"];
+        assert!(!nodes.join("111").exists(), "the dead node of the root is removed");
+        assert!(nodes.join("222/ft0_node.details").exists(), "another root's dead node stays");
+        let expected = [
+            "services/ft0_ac.service",
+            "services/ft0_beef.service",
+            "ft0_h_88.dynamic",
+            "ft0_h_66.data",
+            "ft0_h_98_99.connection",
+            "probe.0123.mirror",
+            "nodes/ft0_222.node_monitor",
+            "nodes/ft0_222.node_monitor_context",
+        ];
         assert_eq!(left, expected.iter().map(|s| s.to_string()).collect());
         std::fs::remove_dir_all(&dir).unwrap();
     }
