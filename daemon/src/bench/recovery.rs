@@ -106,36 +106,46 @@ pub fn run(_opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow:
     let (stored_tx, stored_rx) = std::sync::mpsc::channel();
     let (answered_tx, answered_rx) = std::sync::mpsc::channel();
     let (mut stored_again, mut answered_again) = (Histogram::<u64>::new(3)?, Histogram::<u64>::new(3)?);
-    let mut mirror_failures = 0u64;
+    let (mut mirror_failures, mut answered_once) = (0u64, false);
     let root = daemon.root.clone();
     let lost = std::thread::scope(|scope| -> anyhow::Result<u64> {
         let publisher = scope.spawn(|| publishing(&root, epoch, &killed, &stop, &stored_tx));
         let client = scope.spawn(|| requesting(&root, epoch, &killed, &stop, &answered_tx));
         let result = (|| -> anyhow::Result<()> {
+            // A mirror lookup a millisecond, all along (steady traffic and recovery alike);
+            // failures count from the first answer on (before it nothing may be stored yet).
+            let mut look = || match mirror.lookup("odom", "base", At::Latest) {
+                Ok(_) => answered_once = true,
+                Err(_) if answered_once => mirror_failures += 1,
+                Err(_) => {}
+            };
             for _ in 0..DEATHS {
                 let steady = Instant::now();
                 while steady.elapsed() < SERVED {
-                    if mirror.lookup("odom", "base", At::Latest).is_err()
-                        && steady.elapsed() > Duration::from_secs(1)
-                    {
-                        mirror_failures += 1;
-                    }
+                    look();
                     std::thread::sleep(Duration::from_millis(1));
                 }
                 let gateway = crate::child::children_of(daemon.process.pid())
                     .first()
                     .copied()
                     .ok_or_else(|| anyhow::anyhow!("the daemon has no gateway"))?;
+                let killed_at = Instant::now();
                 killed.store(epoch.elapsed().as_micros() as u64, Ordering::Release);
                 // SAFETY: kill(2) of the daemon's child; no memory is involved.
                 anyhow::ensure!(
                     unsafe { libc::kill(gateway as i32, libc::SIGKILL) } == 0,
                     "cannot kill the gateway"
                 );
-                let stored = stored_rx.recv_timeout(GIVE_UP);
-                let answered = answered_rx.recv_timeout(GIVE_UP);
-                let (Ok(stored), Ok(answered)) = (stored, answered) else {
-                    anyhow::bail!("not served again within {GIVE_UP:?}");
+                let (mut stored, mut answered) = (None, None);
+                let (stored, answered) = loop {
+                    if let (Some(s), Some(a)) = (stored, answered) {
+                        break (s, a);
+                    }
+                    anyhow::ensure!(killed_at.elapsed() < GIVE_UP, "not served again within {GIVE_UP:?}");
+                    look();
+                    stored = stored.or_else(|| stored_rx.try_recv().ok());
+                    answered = answered.or_else(|| answered_rx.try_recv().ok());
+                    std::thread::sleep(Duration::from_millis(1));
                 };
                 stored_again.record(stored.as_nanos().max(1) as u64)?;
                 answered_again.record(answered.as_nanos().max(1) as u64)?;
