@@ -1,6 +1,7 @@
 //! What a daemon killed with SIGKILL leaves in the RAM-backed runtime directory (its mirror,
 //! its node's iceoryx2 files) is freed by the next daemon of another root when it starts, or by
-//! `frametree gc`; and a daemon reports only its own memory, rounded. Each test has a runtime
+//! `frametree gc`; and a daemon reports only its own memory, rounded; and a service that a
+//! process killed while it cleaned up left half-removed is made anew. Each test has a runtime
 //! directory of its own, so that no other test's daemons take part.
 
 mod common;
@@ -156,4 +157,58 @@ fn the_next_daemon_of_another_root_frees_what_a_killed_one_left_and_reports_only
     let mib: f64 = mib.parse().unwrap();
     let own_bytes = std::fs::metadata(&own[0]).unwrap().len() as f64;
     assert!(mib * f64::from(1 << 20) < 2.0 * own_bytes, "not the dead daemon's mirror too: {reserved}");
+}
+
+/// The path and bytes of the static config (`services/*.service`) of the service `name`.
+fn static_config(dir: &Path, name: &str) -> (PathBuf, Vec<u8>) {
+    let line = format!("service_name = \"{name}\"");
+    std::fs::read_dir(dir.join("services"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find_map(|p| {
+            let bytes = std::fs::read(&p).ok()?;
+            String::from_utf8_lossy(&bytes).lines().any(|l| l.trim() == line).then_some((p, bytes))
+        })
+        .unwrap_or_else(|| panic!("no static config of {name} in {}", dir.display()))
+}
+
+/// A cleaner of dead nodes (any daemon's start, its gateway's housekeeping, `frametree gc`)
+/// removes a dead service's dynamic config before its static one; killed between the two, it
+/// leaves a static config that iceoryx2 takes for a service forever "hanging in creation". The
+/// next daemon of that root makes the service anew and serves.
+#[test]
+fn a_service_left_half_removed_by_a_killed_cleaner_is_made_anew() {
+    let (_tmp, dir) = private_dir("gc-half");
+    let root = unique_root("gc-half");
+    let killed = Served::start(&dir, &root);
+    killed.log_until("serving");
+    let (path, bytes) = static_config(&dir, &format!("{root}/updates"));
+    let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+    killed.kill9();
+    let out = Command::new(binary()).arg("gc").env("FRAMETREE_RUNTIME_DIR", &dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!path.exists(), "gc removed the dead daemon's service");
+    // What the killed cleaner left: the static config alone, as it was (written and final).
+    std::fs::write(&path, bytes).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode)).unwrap();
+
+    let next = Served::start(&dir, &root);
+    let log = next.log_until("serving").join("\n");
+    assert!(log.contains("a service left half-removed: removed, to be made anew"), "{log}");
+    let run = |args: &[&str]| {
+        let out = Command::new(binary())
+            .args(args)
+            .args(["--service", &root])
+            .env("FRAMETREE_RUNTIME_DIR", &dir)
+            .output()
+            .unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success(), "frametree {args:?}: {text}\n{log}");
+        text
+    };
+    // Through the service made anew: a publisher's updates are stored.
+    run(&["odometry", "--seconds", "0.3"]);
+    let frames = run(&["frames"]);
+    assert!(frames.contains("base_link"), "{frames}");
 }

@@ -35,6 +35,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 use iceoryx2::service::builder::request_response::{
     RequestResponseOpenError, RequestResponseOpenOrCreateError,
 };
+use iceoryx2::service::messaging_pattern::MessagingPattern;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use iceoryx2::service::port_factory::request_response::PortFactory as RpcFactory;
@@ -110,19 +111,25 @@ impl Io {
         }
         let nodes = limits.nodes();
         // The request service allows one server: whoever holds it is the daemon of the root.
-        let rpc = open_or_create("creating the request service", || {
-            node.service_builder(&names.rpc())
-                .request_response::<Request, [Record]>()
-                .response_user_header::<Reply>()
-                .max_servers(names::DAEMON_ONLY)
-                .max_clients(limits.clients)
-                .max_nodes(nodes)
-                .max_active_requests_per_client(REQUESTS_IN_FLIGHT)
-                .max_response_buffer_size(limits.answer_chunks())
-                .max_loaned_requests(REQUESTS_IN_FLIGHT)
-                .enable_fire_and_forget_requests(false)
-                .open_or_create()
-        })?;
+        let rpc = open_or_create(
+            &node,
+            names.rpc(),
+            MessagingPattern::RequestResponse,
+            "creating the request service",
+            || {
+                node.service_builder(&names.rpc())
+                    .request_response::<Request, [Record]>()
+                    .response_user_header::<Reply>()
+                    .max_servers(names::DAEMON_ONLY)
+                    .max_clients(limits.clients)
+                    .max_nodes(nodes)
+                    .max_active_requests_per_client(REQUESTS_IN_FLIGHT)
+                    .max_response_buffer_size(limits.answer_chunks())
+                    .max_loaned_requests(REQUESTS_IN_FLIGHT)
+                    .enable_fire_and_forget_requests(false)
+                    .open_or_create()
+            },
+        )?;
         admits(names.rpc(), "servers", rpc.static_config().max_servers())?;
         let server = match rpc
             .server_builder()
@@ -142,19 +149,25 @@ impl Io {
             }
             Err(e) => return Err(ipc("creating the request server")(&e)),
         };
-        let updates = open_or_create("creating the update service", || {
-            node.service_builder(&names.updates())
-                .publish_subscribe::<[WireTransform]>()
-                .user_header::<UpdateHeader>()
-                .max_publishers(limits.publishers)
-                .max_subscribers(names::DAEMON_ONLY)
-                .max_nodes(nodes)
-                .subscriber_max_buffer_size(limits.update_queue)
-                .subscriber_max_borrowed_samples(2)
-                .history_size(0)
-                .enable_safe_overflow(false)
-                .open_or_create()
-        })?;
+        let updates = open_or_create(
+            &node,
+            names.updates(),
+            MessagingPattern::PublishSubscribe,
+            "creating the update service",
+            || {
+                node.service_builder(&names.updates())
+                    .publish_subscribe::<[WireTransform]>()
+                    .user_header::<UpdateHeader>()
+                    .max_publishers(limits.publishers)
+                    .max_subscribers(names::DAEMON_ONLY)
+                    .max_nodes(nodes)
+                    .subscriber_max_buffer_size(limits.update_queue)
+                    .subscriber_max_borrowed_samples(2)
+                    .history_size(0)
+                    .enable_safe_overflow(false)
+                    .open_or_create()
+            },
+        )?;
         admits(names.updates(), "subscribers", updates.static_config().max_subscribers())?;
         let subscriber = match updates.subscriber_builder().buffer_size(limits.update_queue).create() {
             Ok(subscriber) => subscriber,
@@ -163,14 +176,20 @@ impl Io {
             }
             Err(e) => return Err(ipc("subscribing to updates")(&e)),
         };
-        let wake = open_or_create("creating the wake-up event", || {
-            node.service_builder(&names.daemon_wake())
-                .event()
-                .max_listeners(names::DAEMON_ONLY)
-                .max_notifiers(limits.clients + limits.publishers)
-                .max_nodes(nodes)
-                .open_or_create()
-        })?;
+        let wake = open_or_create(
+            &node,
+            names.daemon_wake(),
+            MessagingPattern::Event,
+            "creating the wake-up event",
+            || {
+                node.service_builder(&names.daemon_wake())
+                    .event()
+                    .max_listeners(names::DAEMON_ONLY)
+                    .max_notifiers(limits.clients + limits.publishers)
+                    .max_nodes(nodes)
+                    .open_or_create()
+            },
+        )?;
         admits(names.daemon_wake(), "listeners", wake.static_config().max_listeners())?;
         let woken = match wake.listener_builder().create() {
             Ok(listener) => listener,
@@ -179,14 +198,20 @@ impl Io {
             }
             Err(e) => return Err(ipc("listening for wake-ups")(&e)),
         };
-        let changed_service = open_or_create("creating the change event", || {
-            node.service_builder(&names.changed())
-                .event()
-                .max_listeners(limits.clients)
-                .max_notifiers(names::DAEMON_ONLY)
-                .max_nodes(nodes)
-                .open_or_create()
-        })?;
+        let changed_service = open_or_create(
+            &node,
+            names.changed(),
+            MessagingPattern::Event,
+            "creating the change event",
+            || {
+                node.service_builder(&names.changed())
+                    .event()
+                    .max_listeners(limits.clients)
+                    .max_notifiers(names::DAEMON_ONLY)
+                    .max_nodes(nodes)
+                    .open_or_create()
+            },
+        )?;
         admits(names.changed(), "notifiers", changed_service.static_config().max_notifiers())?;
         let changed = match changed_service.notifier_builder().create() {
             Ok(notifier) => notifier,
@@ -216,20 +241,13 @@ impl Io {
 /// publishers reconnect when their sends fail (nothing reads the old queue), clients when
 /// their requests go unanswered.
 fn remove_daemon_services(node: &Node<domain::Service>, names: &Names) {
-    use iceoryx2::service::messaging_pattern::MessagingPattern;
     for (name, pattern) in [
         (names.updates(), MessagingPattern::PublishSubscribe),
         (names.rpc(), MessagingPattern::RequestResponse),
         (names.daemon_wake(), MessagingPattern::Event),
         (names.changed(), MessagingPattern::Event),
     ] {
-        // SAFETY: the daemon's own services, whose only server, subscriber, listener and
-        // notifier is the gateway; the peers' ports are left on the removed files.
-        match unsafe { node.force_remove_service(&name, pattern) } {
-            Ok(true) => warn!(service = %name, "a damaged service removed, to be made anew"),
-            Ok(false) => {}
-            Err(e) => warn!(service = %name, error = %e, "a damaged service cannot be removed"),
-        }
+        force_remove(node, &name, pattern, "a damaged service");
     }
 }
 
@@ -456,16 +474,32 @@ impl Gate {
 /// restarts) is tried again before the start fails.
 const SERVICE_IN_FLUX: Duration = Duration::from_secs(2);
 
-/// Opens or creates a service with `open`, again while another process makes or removes it.
+/// Opens or creates the daemon's service `name` with `open`, again while another process makes
+/// or removes it.
+///
+/// A service that "hangs in creation" (found half-made for iceoryx2's whole creation timeout,
+/// 1 s) was left half-removed: a process killed while it cleaned up a dead node's services
+/// (another root's daemon, say) removed its dynamic config and not its static one, and nobody
+/// ever finishes it. Only a gateway of this root makes the daemon's services, so it removes
+/// that one, once, and makes it anew.
 fn open_or_create<S, E: InFlux + std::fmt::Display>(
+    node: &Node<domain::Service>,
+    name: ServiceName,
+    pattern: MessagingPattern,
     what: &'static str,
     mut open: impl FnMut() -> Result<S, E>,
 ) -> Result<S, ServeError> {
-    let deadline = Instant::now() + SERVICE_IN_FLUX;
+    let mut deadline = Instant::now() + SERVICE_IN_FLUX;
+    let mut removed = false;
     loop {
         match open() {
             Ok(service) => return Ok(service),
             Err(e) if e.in_flux() && Instant::now() < deadline => {
+                if e.hangs_in_creation() && !removed {
+                    force_remove(node, &name, pattern, "a service left half-removed");
+                    removed = true;
+                    deadline = Instant::now() + SERVICE_IN_FLUX;
+                }
                 std::thread::sleep(Duration::from_millis(10))
             }
             Err(e) => return Err(ipc(what)(&e)),
@@ -473,15 +507,34 @@ fn open_or_create<S, E: InFlux + std::fmt::Display>(
     }
 }
 
+/// Removes the daemon's service `name` (its static and dynamic configs and what its ports left),
+/// to be made anew; `why` says what was wrong with it in the log.
+fn force_remove(node: &Node<domain::Service>, name: &ServiceName, pattern: MessagingPattern, why: &str) {
+    // SAFETY: the daemon's own services, whose only server, subscriber, listener and notifier
+    // is the gateway; the peers' ports are left on the removed files.
+    match unsafe { node.force_remove_service(name, pattern) } {
+        Ok(true) => warn!(service = %name, "{why}: removed, to be made anew"),
+        Ok(false) => {}
+        Err(e) => warn!(service = %name, error = %e, "{why}: cannot be removed"),
+    }
+}
+
 /// An error of iceoryx2's `open_or_create` that passes once another process is done making or
 /// removing the service.
 trait InFlux {
     fn in_flux(&self) -> bool;
+    /// Whether the service's files were found half-made (or half-removed) for iceoryx2's whole
+    /// creation timeout.
+    fn hangs_in_creation(&self) -> bool;
 }
 
 impl InFlux for EventOpenOrCreateError {
     fn in_flux(&self) -> bool {
         matches!(self, Self::SystemInFlux | Self::EventOpenError(EventOpenError::HangsInCreation))
+    }
+
+    fn hangs_in_creation(&self) -> bool {
+        matches!(self, Self::EventOpenError(EventOpenError::HangsInCreation))
     }
 }
 
@@ -496,6 +549,10 @@ impl InFlux for PublishSubscribeOpenOrCreateError {
                 )
         )
     }
+
+    fn hangs_in_creation(&self) -> bool {
+        matches!(self, Self::PublishSubscribeOpenError(PublishSubscribeOpenError::HangsInCreation))
+    }
 }
 
 impl InFlux for RequestResponseOpenOrCreateError {
@@ -504,5 +561,9 @@ impl InFlux for RequestResponseOpenOrCreateError {
             self,
             Self::SystemInFlux | Self::RequestResponseOpenError(RequestResponseOpenError::HangsInCreation)
         )
+    }
+
+    fn hangs_in_creation(&self) -> bool {
+        matches!(self, Self::RequestResponseOpenError(RequestResponseOpenError::HangsInCreation))
     }
 }
