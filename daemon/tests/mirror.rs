@@ -235,7 +235,9 @@ fn a_killed_daemon_is_noticed_a_restarted_one_is_picked_up_and_no_file_is_left()
     .expect("the killed daemon was noticed");
     println!("a SIGKILLed daemon was noticed after {noticed:?}");
     assert!(matches!(c.lookup("map", "odom", At::Latest), Err(ClientError::DaemonUnavailable { .. })));
-    assert!(path.exists(), "a SIGKILLed daemon leaves its file");
+    // The killed daemon's file stays until a collector frees it, and other tests' daemons in
+    // this runtime directory collect what dead daemons left (gc.rs shows both in a directory of
+    // its own), so whether it is still there is not asked here.
 
     // The next daemon replaces the leftover; the same client reads the new tree.
     daemon.restart();
