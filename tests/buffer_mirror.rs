@@ -14,7 +14,9 @@ use std::time::Duration;
 use frametree::mirror::{
     Capacity, LAYOUT_VERSION, MirrorBuffer, MirrorError, MirrorReader, MirrorWriter, ReadError,
 };
-use frametree::{At, Buffer, BufferConfig, InsertError, Se2, Stamp, StampedTransform, Storage};
+use frametree::{
+    At, Buffer, BufferConfig, InsertError, Se2, Stamp, StampedTransform, Storage, TransformSource,
+};
 
 fn path(name: &str) -> PathBuf {
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
@@ -196,7 +198,7 @@ fn a_fast_writer_never_shows_a_reader_of_the_mirror_a_torn_sample() {
             let (done, reads, newest, path) =
                 (Arc::clone(&done), Arc::clone(&reads), Arc::clone(&newest), path.clone());
             std::thread::spawn(move || {
-                let mut reader = MirrorReader::open(&path).unwrap();
+                let reader = MirrorReader::open(&path).unwrap();
                 let mut n = 0u64;
                 let mut rng = Rng(7 + i);
                 while !done.load(Ordering::Relaxed) {
@@ -237,7 +239,7 @@ fn a_fast_writer_never_shows_a_reader_of_the_mirror_a_torn_sample() {
 
 #[test]
 fn past_its_capacity_the_mirrored_buffer_refuses_new_frames_and_changes_nothing() {
-    let (buffer, mut reader, _path) =
+    let (buffer, reader, _path) =
         mirrored("cap", Capacity { frames: 3, samples_per_link: 4 }, Duration::from_secs(10));
     let s = Stamp::from_secs_f64(1.0);
     buffer.insert(StampedTransform::new("a", "b", s, Se2::new(1.0, 0.0, 0.0))).unwrap();
@@ -277,7 +279,7 @@ fn another_layout_version_is_refused_with_a_clear_error() {
 
 #[test]
 fn a_dropped_buffer_stops_and_removes_its_mirror_and_its_readers_notice() {
-    let (buffer, mut reader, path) =
+    let (buffer, reader, path) =
         mirrored("stop", Capacity { frames: 2, samples_per_link: 2 }, Duration::from_secs(1));
     assert!(reader.frames().unwrap().is_empty());
     drop(buffer);

@@ -1,12 +1,13 @@
-//! [`TransformSource`]: what the in-process [`Buffer`] and the daemon's
-//! [`Client`](crate::ipc::Client) have in common, so code can be written once against either:
-//! the velocity lookup ([`TransformSource::lookup_velocity`]) and the
-//! [`MessageFilter`](crate::MessageFilter) are.
+//! [`TransformSource`]: the one lookup API. The in-process [`Buffer`], the daemon's
+//! [`Client`](crate::ipc::Client) and the [`MirrorReader`](crate::mirror::MirrorReader) of a
+//! daemon's mirror implement it, so code is written once against any of them: the velocity
+//! lookup ([`TransformSource::lookup_velocity`]), the [`MessageFilter`](crate::MessageFilter)
+//! and the daemon's answers to read-only requests are.
 
 use std::sync::Arc;
 use std::time::Duration;
 
-use crate::buffer::Buffer;
+use crate::buffer::{Buffer, Storage};
 use crate::error::LookupError;
 use crate::filter::ChangeSignal;
 use crate::se2::Se2;
@@ -15,6 +16,35 @@ use crate::time::{At, Stamp};
 use crate::velocity::{self, StampedVelocity, VelocityError, VelocityQuery};
 
 /// Something that answers lookups in a frame tree.
+///
+/// Every method takes `&self`: a [`Buffer`] is read by many threads at once (behind an `Arc`),
+/// and a filter or a helper borrows its source. The one source that learns as it reads, the
+/// [`MirrorReader`](crate::mirror::MirrorReader) (the frame names published so far, its path
+/// cache), keeps that in a `RefCell`: a flag checked once per query, against the syscall-free
+/// lookup it guards (BENCHMARKS.md, "In-process lookup").
+///
+/// The three give the same answers on one tree:
+///
+/// ```
+/// use frametree::mirror::{Capacity, MirrorReader, MirrorWriter};
+/// use frametree::{At, BufferConfig, Se2, Stamp, StampedTransform, TransformSource};
+/// fn chain_and_pose<S: TransformSource>(s: &S) -> Result<(Vec<String>, Se2), S::Error> {
+///     Ok((s.chain("odom", "laser", At::Latest)?, s.lookup("odom", "laser", At::Latest)?.transform))
+/// }
+/// let path = std::env::temp_dir().join(format!("frametree-source-{}.mirror", std::process::id()));
+/// let buffer = MirrorWriter::create(&path, Capacity { frames: 8, samples_per_link: 8 })?
+///     .into_buffer(BufferConfig::default());
+/// buffer.insert(StampedTransform::new("odom", "base", Stamp::from_nanos(5), Se2::new(1.0, 0.0, 0.0)))?;
+/// buffer.insert_static(StampedTransform::new("base", "laser", Stamp::ZERO, Se2::new(0.5, 0.0, 0.0)))?;
+/// let reader = MirrorReader::open(&path)?;
+/// let expected = (vec!["laser".to_owned(), "base".into(), "odom".into()], Se2::new(1.5, 0.0, 0.0));
+/// assert_eq!(chain_and_pose(&buffer)?, expected);
+/// assert_eq!(chain_and_pose(&reader)?, expected);
+/// assert_eq!(reader.latest_common_time("odom", "laser")?, Stamp::from_nanos(5));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+///
+/// A helper written once over it:
 ///
 /// ```
 /// use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
@@ -26,7 +56,8 @@ use crate::velocity::{self, StampedVelocity, VelocityError, VelocityQuery};
 /// assert_eq!(laser_in_map(&buffer).unwrap(), Se2::new(1.0, 2.0, 0.0));
 /// ```
 pub trait TransformSource {
-    /// The error of a call: [`LookupError`] in process, `ClientError` (which wraps it) over IPC.
+    /// The error of a call: [`LookupError`] in process; `ClientError` and `ReadError`, which
+    /// wrap it beside their transport's own errors, for a client and a mirror reader.
     type Error: std::error::Error + From<LookupError>;
 
     /// `target_from_source` at `at`.
@@ -50,8 +81,23 @@ pub trait TransformSource {
         Ok([self.lookup(target, source, first)?.transform, self.lookup(target, source, second)?.transform])
     }
 
-    /// Whether `lookup` would succeed now.
-    fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, Self::Error>;
+    /// Whether `lookup` would succeed now: a lookup error is `Ok(false)`, any other error
+    /// (the tree cannot be read) is the error.
+    fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, Self::Error> {
+        match self.lookup(target, source, at) {
+            Ok(_) => Ok(true),
+            Err(e) if Self::lookup_error(&e).is_some() => Ok(false),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The latest common time of the path between the two frames: the minimum over its
+    /// dynamic links of each one's newest stamp ([`Stamp::ZERO`] for static links only).
+    fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, Self::Error>;
+
+    /// The frames the lookup from `source` to `target` at `at` passes through, from `source`
+    /// up to the common ancestor and down to `target`, both included.
+    fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, Self::Error>;
 
     /// The frames in the tree, sorted.
     fn frames(&self) -> Result<Vec<String>, Self::Error>;
@@ -163,6 +209,14 @@ macro_rules! forward_source {
                 (**self).can_lookup(target, source, at)
             }
 
+            fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, T::Error> {
+                (**self).latest_common_time(target, source)
+            }
+
+            fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, T::Error> {
+                (**self).chain(target, source, at)
+            }
+
             fn frames(&self) -> Result<Vec<String>, T::Error> {
                 (**self).frames()
             }
@@ -180,7 +234,7 @@ macro_rules! forward_source {
 
 forward_source!(&T, Arc<T>, std::rc::Rc<T>);
 
-impl TransformSource for Buffer {
+impl<S: Storage> TransformSource for Buffer<S> {
     type Error = LookupError;
 
     fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
@@ -204,6 +258,14 @@ impl TransformSource for Buffer {
 
     fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, LookupError> {
         Ok(Buffer::can_lookup(self, target, source, at))
+    }
+
+    fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, LookupError> {
+        Buffer::latest_common_time(self, target, source)
+    }
+
+    fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, LookupError> {
+        Buffer::chain(self, target, source, at)
     }
 
     fn frames(&self) -> Result<Vec<String>, LookupError> {

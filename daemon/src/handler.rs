@@ -94,9 +94,10 @@ fn answer<S: Storage>(ctx: &mut Context<'_, S>, req: &Request) -> Result<Answer,
         | RequestKind::Lookup
         | RequestKind::LookupBetween
         | RequestKind::CanLookup
-        | RequestKind::Chain) => match reads::answer_kind(&mut &*buffer, kind, req)? {
+        | RequestKind::Chain) => match reads::answer_kind(buffer, kind, req)? {
             Ok(answer) => answer,
-            Err(never) => match never {},
+            // Unreachable: every error of a buffer is a lookup error, which is an answer.
+            Err(e) => Answer::reply(wire::encode_lookup_error(&e)),
         },
         RequestKind::Links => links(ctx),
         RequestKind::Insert => {

@@ -1,110 +1,28 @@
 //! The answers to the requests that only read the tree (`Hello`, `Lookup`, `LookupBetween`,
-//! `CanLookup`, `Chain`), written once over [`TreeRead`]: the owner answers them from its
-//! [`Buffer`], the gateway from its read-only [`MirrorReader`] of the same tree, so both give
-//! the same bytes (status, detail, records) for the same tree and request. Pure.
+//! `CanLookup`, `Chain`), written once over [`TransformSource`]: the owner answers them from
+//! its [`Buffer`](frametree::Buffer), the gateway from its read-only [`MirrorReader`] of the
+//! same tree, so both give the same bytes (status, detail, records) for the same tree and
+//! request. A source's error that is not a lookup error ([`TransformSource::lookup_error`]:
+//! the mirror cannot be read) is no answer: someone else must answer. Pure.
 
-use std::convert::Infallible;
-
-use frametree::mirror::{MirrorError, MirrorReader, ReadError};
 use frametree::wire::{
     self, LinkRecord, PROTOCOL_VERSION, Record, Reply, Request, RequestKind, WireError, WireName,
     WireTransform,
 };
-use frametree::{At, Buffer, LookupError, StampedTransform, Storage};
+use frametree::{LookupError, StampedTransform, TransformSource};
 use smallvec::{SmallVec, smallvec};
 
 use crate::handler::{Answer, Effect};
 
-/// What a read-only request reads: the owner's buffer or a mirror of it.
-pub trait TreeRead {
-    /// Why the tree cannot be read at all (never, for a buffer in this process).
-    type Gone;
-
-    /// As [`Buffer::lookup`].
-    ///
-    /// # Errors
-    /// The buffer's error, or the tree is gone.
-    fn lookup(&mut self, target: &str, source: &str, at: At) -> Result<StampedTransform, Failed<Self::Gone>>;
-
-    /// As [`Buffer::lookup_between`].
-    ///
-    /// # Errors
-    /// As [`TreeRead::lookup`].
-    fn lookup_between(&mut self, q: &Between<'_>) -> Result<StampedTransform, Failed<Self::Gone>>;
-
-    /// As [`Buffer::chain`].
-    ///
-    /// # Errors
-    /// As [`TreeRead::lookup`].
-    fn chain(&mut self, target: &str, source: &str, at: At) -> Result<Vec<String>, Failed<Self::Gone>>;
-}
-
-/// The arguments of a time-travel lookup, as [`Buffer::lookup_between`] takes them.
-#[derive(Clone, Copy, Debug)]
-pub struct Between<'a> {
-    /// The target frame.
-    pub target: &'a str,
-    /// When the target is taken.
-    pub target_at: At,
-    /// The source frame.
-    pub source: &'a str,
-    /// When the source is taken.
-    pub source_at: At,
-    /// The frame fixed in time between the two.
-    pub fixed: &'a str,
-}
-
-/// Why a read of the tree failed.
-#[derive(Debug)]
-pub enum Failed<G> {
-    /// The query's own error: the answer carries it.
-    Lookup(LookupError),
-    /// The tree cannot be read here: someone else must answer.
-    Gone(G),
-}
-
-impl<S: Storage> TreeRead for &Buffer<S> {
-    type Gone = Infallible;
-
-    fn lookup(&mut self, target: &str, source: &str, at: At) -> Result<StampedTransform, Failed<Infallible>> {
-        Buffer::lookup(self, target, source, at).map_err(Failed::Lookup)
-    }
-
-    fn lookup_between(&mut self, q: &Between<'_>) -> Result<StampedTransform, Failed<Infallible>> {
-        Buffer::lookup_between(self, q.target, q.target_at, q.source, q.source_at, q.fixed)
-            .map_err(Failed::Lookup)
-    }
-
-    fn chain(&mut self, target: &str, source: &str, at: At) -> Result<Vec<String>, Failed<Infallible>> {
-        Buffer::chain(self, target, source, at).map_err(Failed::Lookup)
-    }
-}
-
-fn from_mirror<T>(result: Result<T, ReadError>) -> Result<T, Failed<MirrorError>> {
-    result.map_err(|e| match e {
-        ReadError::Lookup(e) => Failed::Lookup(e),
-        ReadError::Unavailable(e) => Failed::Gone(e),
-    })
-}
-
-impl TreeRead for MirrorReader {
-    type Gone = MirrorError;
-
-    fn lookup(
-        &mut self,
-        target: &str,
-        source: &str,
-        at: At,
-    ) -> Result<StampedTransform, Failed<MirrorError>> {
-        from_mirror(MirrorReader::lookup(self, target, source, at))
-    }
-
-    fn lookup_between(&mut self, q: &Between<'_>) -> Result<StampedTransform, Failed<MirrorError>> {
-        from_mirror(MirrorReader::lookup_between(self, q.target, q.target_at, q.source, q.source_at, q.fixed))
-    }
-
-    fn chain(&mut self, target: &str, source: &str, at: At) -> Result<Vec<String>, Failed<MirrorError>> {
-        from_mirror(MirrorReader::chain(self, target, source, at))
+/// A source's result split: `Ok` with the query's own outcome (an answer either way), or the
+/// error that leaves the tree unreadable here.
+fn split<R: TransformSource, T>(result: Result<T, R::Error>) -> Result<Result<T, LookupError>, R::Error> {
+    match result {
+        Ok(t) => Ok(Ok(t)),
+        Err(e) => match R::lookup_error(&e) {
+            Some(lookup) => Ok(Err(lookup.clone())),
+            None => Err(e),
+        },
     }
 }
 
@@ -126,8 +44,8 @@ pub fn is_read(req: &Request) -> bool {
 /// cannot be read here.
 ///
 /// # Errors
-/// The tree's `Gone`.
-pub fn answer<R: TreeRead>(tree: &mut R, req: &Request) -> Option<Result<Answer, R::Gone>> {
+/// The source's error that is not a lookup error.
+pub fn answer<R: TransformSource>(tree: &R, req: &Request) -> Option<Result<Answer, R::Error>> {
     if !is_read(req) {
         return None;
     }
@@ -140,11 +58,11 @@ pub fn answer<R: TreeRead>(tree: &mut R, req: &Request) -> Option<Result<Answer,
 ///
 /// # Errors
 /// The malformed field's [`WireError`].
-pub(crate) fn answer_kind<R: TreeRead>(
-    tree: &mut R,
+pub(crate) fn answer_kind<R: TransformSource>(
+    tree: &R,
     kind: RequestKind,
     req: &Request,
-) -> Result<Result<Answer, R::Gone>, WireError> {
+) -> Result<Result<Answer, R::Error>, WireError> {
     if kind == RequestKind::Hello {
         return Ok(Ok(Answer::reply(Reply::ok(u64::from(PROTOCOL_VERSION)))));
     }
@@ -153,42 +71,32 @@ pub(crate) fn answer_kind<R: TreeRead>(
     if kind == RequestKind::LookupBetween {
         let fixed = req.fixed.decode()?;
         let (target_at, source_at) = (req.target_at.decode()?, req.source_at.decode()?);
-        return Ok(lookup_answer(tree.lookup_between(&Between {
-            target,
-            target_at,
-            source,
-            source_at,
-            fixed,
-        })));
+        let found = tree.lookup_between(target, target_at, source, source_at, fixed);
+        return Ok(split::<R, _>(found).map(lookup_answer));
     }
     let at = req.target_at.decode()?;
     Ok(match kind {
-        RequestKind::CanLookup => match tree.lookup(target, source, at) {
-            Ok(_) => Ok(Answer::reply(Reply::ok(1))),
-            Err(Failed::Lookup(_)) => Ok(Answer::reply(Reply::ok(0))),
-            Err(Failed::Gone(gone)) => Err(gone),
-        },
-        RequestKind::Chain => match tree.chain(target, source, at) {
-            Ok(frames) => Ok(chain_answer(&frames)),
-            Err(Failed::Lookup(e)) => Ok(Answer::reply(wire::encode_lookup_error(&e))),
-            Err(Failed::Gone(gone)) => Err(gone),
-        },
-        _ => lookup_answer(tree.lookup(target, source, at)),
+        RequestKind::CanLookup => split::<R, _>(tree.lookup(target, source, at))
+            .map(|found| Answer::reply(Reply::ok(u64::from(found.is_ok())))),
+        RequestKind::Chain => split::<R, _>(tree.chain(target, source, at)).map(|found| match found {
+            Ok(frames) => chain_answer(&frames),
+            Err(e) => Answer::reply(wire::encode_lookup_error(&e)),
+        }),
+        _ => split::<R, _>(tree.lookup(target, source, at)).map(lookup_answer),
     })
 }
 
-fn lookup_answer<G>(result: Result<StampedTransform, Failed<G>>) -> Result<Answer, G> {
-    match result {
+fn lookup_answer(found: Result<StampedTransform, LookupError>) -> Answer {
+    match found {
         Ok(t) => {
             let link = LinkRecord {
                 transform: WireTransform::new(&t, wire::kind::DYNAMIC),
                 ..LinkRecord::default()
             };
             let records = smallvec![Record { link, ..Record::default() }];
-            Ok(Answer { records, ..Answer::reply(Reply::ok(1)) })
+            Answer { records, ..Answer::reply(Reply::ok(1)) }
         }
-        Err(Failed::Lookup(e)) => Ok(Answer::reply(wire::encode_lookup_error(&e))),
-        Err(Failed::Gone(gone)) => Err(gone),
+        Err(e) => Answer::reply(wire::encode_lookup_error(&e)),
     }
 }
 
@@ -206,9 +114,9 @@ fn chain_answer(frames: &[String]) -> Answer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use frametree::mirror::{Capacity, MirrorWriter};
+    use frametree::mirror::{Capacity, MirrorError, MirrorReader, MirrorWriter, ReadError};
     use frametree::wire::{Status, WireAt};
-    use frametree::{BufferConfig, Se2, Stamp};
+    use frametree::{At, Buffer, BufferConfig, Se2, Stamp};
 
     fn request(kind: RequestKind, target: &str, source: &str, at: At) -> Request {
         let mut r = Request::new(kind, 1);
@@ -238,7 +146,7 @@ mod tests {
             .insert_static(StampedTransform::new("base", "laser", Stamp::ZERO, Se2::new(0.2, 0.1, 0.0)))
             .unwrap();
         buffer.insert(StampedTransform::new("world", "gps", Stamp::from_nanos(5), Se2::identity())).unwrap();
-        let mut mirror = MirrorReader::open(&path).unwrap();
+        let mirror = MirrorReader::open(&path).unwrap();
 
         let stamps = [
             At::Latest,
@@ -266,8 +174,8 @@ mod tests {
             for (target, source) in pairs {
                 for at in stamps {
                     let req = request(kind, target, source, at);
-                    let from_buffer = answer(&mut &buffer, &req).expect("a read").unwrap();
-                    let from_mirror = answer(&mut mirror, &req).expect("a read").unwrap();
+                    let from_buffer = answer(&buffer, &req).expect("a read").unwrap();
+                    let from_mirror = answer(&mirror, &req).expect("a read").unwrap();
                     assert_eq!(bytes(&from_buffer), bytes(&from_mirror), "{kind:?} {target} {source} {at:?}");
                     statuses.insert(from_buffer.reply.status);
                 }
@@ -285,13 +193,15 @@ mod tests {
         // Malformed requests: the same refusal from both.
         let mut bad = request(RequestKind::Lookup, "odom", "base", At::Latest);
         bad.target_at.kind = 7;
-        let (a, b) =
-            (answer(&mut &buffer, &bad).unwrap().unwrap(), answer(&mut mirror, &bad).unwrap().unwrap());
+        let (a, b) = (answer(&buffer, &bad).unwrap().unwrap(), answer(&mirror, &bad).unwrap().unwrap());
         assert_eq!((a.reply.status, bytes(&a)), (Status::BadRequest as u8, bytes(&b)));
         drop(buffer);
         // A mirror whose daemon stopped cannot answer: someone else must.
         let req = request(RequestKind::Lookup, "odom", "base", At::Latest);
-        assert!(matches!(answer(&mut mirror, &req), Some(Err(MirrorError::Stopped { .. }))));
+        assert!(matches!(
+            answer(&mirror, &req),
+            Some(Err(ReadError::Unavailable(MirrorError::Stopped { .. })))
+        ));
     }
 
     #[test]
@@ -304,7 +214,7 @@ mod tests {
             RequestKind::OpenStream,
             RequestKind::Clear,
         ] {
-            assert!(answer(&mut &buffer, &Request::new(kind, 1)).is_none(), "{kind:?}");
+            assert!(answer(&buffer, &Request::new(kind, 1)).is_none(), "{kind:?}");
         }
         let mut old = Request::new(RequestKind::Lookup, 1);
         old.version = 0;

@@ -203,7 +203,8 @@ fn a_service_left_half_removed_by_a_killed_cleaner_is_made_anew() {
             .env("FRAMETREE_RUNTIME_DIR", &dir)
             .output()
             .unwrap();
-        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        let text =
+            format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
         assert!(out.status.success(), "frametree {args:?}: {text}\n{log}");
         text
     };

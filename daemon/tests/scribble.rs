@@ -32,7 +32,7 @@ use common::{HANG_GUARD, binary, lines_of, unique_root};
 use frametree::ipc::PublisherBuilder;
 use frametree::ipc::names::Names;
 use frametree::mirror::MirrorReader;
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 
 /// Set in the run inside the namespace; its value is the outer run's mount namespace.
 const INNER: &str = "FRAMETREE_SCRIBBLE_INNER";
@@ -167,7 +167,7 @@ fn scenario(n: usize, kind: &str, is_kind: IsKind, rng: &mut Rng) {
     }
     let mirror_path = Names::new(&root).unwrap().mirror_path();
     let opened = common::eventually(HANG_GUARD, || MirrorReader::open(&mirror_path).ok());
-    let mut reader = opened.expect("the daemon's mirror appears");
+    let reader = opened.expect("the daemon's mirror appears");
 
     let lost = Arc::new(AtomicU64::new(0));
     let mut publisher = Reaped(start_publisher(&root, &lost));

@@ -72,6 +72,14 @@ impl TransformSource for Source {
         self.on(|b| Ok(b.can_lookup(target, source, at)), |c| c.can_lookup(target, source, at))
     }
 
+    fn latest_common_time(&self, target: &str, source: &str) -> Result<frametree::Stamp, ClientError> {
+        self.on(|b| b.latest_common_time(target, source), |c| c.latest_common_time(target, source))
+    }
+
+    fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, ClientError> {
+        self.on(|b| b.chain(target, source, at), |c| c.chain(target, source, at))
+    }
+
     fn frames(&self) -> Result<Vec<String>, ClientError> {
         self.on(|b| Ok(b.frames()), |c| c.frames())
     }

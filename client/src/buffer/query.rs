@@ -155,6 +155,9 @@ pub(crate) fn lookup_between<G: Graph>(
     source_at: At,
     fixed: &str,
 ) -> Result<StampedTransform, LookupError> {
+    // Every name first, in the order of the arguments: the first invalid one is the error,
+    // whichever lookup would have met it.
+    validate(&[target, source, fixed])?;
     let fixed_from_source = lookup(frames, paths, fixed, source, source_at)?;
     let target_from_fixed = lookup(frames, paths, target, fixed, target_at)?;
     Ok(StampedTransform {
@@ -211,12 +214,18 @@ pub(crate) fn frames<G: Graph>(frames: &G) -> Vec<String> {
     names
 }
 
+/// The first of `names` that is not a valid frame id, as the error.
+fn validate(names: &[&str]) -> Result<(), LookupError> {
+    for frame in names {
+        frame::validate(frame)
+            .map_err(|reason| LookupError::InvalidFrame { frame: (*frame).to_owned(), reason })?;
+    }
+    Ok(())
+}
+
 /// Validates and interns the two frames of a query.
 fn resolve<G: Graph>(frames: &G, target: &str, source: &str) -> Result<(FrameId, FrameId), LookupError> {
-    for frame in [target, source] {
-        frame::validate(frame)
-            .map_err(|reason| LookupError::InvalidFrame { frame: frame.to_owned(), reason })?;
-    }
+    validate(&[target, source])?;
     let id =
         |frame: &str| frames.id(frame).ok_or_else(|| LookupError::UnknownFrame { frame: frame.to_owned() });
     if target == source {

@@ -38,6 +38,7 @@ use crate::buffer::{LinkInfo, LinkKind};
 use crate::error::LookupError;
 use crate::frame::{self, FrameName};
 use crate::mirror::{MirrorError, MirrorReader, ReadError};
+use crate::source::TransformSource;
 use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 use crate::wire::{
@@ -439,10 +440,7 @@ impl Client {
     /// pause runs on cold caches and TLBs, and each code page it crosses costs (BENCHMARKS.md,
     /// "sporadic").
     #[inline]
-    fn on_mirror<R>(
-        &self,
-        read: impl Fn(&mut MirrorReader) -> Result<R, ReadError>,
-    ) -> Result<R, ClientError> {
+    fn on_mirror<R>(&self, read: impl Fn(&MirrorReader) -> Result<R, ReadError>) -> Result<R, ClientError> {
         let mut slot = self.inner.mirror.borrow_mut();
         let Some(reader) = slot.as_mut() else { return self.on_new_mirror(&mut slot, &read, 2) };
         match read(reader) {
@@ -461,7 +459,7 @@ impl Client {
     fn on_new_mirror<R>(
         &self,
         slot: &mut Option<MirrorReader>,
-        read: &dyn Fn(&mut MirrorReader) -> Result<R, ReadError>,
+        read: &dyn Fn(&MirrorReader) -> Result<R, ReadError>,
         mut attempts: u32,
     ) -> Result<R, ClientError> {
         loop {

@@ -55,6 +55,14 @@ impl crate::source::TransformSource for Client {
         Client::can_lookup(self, target, source, at)
     }
 
+    fn latest_common_time(&self, target: &str, source: &str) -> Result<crate::Stamp, ClientError> {
+        Client::latest_common_time(self, target, source)
+    }
+
+    fn chain(&self, target: &str, source: &str, at: crate::At) -> Result<Vec<String>, ClientError> {
+        Client::chain(self, target, source, at)
+    }
+
     fn frames(&self) -> Result<Vec<String>, ClientError> {
         Client::frames(self)
     }

@@ -14,12 +14,12 @@
 //!
 //! ```
 //! use frametree::mirror::{Capacity, MirrorReader, MirrorWriter};
-//! use frametree::{At, BufferConfig, Se2, Stamp, StampedTransform};
+//! use frametree::{At, BufferConfig, Se2, Stamp, StampedTransform, TransformSource};
 //! let path = std::env::temp_dir().join(format!("frametree-doc-{}.mirror", std::process::id()));
 //! let buffer = MirrorWriter::create(&path, Capacity { frames: 8, samples_per_link: 16 })?
 //!     .into_buffer(BufferConfig::default());
 //! buffer.insert(StampedTransform::new("odom", "base", Stamp::from_secs_f64(1.0), Se2::new(1.0, 0.0, 0.0)))?;
-//! let mut reader = MirrorReader::open(&path)?;
+//! let reader = MirrorReader::open(&path)?;
 //! assert_eq!(reader.lookup("odom", "base", At::Latest)?, buffer.lookup("odom", "base", At::Latest)?);
 //! drop(buffer); // stops the mirror and removes the file
 //! assert!(reader.lookup("odom", "base", At::Latest).is_err());

@@ -15,7 +15,14 @@
 //! long gives up (see the buffer's `link/stall.rs`) and checks that the daemon lives; a daemon
 //! gone is [`MirrorError::Dead`], and a write still not ended after [`STALL_TIMEOUT`] is
 //! [`MirrorError::Stuck`].
+//!
+//! Queries are the [`TransformSource`] methods, so code written against that trait reads a
+//! mirror as it reads a [`Buffer`](crate::Buffer) or a [`Client`](crate::ipc::Client). They
+//! take `&self`: what a reader learns as it goes (the frame names published so far, the paths
+//! its lookups found, when the liveness check is next due) lives in a `RefCell` and a `Cell`,
+//! so a reader is `Send` but not shared between threads.
 
+use std::cell::{Cell, RefCell, RefMut};
 use std::fs::{File, OpenOptions};
 use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
@@ -31,6 +38,8 @@ use crate::buffer::{FixedLink, Graph, RawSample, Store, TailMark, TailRead, Tail
 use crate::error::LookupError;
 use crate::frame::{FrameId, FrameName};
 use crate::host::monotonic_ns;
+use crate::se2::Se2;
+use crate::source::TransformSource;
 use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 
@@ -62,17 +71,24 @@ pub struct MirrorReader {
     file: File,
     path: PathBuf,
     generation: u64,
+    known: RefCell<Known>,
+    /// `CLOCK_MONOTONIC` (ns) before which a late heartbeat is not checked again.
+    next_check_ns: Cell<i64>,
+}
+
+/// What a reader learned of its mirror so far.
+#[derive(Default)]
+struct Known {
     ids: FxHashMap<Box<str>, FrameId>,
     names: Vec<FrameName>,
-    /// `CLOCK_MONOTONIC` (ns) before which a late heartbeat is not checked again.
-    next_check_ns: i64,
     /// The paths this reader's lookups found (this mirror's only).
     paths: Paths,
 }
 
 impl std::fmt::Debug for MirrorReader {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MirrorReader").field("path", &self.path).field("frames", &self.names.len()).finish()
+        let frames = self.known.try_borrow().map(|k| k.names.len()).ok();
+        f.debug_struct("MirrorReader").field("path", &self.path).field("frames", &frames).finish()
     }
 }
 
@@ -143,15 +159,13 @@ impl MirrorReader {
             .ok_or_else(|| corrupt("capacities that do not match its size".into()))?;
         let generation = get(&h.generation);
         region.set_layout_keeping_len(layout, len);
-        let mut reader = MirrorReader {
+        let reader = MirrorReader {
             region,
             file,
             path: path.to_owned(),
             generation,
-            ids: FxHashMap::default(),
-            names: Vec::new(),
-            next_check_ns: 0,
-            paths: Paths::new(),
+            known: RefCell::new(Known { paths: Paths::new(), ..Known::default() }),
+            next_check_ns: Cell::new(0),
         };
         reader.check_now()?;
         Ok(reader)
@@ -176,8 +190,8 @@ impl MirrorReader {
     ///
     /// # Errors
     /// [`MirrorError::Stopped`] or [`MirrorError::Dead`].
-    pub fn check_now(&mut self) -> Result<(), MirrorError> {
-        self.next_check_ns = monotonic_ns() + LIVENESS_PERIOD.as_nanos() as i64;
+    pub fn check_now(&self) -> Result<(), MirrorError> {
+        self.next_check_ns.set(monotonic_ns() + LIVENESS_PERIOD.as_nanos() as i64);
         let path = || self.path.clone();
         match load(&self.region.header().state) {
             STATE_SERVING => {}
@@ -199,36 +213,37 @@ impl MirrorReader {
 
     /// The liveness check when due, and this reader's names brought up to date.
     #[inline]
-    fn prepare(&mut self) -> Result<(), MirrorError> {
+    fn prepare(&self) -> Result<RefMut<'_, Known>, MirrorError> {
         let h = self.region.header();
         let (serving, beat) = (load(&h.state) == STATE_SERVING, load(&h.heartbeat_ns));
         let now = monotonic_ns();
-        if !serving || (now - beat as i64 > LATE_NS && now >= self.next_check_ns) {
+        if !serving || (now - beat as i64 > LATE_NS && now >= self.next_check_ns.get()) {
             self.check_now()?;
         }
+        let mut known = self.known.borrow_mut();
         let published = self.region.frames();
-        while self.names.len() < published {
-            let id = self.names.len();
+        while known.names.len() < published {
+            let id = known.names.len();
             let name = self.region.name(id);
-            self.ids.insert(name.as_str().into(), FrameId(id as u32));
-            self.names.push(name);
+            known.ids.insert(name.as_str().into(), FrameId(id as u32));
+            known.names.push(name);
         }
-        Ok(())
+        Ok(known)
     }
 
     /// Runs `q` on the mirror as it is now.
     #[inline]
     fn query<R>(
-        &mut self,
+        &self,
         mut q: impl FnMut(&Snapshot<'_>, &mut Paths) -> Result<R, LookupError>,
     ) -> Result<R, ReadError> {
-        self.prepare()?;
+        let mut known = self.prepare()?;
+        let Known { ids, names, paths } = &mut *known;
         let mut stalled_since = None;
         loop {
             let stalled = AtomicBool::new(false);
-            let view =
-                Snapshot { region: &self.region, ids: &self.ids, names: &self.names, stalled: &stalled };
-            let result = q(&view, &mut self.paths);
+            let view = Snapshot { region: &self.region, ids, names, stalled: &stalled };
+            let result = q(&view, paths);
             if !stalled.load(Ordering::Relaxed) {
                 return result.map_err(ReadError::Lookup);
             }
@@ -244,13 +259,13 @@ impl MirrorReader {
     /// The liveness check when due, and the names of the frames published now (what a
     /// [`MirrorTail`](super::MirrorTail) visit begins with).
     pub(super) fn refresh(&mut self) -> Result<&[FrameName], MirrorError> {
-        self.prepare()?;
-        Ok(&self.names)
+        drop(self.prepare()?);
+        Ok(self.names())
     }
 
     /// The names read by the last [`MirrorReader::refresh`].
-    pub(super) fn names(&self) -> &[FrameName] {
-        &self.names
+    pub(super) fn names(&mut self) -> &[FrameName] {
+        &self.known.get_mut().names
     }
 
     /// A recorder's read of the link of frame `index` (below the names of the last
@@ -281,22 +296,19 @@ impl MirrorReader {
             }
         }
     }
+}
 
-    /// As [`Buffer::lookup`](crate::Buffer::lookup).
-    ///
-    /// # Errors
-    /// [`ReadError`].
+impl TransformSource for MirrorReader {
+    /// The buffer's own error, or the mirror cannot be read any more.
+    type Error = ReadError;
+
     #[inline]
-    pub fn lookup(&mut self, target: &str, source: &str, at: At) -> Result<StampedTransform, ReadError> {
+    fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, ReadError> {
         self.query(|g, paths| query::lookup(g, paths, target, source, at))
     }
 
-    /// As [`Buffer::lookup_between`](crate::Buffer::lookup_between).
-    ///
-    /// # Errors
-    /// [`ReadError`].
-    pub fn lookup_between(
-        &mut self,
+    fn lookup_between(
+        &self,
         target: &str,
         target_at: At,
         source: &str,
@@ -306,28 +318,27 @@ impl MirrorReader {
         self.query(|g, paths| query::lookup_between(g, paths, target, target_at, source, source_at, fixed))
     }
 
-    /// As [`Buffer::latest_common_time`](crate::Buffer::latest_common_time).
-    ///
-    /// # Errors
-    /// [`ReadError`].
-    pub fn latest_common_time(&mut self, target: &str, source: &str) -> Result<Stamp, ReadError> {
+    fn lookup_pair(&self, target: &str, source: &str, stamps: [Stamp; 2]) -> Result<[Se2; 2], ReadError> {
+        self.query(|g, paths| query::lookup_pair(g, paths, target, source, stamps))
+    }
+
+    fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, ReadError> {
         self.query(|g, _| query::latest_common_time(g, target, source))
     }
 
-    /// As [`Buffer::chain`](crate::Buffer::chain).
-    ///
-    /// # Errors
-    /// [`ReadError`].
-    pub fn chain(&mut self, target: &str, source: &str, at: At) -> Result<Vec<String>, ReadError> {
+    fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, ReadError> {
         self.query(|g, _| query::chain(g, target, source, at))
     }
 
-    /// As [`Buffer::frames`](crate::Buffer::frames).
-    ///
-    /// # Errors
-    /// [`ReadError::Unavailable`].
-    pub fn frames(&mut self) -> Result<Vec<String>, ReadError> {
+    fn frames(&self) -> Result<Vec<String>, ReadError> {
         self.query(|g, _| Ok(query::frames(g)))
+    }
+
+    fn lookup_error(error: &ReadError) -> Option<&LookupError> {
+        match error {
+            ReadError::Lookup(e) => Some(e),
+            ReadError::Unavailable(_) => None,
+        }
     }
 }
 
@@ -400,16 +411,16 @@ mod tests {
         let buffer = MirrorWriter::create(&path, capacity).unwrap().into_buffer(BufferConfig::default());
         let t = StampedTransform::new("odom", "base", Stamp::from_nanos(10), Se2::new(1.0, 0.0, 0.0));
         buffer.insert(t).unwrap();
-        let mut reader = MirrorReader::open(&path).unwrap();
+        let reader = MirrorReader::open(&path).unwrap();
         assert!(reader.lookup("odom", "base", At::Latest).is_ok());
-        let base = reader.ids["base"].index();
+        let base = reader.known.borrow().ids["base"].index();
         buffer.storage().region().link(base, None).unwrap().cells().begin_write();
         (buffer, reader)
     }
 
     /// The lookup's outcome, or `None` if it did not return within a minute (a hang guard
     /// only: the lookup gives up after about `STALL_TIMEOUT`).
-    fn lookup_in_thread(mut reader: MirrorReader) -> Option<Result<StampedTransform, ReadError>> {
+    fn lookup_in_thread(reader: MirrorReader) -> Option<Result<StampedTransform, ReadError>> {
         let (tx, rx) = mpsc::channel();
         std::thread::spawn(move || {
             let _ = tx.send(reader.lookup("odom", "base", At::Latest));
