@@ -8,8 +8,8 @@
 
 use frametree::frame;
 use frametree::wire::{
-    self, LinkRecord, PROTOCOL_VERSION, Record, Reply, Request, RequestKind, Status, WireError, WireName,
-    WireTransform,
+    self, ClearAnswer, InsertAnswer, LinkRecord, OpenStreamAnswer, PROTOCOL_VERSION, Persisted, Record,
+    RemoveLinkAnswer, Reply, Request, RequestKind, Status, TypedAnswer, WireError, WireName, WireTransform,
 };
 use frametree::{Buffer, LinkKind, LookupError};
 use frametree::{Heap, Storage};
@@ -26,7 +26,8 @@ pub enum Effect {
     /// Nothing.
     None,
     /// A link changed through a request: streams on it are dirty; if the statics changed, the
-    /// answer waits until they are saved (its persistence code goes in `reply.value`).
+    /// answer waits until they are saved (its [`Persisted`](wire::Persisted) goes in
+    /// `reply.persisted`).
     Stored {
         /// The link's child.
         child: String,
@@ -34,7 +35,8 @@ pub enum Effect {
         statics_changed: bool,
     },
     /// Links were removed or cleared: every stream is dirty; if the statics changed, the
-    /// answer waits until they are saved (its persistence code goes in `reply.stamps[0]`).
+    /// answer waits until they are saved (its [`Persisted`](wire::Persisted) goes in
+    /// `reply.persisted`).
     Removed {
         /// Whether the static links changed.
         statics_changed: bool,
@@ -116,7 +118,7 @@ fn answer<S: Storage>(ctx: &mut Context<'_, S>, req: &Request) -> Result<Answer,
                     let statics_changed = ctx.ingest.generation() != generation;
                     Answer {
                         effect: Effect::Stored { child, statics_changed },
-                        ..Answer::reply(Reply::ok(0))
+                        ..Answer::reply(InsertAnswer { persisted: Persisted::NoStateFile }.encode())
                     }
                 }
                 Err(e) => Answer::reply(ingest::refusal_reply(&e)),
@@ -127,17 +129,16 @@ fn answer<S: Storage>(ctx: &mut Context<'_, S>, req: &Request) -> Result<Answer,
             let generation = ctx.ingest.generation();
             let removed = ctx.ingest.remove(buffer, child);
             let statics_changed = ctx.ingest.generation() != generation;
-            Answer {
-                effect: Effect::Removed { statics_changed },
-                ..Answer::reply(Reply::ok(u64::from(removed)))
-            }
+            let answer = RemoveLinkAnswer { removed, persisted: Persisted::NoStateFile };
+            Answer { effect: Effect::Removed { statics_changed }, ..Answer::reply(answer.encode()) }
         }
         RequestKind::Clear => {
             let dynamic_only = req.flags & wire::request_flags::DYNAMIC_ONLY != 0;
             let generation = ctx.ingest.generation();
             let changed = ctx.ingest.clear(buffer, dynamic_only);
             let statics_changed = ctx.ingest.generation() != generation;
-            Answer { effect: Effect::Removed { statics_changed }, ..Answer::reply(Reply::ok(changed)) }
+            let answer = ClearAnswer { changed, persisted: Persisted::NoStateFile };
+            Answer { effect: Effect::Removed { statics_changed }, ..Answer::reply(answer.encode()) }
         }
         RequestKind::OpenStream => {
             let (target, source) = (req.target.decode()?, req.source.decode()?);
@@ -150,7 +151,7 @@ fn answer<S: Storage>(ctx: &mut Context<'_, S>, req: &Request) -> Result<Answer,
             match ctx.streams.open(target, source) {
                 Ok((id, new)) => {
                     let effect = if new { Effect::NewStream(id) } else { Effect::JoinStream(id) };
-                    Answer { effect, ..Answer::reply(Reply::ok(id)) }
+                    Answer { effect, ..Answer::reply(OpenStreamAnswer { stream: id }.encode()) }
                 }
                 Err(_) => Answer::reply(Reply::status(Status::Exhausted)),
             }
@@ -386,10 +387,13 @@ mod tests {
         let mut req = Request::new(RequestKind::OpenStream, 1);
         (req.target, req.source) = (WireName::new("odom"), WireName::new("base"));
         let a = f.handle(&req);
-        let id = a.reply.value;
+        let id = OpenStreamAnswer::decode(&a.reply).unwrap().stream;
         assert_eq!(a.effect, Effect::NewStream(id));
         let again = f.handle(&req);
-        assert_eq!((again.reply.value, again.effect), (id, Effect::JoinStream(id)));
+        assert_eq!(
+            (OpenStreamAnswer::decode(&again.reply).unwrap().stream, again.effect),
+            (id, Effect::JoinStream(id))
+        );
         (req.target, req.source) = (WireName::new("base"), WireName::new("odom"));
         assert_eq!(status(&f.handle(&req)), Status::Ok);
         (req.target, req.source) = (WireName::new("a"), WireName::new("b"));
@@ -426,7 +430,10 @@ mod tests {
         let s = f.handle(&Request::new(RequestKind::Stats, 1));
         assert_eq!(s.records.len(), 1);
         let hello = f.handle(&Request::new(RequestKind::Hello, 1));
-        assert_eq!((status(&hello), hello.reply.value), (Status::Ok, u64::from(PROTOCOL_VERSION)));
+        assert_eq!(
+            (status(&hello), wire::HelloAnswer::decode(&hello.reply).unwrap().version),
+            (Status::Ok, PROTOCOL_VERSION)
+        );
         let mut chain = lookup("odom", "base", At::Latest);
         chain.kind = RequestKind::Chain as u8;
         let c = f.handle(&chain);
@@ -434,8 +441,8 @@ mod tests {
         assert_eq!(names, ["base", "odom"]);
         let mut can = lookup("odom", "base", At::Latest);
         can.kind = RequestKind::CanLookup as u8;
-        assert_eq!(f.handle(&can).reply.value, 1);
+        assert!(wire::CanLookupAnswer::decode(&f.handle(&can).reply).unwrap().possible);
         can.target = WireName::new("nowhere");
-        assert_eq!(f.handle(&can).reply.value, 0);
+        assert!(!wire::CanLookupAnswer::decode(&f.handle(&can).reply).unwrap().possible);
     }
 }

@@ -6,8 +6,8 @@
 //! the mirror cannot be read) is no answer: someone else must answer. Pure.
 
 use frametree::wire::{
-    self, LinkRecord, PROTOCOL_VERSION, Record, Reply, Request, RequestKind, WireError, WireName,
-    WireTransform,
+    self, CanLookupAnswer, HelloAnswer, LinkRecord, PROTOCOL_VERSION, Record, Reply, Request, RequestKind,
+    TypedAnswer, WireError, WireName, WireTransform,
 };
 use frametree::{LookupError, StampedTransform, TransformSource};
 use smallvec::{SmallVec, smallvec};
@@ -64,7 +64,7 @@ pub(crate) fn answer_kind<R: TransformSource>(
     req: &Request,
 ) -> Result<Result<Answer, R::Error>, WireError> {
     if kind == RequestKind::Hello {
-        return Ok(Ok(Answer::reply(Reply::ok(u64::from(PROTOCOL_VERSION)))));
+        return Ok(Ok(Answer::reply(HelloAnswer { version: PROTOCOL_VERSION }.encode())));
     }
     // Decoded in the order the fields are checked in (the first bad one is the detail).
     let (target, source) = (req.target.decode()?, req.source.decode()?);
@@ -77,7 +77,7 @@ pub(crate) fn answer_kind<R: TransformSource>(
     let at = req.target_at.decode()?;
     Ok(match kind {
         RequestKind::CanLookup => split::<R, _>(tree.lookup(target, source, at))
-            .map(|found| Answer::reply(Reply::ok(u64::from(found.is_ok())))),
+            .map(|found| Answer::reply(CanLookupAnswer { possible: found.is_ok() }.encode())),
         RequestKind::Chain => split::<R, _>(tree.chain(target, source, at)).map(|found| match found {
             Ok(frames) => chain_answer(&frames),
             Err(e) => Answer::reply(wire::encode_lookup_error(&e)),

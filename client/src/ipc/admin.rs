@@ -7,8 +7,8 @@ use crate::frame;
 use crate::stamped::StampedTransform;
 use crate::time::Stamp;
 use crate::wire::{
-    self, Decoded, OwnerRecord, Reply, Request, RequestKind, Status, WireError, WireName, WireTransform,
-    persisted, request_flags,
+    self, ClearAnswer, Decoded, InsertAnswer, OwnerRecord, Persisted, RemoveLinkAnswer, Reply, Request,
+    RequestKind, Status, TypedAnswer, WireError, WireName, WireTransform, request_flags,
 };
 
 /// Where a static link stored by the daemon lives.
@@ -45,8 +45,8 @@ impl Client {
     /// [`ClientError::NotPersisted`] when the daemon stored it but could not save it (it is
     /// lost at a restart); [`ClientError::Refused`] / [`ClientError::Insert`] when refused.
     pub fn insert_static_persisted(&self, transform: &StampedTransform) -> Result<Persistence, ClientError> {
-        let value = self.insert_checked(transform, wire::kind::STATIC, false)?;
-        self.persistence(value, &transform.child)
+        let stored = self.insert_checked(transform, wire::kind::STATIC, false)?;
+        self.persistence(stored.persisted, &transform.child)
     }
 
     /// Stores a static link even over a dynamic one or another parent (a deliberate change of
@@ -55,32 +55,34 @@ impl Client {
     /// # Errors
     /// As [`Client::insert_static_persisted`].
     pub fn replace_static(&self, transform: &StampedTransform) -> Result<Persistence, ClientError> {
-        let value = self.insert_checked(transform, wire::kind::STATIC, true)?;
-        self.persistence(value, &transform.child)
+        let stored = self.insert_checked(transform, wire::kind::STATIC, true)?;
+        self.persistence(stored.persisted, &transform.child)
     }
 
-    /// What a persistence code of an answer means for `child`.
-    fn persistence(&self, code: u64, child: &str) -> Result<Persistence, ClientError> {
-        match code {
-            persisted::SAVED => Ok(Persistence::Saved),
-            persisted::NO_STATE_FILE => Ok(Persistence::NoStateFile),
-            _ => Err(ClientError::NotPersisted { root: self.root().to_owned(), child: child.to_owned() }),
+    /// What the persistence of an answer means for `child`.
+    fn persistence(&self, persisted: Persisted, child: &str) -> Result<Persistence, ClientError> {
+        match persisted {
+            Persisted::Saved => Ok(Persistence::Saved),
+            Persisted::NoStateFile => Ok(Persistence::NoStateFile),
+            Persisted::Failed => {
+                Err(ClientError::NotPersisted { root: self.root().to_owned(), child: child.to_owned() })
+            }
         }
     }
 
-    /// An insert request; the answer's value.
+    /// An insert request; its answer.
     pub(crate) fn insert_checked(
         &self,
         transform: &StampedTransform,
         kind: u8,
         takeover: bool,
-    ) -> Result<u64, ClientError> {
+    ) -> Result<InsertAnswer, ClientError> {
         transform.check()?;
         let mut req = Request::new(RequestKind::Insert, 0);
         req.transform = WireTransform::new(transform, kind);
         req.flags = if takeover { request_flags::TAKEOVER } else { 0 };
         self.call(req, |reply, _| match wire::refusal(reply).map_err(|e| self.wire(e))? {
-            Decoded::Ok => Ok(reply.value),
+            Decoded::Ok => InsertAnswer::decode(reply).map_err(|e| self.wire(e)),
             Decoded::Failed(wire::Refusal::Insert(e)) => Err(ClientError::Insert(e)),
             Decoded::Failed(r) => Err(ClientError::Refused(r)),
             Decoded::Other(status) => Err(self.status(status, "insert")),
@@ -100,9 +102,9 @@ impl Client {
         let mut req = Request::new(RequestKind::RemoveLink, 0);
         req.target = WireName::new(child);
         self.call(req, |reply, _| {
-            self.ok(reply, "remove")?;
-            self.persistence(reply.stamps[0] as u64, child)?;
-            Ok(reply.value != 0)
+            let answer: RemoveLinkAnswer = self.typed(reply, "remove")?;
+            self.persistence(answer.persisted, child)?;
+            Ok(answer.removed)
         })
     }
 
@@ -116,9 +118,9 @@ impl Client {
         let mut req = Request::new(RequestKind::Clear, 0);
         req.flags = if dynamic_only { request_flags::DYNAMIC_ONLY } else { 0 };
         self.call(req, |reply, _| {
-            self.ok(reply, "clear")?;
-            self.persistence(reply.stamps[0] as u64, "*")?;
-            Ok(reply.value)
+            let answer: ClearAnswer = self.typed(reply, "clear")?;
+            self.persistence(answer.persisted, "*")?;
+            Ok(answer.changed)
         })
     }
 
@@ -168,5 +170,11 @@ impl Client {
             Status::Ok => Ok(()),
             other => Err(self.status(other, what)),
         }
+    }
+
+    /// The typed answer of an `Ok` reply to a `what` request.
+    fn typed<A: TypedAnswer>(&self, reply: &Reply, what: &str) -> Result<A, ClientError> {
+        self.ok(reply, what)?;
+        A::decode(reply).map_err(|e| self.wire(e))
     }
 }

@@ -43,7 +43,7 @@ use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 use crate::wire::{
     self, DaemonStats, Decoded, PROTOCOL_VERSION, PublisherRecord, Record, Reply, Request, RequestKind,
-    Status, WireName,
+    Status, TypedAnswer, WireName,
 };
 
 /// How long a client waits for an answer unless told otherwise.
@@ -232,7 +232,11 @@ impl Client {
     /// [`ClientError::DaemonUnavailable`], [`ClientError::Timeout`], [`ClientError::Protocol`].
     pub fn hello(&self) -> Result<(), ClientError> {
         self.call(Request::new(RequestKind::Hello, self.inner.id), |reply, _| {
-            self.check_reply(reply, "hello")
+            self.check_reply(reply, "hello")?;
+            match wire::HelloAnswer::decode(reply).map_err(|e| self.wire_error(e))? {
+                wire::HelloAnswer { version: PROTOCOL_VERSION } => Ok(()),
+                _ => Err(ClientError::protocol(self.root(), "the daemon speaks another protocol version")),
+            }
         })
     }
 
@@ -376,7 +380,10 @@ impl Client {
     pub(crate) fn open_stream(&self, target: &str, source: &str) -> Result<u64, ClientError> {
         let mut req = Request::new(RequestKind::OpenStream, self.inner.id);
         (req.target, req.source) = (WireName::new(target), WireName::new(source));
-        self.call(req, |reply, _| self.check_reply(reply, "stream").map(|()| reply.value))
+        self.call(req, |reply, _| {
+            self.check_reply(reply, "stream")?;
+            Ok(wire::OpenStreamAnswer::decode(reply).map_err(|e| self.wire_error(e))?.stream)
+        })
     }
 
     /// Waits until `target` ← `source` can be looked up at `at`, for at most `timeout`: the

@@ -35,7 +35,7 @@ pub struct UpdateHeader {
 /// counters since this daemon first heard from the publisher, so only the newest one matters.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::Ack.v1")]
+#[type_name("frametree::wire::Ack.v2")]
 pub struct Ack {
     /// [`PROTOCOL_VERSION`].
     pub version: u32,
@@ -62,19 +62,20 @@ pub struct Ack {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[repr(u8)]
 pub enum RequestKind {
-    /// Connect: check the protocol version, register the client's wake-up service.
+    /// Connect: check the protocol version ([`HelloAnswer`]), register the client's wake-up
+    /// service.
     Hello = 1,
     /// `lookup(target, source, target_at)`.
     Lookup = 2,
     /// `lookup_between(target, target_at, source, source_at, fixed)`.
     LookupBetween = 3,
-    /// `can_lookup(target, source, target_at)`.
+    /// `can_lookup(target, source, target_at)`: a [`CanLookupAnswer`].
     CanLookup = 4,
     /// Every link with its statistics (one record each).
     Links = 5,
-    /// Store `transform` (static or dynamic) and answer once stored.
+    /// Store `transform` (static or dynamic) and answer once stored: an [`InsertAnswer`].
     Insert = 6,
-    /// Open (or join) the pose stream of `target` ← `source`; the answer's `value` is its id.
+    /// Open (or join) the pose stream of `target` ← `source`: an [`OpenStreamAnswer`].
     OpenStream = 7,
     /// The daemon's counters.
     Stats = 8,
@@ -82,9 +83,10 @@ pub enum RequestKind {
     /// `link.transform.child`), from the source to the target.
     Chain = 9,
     /// Drop every link (with [`request_flags::DYNAMIC_ONLY`]: every dynamic sample), as tf2's
-    /// `clear()`. The answer's `value` is the number of links changed.
+    /// `clear()`: a [`ClearAnswer`].
     Clear = 10,
-    /// Remove the link of `target` (static or dynamic): the frame becomes a root.
+    /// Remove the link of `target` (static or dynamic): the frame becomes a root. A
+    /// [`RemoveLinkAnswer`].
     RemoveLink = 11,
 }
 
@@ -155,7 +157,7 @@ impl Request {
 /// The header of every answer: a status and the data of its error.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::Reply.v2")]
+#[type_name("frametree::wire::Reply.v3")]
 pub struct Reply {
     /// [`PROTOCOL_VERSION`] of the daemon.
     pub version: u32,
@@ -167,13 +169,17 @@ pub struct Reply {
     /// [`ANSWER_CHUNK`] records comes in several responses, each with the same header), 0 on
     /// the last one.
     pub more: u8,
-    /// Zero.
-    pub reserved: u8,
+    /// A [`Persisted`] code: where the change of an `Insert`, `RemoveLink` or `Clear` stands
+    /// with the state file ([`InsertAnswer`], [`RemoveLinkAnswer`], [`ClearAnswer`]); zero in
+    /// every other answer.
+    pub persisted: u8,
     /// Frames the error names (which ones depends on the status).
     pub names: [WireName; 4],
     /// Stamps the error names (requested, oldest, newest), or a byte offset.
     pub stamps: [i64; 3],
-    /// A value: the stream id for `OpenStream`, the count of records that follow, a flag.
+    /// The number an answer of its kind carries ([`answers`](super::answers)' typed answers
+    /// say which: the protocol version, a flag, a count, a stream id); in an error, the data
+    /// its status names.
     pub value: u64,
 }
 
@@ -270,7 +276,7 @@ pub struct Record {
 /// One pose of a stream.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("frametree::wire::StreamSample.v1")]
+#[type_name("frametree::wire::StreamSample.v2")]
 pub struct StreamSample {
     /// The status of the lookup at this change (an error too is news).
     pub reply: Reply,
@@ -369,14 +375,4 @@ pub struct OwnerRecord {
     pub contender_name: WireName,
     /// Updates refused to contenders.
     pub contended: u64,
-}
-
-/// What `Reply::value` of a static `Insert` says about the state file.
-pub mod persisted {
-    /// The daemon has no state file: the link lives as long as the daemon.
-    pub const NO_STATE_FILE: u64 = 0;
-    /// Written and synced to the state file.
-    pub const SAVED: u64 = 1;
-    /// Stored, but the state file could not be written: it is lost at a restart.
-    pub const FAILED: u64 = 2;
 }

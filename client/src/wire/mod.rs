@@ -6,7 +6,8 @@
 //! numbers, known codes) and turns anything else into a [`WireError`], never a panic. Statuses
 //! are compact `u8` codes ([`Status`]); [`lookup_error`] and [`insert_error`] map them back to
 //! the very errors the in-process [`Buffer`](crate::Buffer) returns, and [`encode_lookup_error`]
-//! / [`encode_insert_error`] are their inverses on the daemon side.
+//! / [`encode_insert_error`] are their inverses on the daemon side. What an `Ok` answer
+//! carries in its header is typed per request kind ([`answers`]).
 //!
 //! The protocol version is checked on connect (a `Hello` request) and carried by every
 //! message; the type names carry it too, so incompatible builds do not even open each other's
@@ -21,16 +22,18 @@ use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 
 /// The protocol version this build speaks.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// The most records one response carries; a longer answer comes in several responses, so that
 /// the daemon's answer memory is sized once for this many records and never grows.
 pub const ANSWER_CHUNK: usize = 32;
 
+pub mod answers;
 mod messages;
 mod primitives;
 mod status;
 
+pub use answers::*;
 pub use messages::*;
 pub use primitives::*;
 pub use status::*;
@@ -127,7 +130,7 @@ mod tests {
             [296, 256, 680, 496]
         );
         assert_eq!([size_of::<UpdateHeader>(), size_of::<Ack>()], [104, 352]);
-        assert_eq!(PROTOCOL_VERSION, 4);
+        assert_eq!(PROTOCOL_VERSION, 5);
     }
 
     #[test]

@@ -222,7 +222,7 @@ struct Core {
     waiting: Vec<Waiting>,
     /// The newest generation of the statics whose save finished, and its persistence code
     /// (the state file as loaded at the start is generation 0, saved).
-    last_save: Option<(u64, u64)>,
+    last_save: Option<(u64, frametree::wire::Persisted)>,
     /// Publishers whose liveness the gateway was asked about, and when (at most every 100 ms
     /// each).
     checked: HashMap<u64, std::time::Instant>,
@@ -327,7 +327,7 @@ impl Server {
             buffer,
             stats: Stats::default(),
             ingest,
-            last_save: opts.state.is_some().then_some((0, frametree::wire::persisted::SAVED)),
+            last_save: opts.state.is_some().then_some((0, frametree::wire::Persisted::Saved)),
             saver: opts.state.map(|path| Saver::spawn(path, opts.group.map(|g| g.gid))),
             asked: 0,
             waiting: Vec::new(),

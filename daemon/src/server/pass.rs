@@ -279,7 +279,7 @@ impl Core {
             self.stats.totals.bad_requests += 1;
             debug!(kind = req.kind, version = req.version, detail = answer.reply.detail, "bad request");
         }
-        let mut wait_for_save = None;
+        let mut wait_for_save = false;
         let mut before = Before::Nothing;
         match &answer.effect {
             Effect::None => {}
@@ -288,9 +288,7 @@ impl Core {
                 gateway.send(&ToGateway::Changed);
                 // A static stored again unchanged is in the state file once the save of the
                 // current generation is: its answer says so, as a changed one's does.
-                if *statics_changed || req.transform.kind == wire::kind::STATIC {
-                    wait_for_save = Some(true);
-                }
+                wait_for_save = *statics_changed || req.transform.kind == wire::kind::STATIC;
             }
             Effect::Removed { statics_changed } => {
                 let held: std::collections::HashSet<String> =
@@ -298,25 +296,22 @@ impl Core {
                 self.stats.retain_feeds(|child| held.contains(child));
                 self.streams.all_changed();
                 gateway.send(&ToGateway::Changed);
-                if *statics_changed {
-                    wait_for_save = Some(false);
-                }
+                wait_for_save = *statics_changed;
             }
             // The gateway makes the stream's ports before it answers (and says `Exhausted`
             // and `StreamClosed` if it cannot).
             Effect::NewStream(id) => before = Before::NewStream(*id),
             Effect::JoinStream(id) => before = Before::JoinStream(*id),
         }
-        match wait_for_save {
-            Some(in_value) if self.saver.is_some() => {
-                let generation = self.ingest.generation();
-                let waiting = Waiting { generation, token, answer, client_id: req.client_id, in_value };
-                match self.last_save {
-                    Some((saved, code)) if generation <= saved => waiting.answer_with(gateway, code),
-                    _ => self.waiting.push(waiting),
-                }
+        if wait_for_save && self.saver.is_some() {
+            let generation = self.ingest.generation();
+            let waiting = Waiting { generation, token, answer, client_id: req.client_id };
+            match self.last_save {
+                Some((saved, code)) if generation <= saved => waiting.answer_with(gateway, code),
+                _ => self.waiting.push(waiting),
             }
-            _ => respond(gateway, token, &answer, req.client_id, before),
+        } else {
+            respond(gateway, token, &answer, req.client_id, before);
         }
     }
 

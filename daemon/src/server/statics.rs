@@ -17,7 +17,7 @@ use super::pass::respond;
 use crate::gateway::Gateway;
 use crate::gateway::message::Before;
 use crate::handler::Answer;
-use frametree::wire::persisted;
+use frametree::wire::Persisted;
 
 /// A saved generation, or why it could not be saved.
 pub type Saved = (u64, Result<(), String>);
@@ -82,18 +82,12 @@ pub(super) struct Waiting {
     pub(super) token: u64,
     pub(super) answer: Answer,
     pub(super) client_id: u64,
-    /// Where the persistence code goes: `reply.value` (insert) or `reply.stamps[0]`.
-    pub(super) in_value: bool,
 }
 
 impl Waiting {
-    /// Answers with the persistence code of the save that covered it.
-    pub(super) fn answer_with(mut self, gateway: &mut Gateway, code: u64) {
-        if self.in_value {
-            self.answer.reply.value = code;
-        } else {
-            self.answer.reply.stamps[0] = code as i64;
-        }
+    /// Answers with the persistence of the save that covered it.
+    pub(super) fn answer_with(mut self, gateway: &mut Gateway, persisted: Persisted) {
+        self.answer.reply.persisted = persisted as u8;
         respond(gateway, self.token, &self.answer, self.client_id, Before::Nothing);
     }
 }
@@ -124,7 +118,7 @@ impl Core {
                 warn!(error = %e, "static links not saved");
             }
         }
-        let code = if result.is_ok() { persisted::SAVED } else { persisted::FAILED };
+        let code = if result.is_ok() { Persisted::Saved } else { Persisted::Failed };
         if self.last_save.is_none_or(|(saved, _)| generation >= saved) {
             self.last_save = Some((generation, code));
         }
