@@ -26,11 +26,10 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::Node;
 use iceoryx2::port::client::Client as RpcPort;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::service::builder::request_response::RequestResponseOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::request_response::PortFactory as RpcFactory;
 
+use super::connect::{self, ConnectError, DaemonWake};
 use super::domain;
 use super::error::ClientError;
 use super::names::{self, Names, REQUESTS_IN_FLIGHT};
@@ -138,8 +137,7 @@ impl ClientBuilder {
 struct Connection {
     rpc: RpcFactory<domain::Service, Request, (), [Record], Reply>,
     port: RpcPort<domain::Service, Request, (), [Record], Reply>,
-    _daemon_wake: EventFactory<domain::Service>,
-    wake_daemon: Notifier<domain::Service>,
+    daemon: DaemonWake,
     _my_wake: EventFactory<domain::Service>,
     woken: Listener<domain::Service>,
 }
@@ -518,35 +516,26 @@ impl Client {
 
     fn connect(&self) -> Result<Connection, ClientError> {
         let (names, node, root) = (&self.inner.names, self.node()?, self.root());
-        let transport =
-            |what: &str, e: &dyn std::fmt::Display| ClientError::protocol(root, format!("{what}: {e}"));
-        let rpc = match node
+        let connecting = |e: ConnectError| match e {
+            ConnectError::NoDaemon => ClientError::DaemonUnavailable { root: root.to_owned() },
+            ConnectError::OtherProtocol => {
+                ClientError::protocol(root, "the daemon speaks another protocol version")
+            }
+            ConnectError::Transport(detail) => ClientError::protocol(root, detail),
+        };
+        let transport = |what: &str, e: &dyn std::fmt::Display| connecting(ConnectError::transport(what, e));
+        let opened = node
             .service_builder(&names.rpc())
             .request_response::<Request, [Record]>()
             .response_user_header::<Reply>()
-            .open()
-        {
-            Ok(rpc) => rpc,
-            Err(RequestResponseOpenError::DoesNotExist) => {
-                return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
-            }
-            Err(RequestResponseOpenError::IncompatibleRequestOrResponseType) => {
-                return Err(ClientError::protocol(root, "the daemon speaks another protocol version"));
-            }
-            Err(e) => return Err(transport("cannot open the daemon's request service", &e)),
-        };
+            .open();
+        let rpc = connect::open_service("request", opened).map_err(connecting)?;
         let port = rpc
             .client_builder()
             .max_active_requests(REQUESTS_IN_FLIGHT)
             .create()
             .map_err(|e| transport("cannot create a request port (too many clients?)", &e))?;
-        let daemon_wake = node
-            .service_builder(&names.daemon_wake())
-            .event()
-            .open()
-            .map_err(|_| ClientError::DaemonUnavailable { root: root.to_owned() })?;
-        let wake_daemon =
-            daemon_wake.notifier_builder().create().map_err(|e| transport("cannot notify the daemon", &e))?;
+        let daemon = DaemonWake::open(node, names).map_err(connecting)?;
         let my_wake = node
             .service_builder(&names.client_wake(self.inner.id))
             .event()
@@ -557,7 +546,7 @@ impl Client {
             .map_err(|e| transport("cannot create the client's wake-up event", &e))?;
         let woken =
             my_wake.listener_builder().create().map_err(|e| transport("cannot listen for answers", &e))?;
-        Ok(Connection { rpc, port, _daemon_wake: daemon_wake, wake_daemon, _my_wake: my_wake, woken })
+        Ok(Connection { rpc, port, daemon, _my_wake: my_wake, woken })
     }
 
     /// Sends `req` and hands the answer to `read`; reconnects on the next call after any
@@ -596,8 +585,7 @@ impl Client {
         if pending.number_of_server_connections() == 0 {
             return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
         }
-        // A failed notify only costs latency: the daemon also wakes on its own interval.
-        let _ = conn.wake_daemon.notify();
+        conn.daemon.wake();
         let spin_until = Instant::now() + self.inner.spin;
         // A server whose process died (a gateway killed by garbage in iceoryx2's files) stays
         // listed as connected: its node's liveness is looked at while the answer is late.

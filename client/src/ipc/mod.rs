@@ -14,6 +14,7 @@
 mod admin;
 mod changes;
 mod client;
+mod connect;
 pub mod domain;
 mod error;
 mod ledger;

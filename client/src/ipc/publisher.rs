@@ -21,17 +21,15 @@
 use std::time::{Duration, Instant};
 
 use iceoryx2::node::Node;
-use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as Port;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
-use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
-use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 use iceoryx2::port::subscriber::Subscriber;
 
 use super::client::{Client, ClientBuilder};
+use super::connect::{self, ConnectError, DaemonWake};
 use super::domain;
 use super::error::{ClientError, PublisherError};
 use super::ledger::{Delivery, Ledger};
@@ -206,8 +204,7 @@ fn default_name() -> String {
 struct Connection {
     updates: PubSubFactory<domain::Service, [WireTransform], UpdateHeader>,
     port: Port<domain::Service, [WireTransform], UpdateHeader>,
-    _daemon_wake: EventFactory<domain::Service>,
-    wake_daemon: Notifier<domain::Service>,
+    daemon: DaemonWake,
 }
 
 /// Sends transform updates to the daemon of one service root.
@@ -493,34 +490,32 @@ impl Publisher {
         }
         self.seq += 1;
         self.ledger.on_sent(batch.len() as u64);
-        // A lost wake-up only costs latency: the daemon also wakes on its own interval.
-        let _ = conn.wake_daemon.notify();
+        conn.daemon.wake();
         Ok(())
     }
 
     fn connect(&self) -> Result<Connection, PublisherError> {
         let root = self.names.root();
-        let transport = |what: &str, e: &dyn std::fmt::Display| PublisherError::Transport {
-            root: root.to_owned(),
-            detail: format!("{what}: {e}"),
+        let connecting = |e: ConnectError| match e {
+            ConnectError::NoDaemon => PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 },
+            ConnectError::OtherProtocol => PublisherError::Transport {
+                root: root.to_owned(),
+                detail: "the daemon speaks another protocol version".into(),
+            },
+            ConnectError::Transport(detail) => PublisherError::Transport { root: root.to_owned(), detail },
         };
-        let updates = match self
+        let transport = |what: &str, e: &dyn std::fmt::Display| connecting(ConnectError::transport(what, e));
+        let opened = self
             .node
             .service_builder(&self.names.updates())
             .publish_subscribe::<[WireTransform]>()
             .user_header::<UpdateHeader>()
-            .open()
-        {
-            Ok(s) => s,
-            Err(PublishSubscribeOpenError::DoesNotExist) => {
-                return Err(PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 });
-            }
-            Err(e) => return Err(transport("cannot open the daemon's update service", &e)),
-        };
+            .open();
+        let updates = connect::open_service("update", opened).map_err(connecting)?;
         // The service of a daemon that died (its files stay until the next daemon or gateway
         // scrubs them): no daemon serves; the caller hears so.
         if !domain::subscriber_alive(&updates) {
-            return Err(PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 });
+            return Err(connecting(ConnectError::NoDaemon));
         }
         let timeout = self.timeout;
         let port = updates
@@ -537,16 +532,9 @@ impl Publisher {
             })
             .create()
             .map_err(|e| transport("cannot create a publisher port (too many publishers?)", &e))?;
-        let daemon_wake = self
-            .node
-            .service_builder(&self.names.daemon_wake())
-            .event()
-            .open()
-            .map_err(|_| PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 })?;
-        let wake_daemon =
-            daemon_wake.notifier_builder().create().map_err(|e| transport("cannot notify the daemon", &e))?;
+        let daemon = DaemonWake::open(&self.node, &self.names).map_err(connecting)?;
         // The daemon's loop connects a new port on its next pass: let that be now.
-        let _ = wake_daemon.notify();
-        Ok(Connection { updates, port, _daemon_wake: daemon_wake, wake_daemon })
+        daemon.wake();
+        Ok(Connection { updates, port, daemon })
     }
 }
