@@ -251,8 +251,15 @@ impl Client {
         self.on_mirror(|m| m.lookup(target, source, at))
     }
 
-    /// The same lookup answered by the daemon through a request (a round trip through its
-    /// loop): for comparison with [`Client::lookup`] and for diagnosis.
+    /// The same lookup answered by the daemon through a request: a round trip over iceoryx2
+    /// request/response to the daemon's gateway, which answers it from its own read-only
+    /// mirror (or forwards it to the owner while it cannot). [`Client::lookup`] never needs it.
+    ///
+    /// It stays for those who measure or check that path: `frametree bench` (the "daemon
+    /// request" path of the `sporadic` scenario and the spin / blocking lookup latencies, the
+    /// round trip the mirror lookups are compared with in BENCHMARKS.md) and the
+    /// `gateway_reads` tests of the gateway's answers; and for diagnosis, since it tells a
+    /// broken mirror mapping in this process from a daemon that does not answer.
     ///
     /// # Errors
     /// [`ClientError::Lookup`] with the buffer's error, or a transport error.
