@@ -12,7 +12,8 @@
 //!   other (a read waits only for a write in progress on a link it reads).
 //! - [`odometry`]: differential-drive kinematics and an exact odometry integrator.
 //! - [`ipc`]: the daemon's [`ipc::Client`] and [`ipc::Publisher`] over iceoryx2 shared memory;
-//!   [`TransformSource`] is what a `Buffer` and a `Client` have in common.
+//!   [`TransformSource`] is the one lookup API a `Buffer`, a `Client` and a
+//!   [`mirror::MirrorReader`] implement.
 //! - [`velocity`]: tf2's velocity lookup, and [`filter`]: tf2's message filter, both written
 //!   once over [`TransformSource`].
 //! - [`mirror`]: the daemon's tree in read-only shared memory, where a `Client`'s lookups run.

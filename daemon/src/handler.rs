@@ -26,7 +26,7 @@ pub enum Effect {
     /// Nothing.
     None,
     /// A link changed through a request: streams on it are dirty; if the statics changed, the
-    /// answer waits until they are saved (its [`Persisted`](wire::Persisted) goes in
+    /// answer waits until they are saved (its [`Persisted`] goes in
     /// `reply.persisted`).
     Stored {
         /// The link's child.
@@ -35,7 +35,7 @@ pub enum Effect {
         statics_changed: bool,
     },
     /// Links were removed or cleared: every stream is dirty; if the statics changed, the
-    /// answer waits until they are saved (its [`Persisted`](wire::Persisted) goes in
+    /// answer waits until they are saved (its [`Persisted`] goes in
     /// `reply.persisted`).
     Removed {
         /// Whether the static links changed.

@@ -1,9 +1,10 @@
 //! The answers to the requests that only read the tree (`Hello`, `Lookup`, `LookupBetween`,
 //! `CanLookup`, `Chain`), written once over [`TransformSource`]: the owner answers them from
-//! its [`Buffer`](frametree::Buffer), the gateway from its read-only [`MirrorReader`] of the
-//! same tree, so both give the same bytes (status, detail, records) for the same tree and
-//! request. A source's error that is not a lookup error ([`TransformSource::lookup_error`]:
-//! the mirror cannot be read) is no answer: someone else must answer. Pure.
+//! its [`Buffer`](frametree::Buffer), the gateway from its read-only
+//! [`MirrorReader`](frametree::mirror::MirrorReader) of the same tree, so both give the same
+//! bytes (status, detail, records) for the same tree and request. A source's error that is not
+//! a lookup error ([`TransformSource::lookup_error`]: the mirror cannot be read) is no answer:
+//! someone else must answer. Pure.
 
 use frametree::wire::{
     self, CanLookupAnswer, HelloAnswer, LinkRecord, PROTOCOL_VERSION, Record, Reply, Request, RequestKind,
