@@ -1,7 +1,8 @@
 //! The lookups and inserts of `benches/mirror.rs` in plain loops, for counting the instructions
-//! one of them executes in the in-process buffer (`heap`) and in the daemon's buffer, whose
-//! links live in the mirror (`mirror`): on a loaded machine timings move by ±2× from run to run,
-//! an instruction count does not move at all.
+//! one of them executes in the in-process buffer (`heap`), in the daemon's buffer, whose
+//! links live in the mirror (`mirror`), and (lookups only) in a client's
+//! [`MirrorReader`](frametree::mirror::MirrorReader) of that mirror (`reader`): on a loaded
+//! machine timings move by ±2× from run to run, an instruction count does not move at all.
 //!
 //! ```text
 //! cargo build --release --example mirror_instructions
@@ -10,7 +11,7 @@
 //! ```
 //!
 //! The total callgrind prints, divided by the operations made (the count asked for plus the
-//! 1,000 of the warm-up), is the instructions per operation. Storages: `heap`, `mirror`;
+//! 1,000 of the warm-up), is the instructions per operation. Storages: `heap`, `mirror`, `reader`;
 //! operations: `lookup` (depth 5, every link interpolating) and `insert` (steady state with
 //! pruning).
 
@@ -20,8 +21,8 @@ mod common;
 use std::hint::black_box;
 
 use common::{SAMPLES, expected, frame, ft_sample, index_of, link_pose, query_stamps, stamp_ns, window};
-use frametree::mirror::{Capacity, MirrorWriter};
-use frametree::{At, Buffer, BufferConfig, Se2, Stamp, StampedTransform, Storage};
+use frametree::mirror::{Capacity, MirrorBuffer, MirrorReader, MirrorWriter};
+use frametree::{At, Buffer, BufferConfig, Se2, Stamp, StampedTransform, Storage, TransformSource};
 
 const DEPTH: usize = 5;
 const CYCLE: usize = 1024;
@@ -38,6 +39,16 @@ fn run_lookup<S: Storage>(buffer: &Buffer<S>, (root, leaf): (&str, &str), querie
 }
 
 #[inline(never)]
+fn run_reader_lookup(reader: &MirrorReader, (root, leaf): (&str, &str), queries: &[i64], n: usize) -> f64 {
+    let mut sum = 0.0;
+    for q in 0..n {
+        let t = At::Stamp(Stamp::from_nanos(queries[q % CYCLE]));
+        sum += black_box(reader.lookup(black_box(root), black_box(leaf), t).expect("lookup")).transform.x();
+    }
+    sum
+}
+
+#[inline(never)]
 fn run_insert<S: Storage>(buffer: &Buffer<S>, values: &[Se2], from: usize, n: usize) {
     let (parent, child) = (frame(0), frame(1));
     for k in from..from + n {
@@ -46,14 +57,18 @@ fn run_insert<S: Storage>(buffer: &Buffer<S>, values: &[Se2], from: usize, n: us
     }
 }
 
-/// Feeds `depth` links `SAMPLES` samples each, then makes `n` operations after a warm-up.
-fn measure<S: Storage>(buffer: Buffer<S>, operation: &str, n: usize) {
-    let depth = if operation == "lookup" { DEPTH } else { 1 };
+/// Feeds `depth` links `SAMPLES` samples each.
+fn feed<S: Storage>(buffer: &Buffer<S>, depth: usize) {
     for k in 0..SAMPLES {
         for i in 1..=depth {
             buffer.insert(ft_sample(i, k)).expect("fixture insert");
         }
     }
+}
+
+/// Feeds the links, then makes `n` operations after a warm-up.
+fn measure<S: Storage>(buffer: Buffer<S>, operation: &str, n: usize) {
+    feed(&buffer, if operation == "lookup" { DEPTH } else { 1 });
     match operation {
         "lookup" => {
             let (root, leaf, queries) = (frame(0), frame(DEPTH), query_stamps(CYCLE));
@@ -73,7 +88,7 @@ fn measure<S: Storage>(buffer: Buffer<S>, operation: &str, n: usize) {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [operation, storage, n] = &args[..] else {
-        panic!("usage: mirror_instructions lookup|insert heap|mirror COUNT");
+        panic!("usage: mirror_instructions lookup|insert heap|mirror|reader COUNT");
     };
     let n: usize = n.parse().expect("a count");
     let config = BufferConfig { cache_duration: window(), ..BufferConfig::default() };
@@ -82,18 +97,26 @@ fn main() {
     } else {
         config
     };
-    match storage.as_str() {
-        "heap" => measure(Buffer::with_config(config), operation, n),
-        "mirror" => {
-            let path =
-                std::env::temp_dir().join(format!("frametree-instructions-{}.mirror", std::process::id()));
-            let capacity = Capacity { frames: 64, samples_per_link: 512 };
-            measure(
-                MirrorWriter::create(&path, capacity).expect("the mirror").into_buffer(config),
-                operation,
-                n,
+    let path = std::env::temp_dir().join(format!("frametree-instructions-{}.mirror", std::process::id()));
+    let mirrored = || -> MirrorBuffer {
+        let capacity = Capacity { frames: 64, samples_per_link: 512 };
+        MirrorWriter::create(&path, capacity).expect("the mirror").into_buffer(config)
+    };
+    match (storage.as_str(), operation.as_str()) {
+        ("heap", _) => measure(Buffer::with_config(config), operation, n),
+        ("mirror", _) => measure(mirrored(), operation, n),
+        ("reader", "lookup") => {
+            let buffer = mirrored();
+            feed(&buffer, DEPTH);
+            let reader = MirrorReader::open(&path).expect("a reader");
+            let (root, leaf, queries) = (frame(0), frame(DEPTH), query_stamps(CYCLE));
+            let first = At::Stamp(Stamp::from_nanos(queries[0]));
+            assert_eq!(
+                reader.lookup(&root, &leaf, first),
+                Ok(buffer.lookup(&root, &leaf, first).expect("lookup"))
             );
+            black_box(run_reader_lookup(&reader, (&root, &leaf), &queries, WARM_UP + n));
         }
-        other => panic!("no storage {other:?}: heap or mirror"),
+        (other, _) => panic!("no storage {other:?} for {operation}: heap, mirror, or reader (lookups)"),
     }
 }

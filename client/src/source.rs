@@ -20,8 +20,9 @@ use crate::velocity::{self, StampedVelocity, VelocityError, VelocityQuery};
 /// Every method takes `&self`: a [`Buffer`] is read by many threads at once (behind an `Arc`),
 /// and a filter or a helper borrows its source. The one source that learns as it reads, the
 /// [`MirrorReader`](crate::mirror::MirrorReader) (the frame names published so far, its path
-/// cache), keeps that in a `RefCell`: a flag checked once per query, against the syscall-free
-/// lookup it guards (BENCHMARKS.md, "In-process lookup").
+/// cache), keeps that in a `RefCell`: one borrow flag set and cleared per query, under 1 % of
+/// a lookup's instructions (BENCHMARKS.md, "In process"). `&mut self` everywhere would
+/// forbid sharing a buffer between readers.
 ///
 /// The three give the same answers on one tree:
 ///
