@@ -233,7 +233,7 @@ impl Client {
             self.check_reply(reply, "hello")?;
             match wire::HelloAnswer::decode(reply).map_err(|e| self.wire_error(e))? {
                 wire::HelloAnswer { version: PROTOCOL_VERSION } => Ok(()),
-                _ => Err(ClientError::protocol(self.root(), "the daemon speaks another protocol version")),
+                _ => Err(ClientError::protocol(self.root(), ConnectError::OtherProtocol)),
             }
         })
     }
@@ -525,10 +525,7 @@ impl Client {
         let (names, node, root) = (&self.inner.names, self.node()?, self.root());
         let connecting = |e: ConnectError| match e {
             ConnectError::NoDaemon => ClientError::DaemonUnavailable { root: root.to_owned() },
-            ConnectError::OtherProtocol => {
-                ClientError::protocol(root, "the daemon speaks another protocol version")
-            }
-            ConnectError::Transport(detail) => ClientError::protocol(root, detail),
+            other => ClientError::protocol(root, other),
         };
         let transport = |what: &str, e: &dyn std::fmt::Display| connecting(ConnectError::transport(what, e));
         let opened = node

@@ -13,13 +13,16 @@ use super::domain;
 use super::names::Names;
 
 /// Why connecting to the daemon failed.
-#[derive(Debug, PartialEq, Eq)]
+#[derive(Debug, PartialEq, Eq, thiserror::Error)]
 pub(super) enum ConnectError {
     /// No daemon serves the root: its service does not exist (or nobody serves it).
+    #[error("no daemon serves the root")]
     NoDaemon,
     /// The daemon's service carries other message types: another protocol version.
+    #[error("the daemon speaks another protocol version")]
     OtherProtocol,
     /// iceoryx2 failed: what was tried, and its error.
+    #[error("{0}")]
     Transport(String),
 }
 

@@ -498,11 +498,7 @@ impl Publisher {
         let root = self.names.root();
         let connecting = |e: ConnectError| match e {
             ConnectError::NoDaemon => PublisherError::DaemonUnavailable { root: root.to_owned(), lost: 0 },
-            ConnectError::OtherProtocol => PublisherError::Transport {
-                root: root.to_owned(),
-                detail: "the daemon speaks another protocol version".into(),
-            },
-            ConnectError::Transport(detail) => PublisherError::Transport { root: root.to_owned(), detail },
+            other => PublisherError::Transport { root: root.to_owned(), detail: other.to_string() },
         };
         let transport = |what: &str, e: &dyn std::fmt::Display| connecting(ConnectError::transport(what, e));
         let opened = self
