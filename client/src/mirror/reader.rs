@@ -181,8 +181,9 @@ impl MirrorReader {
         self.generation
     }
 
-    /// Changes the daemon applied so far.
-    pub fn changes(&self) -> u64 {
+    /// Changes the daemon applied so far (not [`TransformSource::changes`], the signal of a
+    /// change, which a reader has none of).
+    pub fn changes_applied(&self) -> u64 {
         load(&self.region.header().changes)
     }
 
