@@ -26,11 +26,10 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::Node;
 use iceoryx2::port::client::Client as RpcPort;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::service::builder::request_response::RequestResponseOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::request_response::PortFactory as RpcFactory;
 
+use super::connect::{self, ConnectError, DaemonWake};
 use super::domain;
 use super::error::ClientError;
 use super::names::{self, Names, REQUESTS_IN_FLIGHT};
@@ -38,11 +37,12 @@ use crate::buffer::{LinkInfo, LinkKind};
 use crate::error::LookupError;
 use crate::frame::{self, FrameName};
 use crate::mirror::{MirrorError, MirrorReader, ReadError};
+use crate::source::TransformSource;
 use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 use crate::wire::{
     self, DaemonStats, Decoded, PROTOCOL_VERSION, PublisherRecord, Record, Reply, Request, RequestKind,
-    Status, WireName,
+    Status, TypedAnswer, WireName,
 };
 
 /// How long a client waits for an answer unless told otherwise.
@@ -137,8 +137,7 @@ impl ClientBuilder {
 struct Connection {
     rpc: RpcFactory<domain::Service, Request, (), [Record], Reply>,
     port: RpcPort<domain::Service, Request, (), [Record], Reply>,
-    _daemon_wake: EventFactory<domain::Service>,
-    wake_daemon: Notifier<domain::Service>,
+    daemon: DaemonWake,
     _my_wake: EventFactory<domain::Service>,
     woken: Listener<domain::Service>,
 }
@@ -231,7 +230,11 @@ impl Client {
     /// [`ClientError::DaemonUnavailable`], [`ClientError::Timeout`], [`ClientError::Protocol`].
     pub fn hello(&self) -> Result<(), ClientError> {
         self.call(Request::new(RequestKind::Hello, self.inner.id), |reply, _| {
-            self.check_reply(reply, "hello")
+            self.check_reply(reply, "hello")?;
+            match wire::HelloAnswer::decode(reply).map_err(|e| self.wire_error(e))? {
+                wire::HelloAnswer { version: PROTOCOL_VERSION } => Ok(()),
+                _ => Err(ClientError::protocol(self.root(), ConnectError::OtherProtocol)),
+            }
         })
     }
 
@@ -248,8 +251,15 @@ impl Client {
         self.on_mirror(|m| m.lookup(target, source, at))
     }
 
-    /// The same lookup answered by the daemon through a request (a round trip through its
-    /// loop): for comparison with [`Client::lookup`] and for diagnosis.
+    /// The same lookup answered by the daemon through a request: a round trip over iceoryx2
+    /// request/response to the daemon's gateway, which answers it from its own read-only
+    /// mirror (or forwards it to the owner while it cannot). [`Client::lookup`] never needs it.
+    ///
+    /// It stays for those who measure or check that path: `frametree bench` (the "daemon
+    /// request" path of the `sporadic` scenario and the spin / blocking lookup latencies, the
+    /// round trip the mirror lookups are compared with in BENCHMARKS.md) and the
+    /// `gateway_reads` tests of the gateway's answers; and for diagnosis, since it tells a
+    /// broken mirror mapping in this process from a daemon that does not answer.
     ///
     /// # Errors
     /// [`ClientError::Lookup`] with the buffer's error, or a transport error.
@@ -375,7 +385,10 @@ impl Client {
     pub(crate) fn open_stream(&self, target: &str, source: &str) -> Result<u64, ClientError> {
         let mut req = Request::new(RequestKind::OpenStream, self.inner.id);
         (req.target, req.source) = (WireName::new(target), WireName::new(source));
-        self.call(req, |reply, _| self.check_reply(reply, "stream").map(|()| reply.value))
+        self.call(req, |reply, _| {
+            self.check_reply(reply, "stream")?;
+            Ok(wire::OpenStreamAnswer::decode(reply).map_err(|e| self.wire_error(e))?.stream)
+        })
     }
 
     /// Waits until `target` ← `source` can be looked up at `at`, for at most `timeout`: the
@@ -439,10 +452,7 @@ impl Client {
     /// pause runs on cold caches and TLBs, and each code page it crosses costs (BENCHMARKS.md,
     /// "sporadic").
     #[inline]
-    fn on_mirror<R>(
-        &self,
-        read: impl Fn(&mut MirrorReader) -> Result<R, ReadError>,
-    ) -> Result<R, ClientError> {
+    fn on_mirror<R>(&self, read: impl Fn(&MirrorReader) -> Result<R, ReadError>) -> Result<R, ClientError> {
         let mut slot = self.inner.mirror.borrow_mut();
         let Some(reader) = slot.as_mut() else { return self.on_new_mirror(&mut slot, &read, 2) };
         match read(reader) {
@@ -461,7 +471,7 @@ impl Client {
     fn on_new_mirror<R>(
         &self,
         slot: &mut Option<MirrorReader>,
-        read: &dyn Fn(&mut MirrorReader) -> Result<R, ReadError>,
+        read: &dyn Fn(&MirrorReader) -> Result<R, ReadError>,
         mut attempts: u32,
     ) -> Result<R, ClientError> {
         loop {
@@ -513,35 +523,23 @@ impl Client {
 
     fn connect(&self) -> Result<Connection, ClientError> {
         let (names, node, root) = (&self.inner.names, self.node()?, self.root());
-        let transport =
-            |what: &str, e: &dyn std::fmt::Display| ClientError::protocol(root, format!("{what}: {e}"));
-        let rpc = match node
+        let connecting = |e: ConnectError| match e {
+            ConnectError::NoDaemon => ClientError::DaemonUnavailable { root: root.to_owned() },
+            other => ClientError::protocol(root, other),
+        };
+        let transport = |what: &str, e: &dyn std::fmt::Display| connecting(ConnectError::transport(what, e));
+        let opened = node
             .service_builder(&names.rpc())
             .request_response::<Request, [Record]>()
             .response_user_header::<Reply>()
-            .open()
-        {
-            Ok(rpc) => rpc,
-            Err(RequestResponseOpenError::DoesNotExist) => {
-                return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
-            }
-            Err(RequestResponseOpenError::IncompatibleRequestOrResponseType) => {
-                return Err(ClientError::protocol(root, "the daemon speaks another protocol version"));
-            }
-            Err(e) => return Err(transport("cannot open the daemon's request service", &e)),
-        };
+            .open();
+        let rpc = connect::open_service("request", opened).map_err(connecting)?;
         let port = rpc
             .client_builder()
             .max_active_requests(REQUESTS_IN_FLIGHT)
             .create()
             .map_err(|e| transport("cannot create a request port (too many clients?)", &e))?;
-        let daemon_wake = node
-            .service_builder(&names.daemon_wake())
-            .event()
-            .open()
-            .map_err(|_| ClientError::DaemonUnavailable { root: root.to_owned() })?;
-        let wake_daemon =
-            daemon_wake.notifier_builder().create().map_err(|e| transport("cannot notify the daemon", &e))?;
+        let daemon = DaemonWake::open(node, names).map_err(connecting)?;
         let my_wake = node
             .service_builder(&names.client_wake(self.inner.id))
             .event()
@@ -552,7 +550,7 @@ impl Client {
             .map_err(|e| transport("cannot create the client's wake-up event", &e))?;
         let woken =
             my_wake.listener_builder().create().map_err(|e| transport("cannot listen for answers", &e))?;
-        Ok(Connection { rpc, port, _daemon_wake: daemon_wake, wake_daemon, _my_wake: my_wake, woken })
+        Ok(Connection { rpc, port, daemon, _my_wake: my_wake, woken })
     }
 
     /// Sends `req` and hands the answer to `read`; reconnects on the next call after any
@@ -591,8 +589,7 @@ impl Client {
         if pending.number_of_server_connections() == 0 {
             return Err(ClientError::DaemonUnavailable { root: root.to_owned() });
         }
-        // A failed notify only costs latency: the daemon also wakes on its own interval.
-        let _ = conn.wake_daemon.notify();
+        conn.daemon.wake();
         let spin_until = Instant::now() + self.inner.spin;
         // A server whose process died (a gateway killed by garbage in iceoryx2's files) stays
         // listed as connected: its node's liveness is looked at while the answer is late.

@@ -14,6 +14,7 @@
 mod admin;
 mod changes;
 mod client;
+mod connect;
 pub mod domain;
 mod error;
 mod ledger;
@@ -53,6 +54,14 @@ impl crate::source::TransformSource for Client {
 
     fn can_lookup(&self, target: &str, source: &str, at: crate::At) -> Result<bool, ClientError> {
         Client::can_lookup(self, target, source, at)
+    }
+
+    fn latest_common_time(&self, target: &str, source: &str) -> Result<crate::Stamp, ClientError> {
+        Client::latest_common_time(self, target, source)
+    }
+
+    fn chain(&self, target: &str, source: &str, at: crate::At) -> Result<Vec<String>, ClientError> {
+        Client::chain(self, target, source, at)
     }
 
     fn frames(&self) -> Result<Vec<String>, ClientError> {
