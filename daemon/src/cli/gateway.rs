@@ -44,11 +44,14 @@ pub fn run(args: GatewayArgs) -> anyhow::Result<()> {
         crate::realtime::make_current_thread_realtime(priority)
             .map_err(|e| anyhow::anyhow!("--realtime: {e}"))?;
     }
-    crate::gateway::run(
+    match crate::gateway::run(
         &args.service.root,
         limits,
         std::time::Duration::from_micros(args.spin_us),
         args.recover,
-    )?;
-    Ok(())
+    ) {
+        // The owner was told why, and says it (once, where the user looks): nothing to print.
+        Err(crate::gateway::GatewayError::Serve(_)) => std::process::exit(1),
+        outcome => Ok(outcome?),
+    }
 }

@@ -124,6 +124,18 @@ impl Core {
                     self.ticked = true;
                     let totals = &mut self.stats.totals;
                     totals.dead_nodes_cleaned = totals.dead_nodes_cleaned.saturating_add(cleaned);
+                    if cleaned > 0 {
+                        // Some of them may be nodes iceoryx2 counts cleaned and leaves: the owner
+                        // removes those by path (it holds no node lock that looking could drop).
+                        let dir = frametree::ipc::domain::runtime_dir();
+                        let removed = frametree::ipc::domain::remove_half_made_nodes(&dir);
+                        if removed > 0 {
+                            info!(
+                                nodes = removed,
+                                "nodes killed as they were made removed (iceoryx2 leaves them)"
+                            );
+                        }
+                    }
                     totals.answers_refused = totals.answers_refused.saturating_add(answers_refused);
                     totals.bad_batches = totals.bad_batches.saturating_add(dropped);
                 }

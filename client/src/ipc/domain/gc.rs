@@ -9,7 +9,7 @@
 //! (when a file open for writing is closed, as a dying daemon's mirror is) and `frametree gc`
 //! free it.
 
-use std::os::unix::fs::MetadataExt;
+use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 
 use iceoryx2::node::{Node, NodeState};
@@ -142,13 +142,101 @@ pub fn collect(dir: &Path) -> Freed {
         }
         CallbackProgression::Continue
     });
+    remove_half_made_nodes(dir);
     let mirrors = collect_mirrors(dir);
     Freed { mirrors, nodes: dead, bytes_before, bytes_after: bytes_in(dir) }
+}
+
+/// Removes by path the dead nodes that iceoryx2's cleanup reports removed and leaves: nodes
+/// killed while they made a tag (a service's or a port's), whose every tag is still half-made.
+/// iceoryx2 lists only finished tags, so it finds nothing to do, counts the node cleaned, and
+/// finds it dead again at the next look, for ever. Such a node was in no service and had no
+/// port yet (a tag is made before the node joins the service or makes the port), so its
+/// directory and monitor files are all there is of it. The number of nodes removed.
+///
+/// Only for a process that holds no iceoryx2 node (the daemon's owner, `frametree gc`): telling
+/// a dead node opens and closes each node's lock file, and closing a file drops every lock this
+/// process holds on it (POSIX record locks), so a node's own process would make itself look
+/// dead.
+pub fn remove_half_made_nodes(dir: &Path) -> u64 {
+    let nodes = dir.join("nodes");
+    let mut removed = 0;
+    for entry in super::scrub::read_dir(&nodes) {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(id) = name.strip_suffix(".node_monitor").and_then(|n| n.rsplit('_').next()) else {
+            continue;
+        };
+        let node_dir = nodes.join(id);
+        if super::scrub::locked(&entry.path()) || !only_half_made_tags(&node_dir) {
+            continue;
+        }
+        let _ = std::fs::remove_dir_all(&node_dir);
+        for suffix in ["", "_context", "_owner_lock"] {
+            let _ = std::fs::remove_file(nodes.join(format!("{name}{suffix}")));
+        }
+        removed += 1;
+    }
+    removed
+}
+
+/// Whether the node directory `node_dir` holds nothing but tags that were never finished: a
+/// static storage is made read-write for its owner only (0600) and made read-only when it is
+/// written (0400, or 0444 as this build's iceoryx2 makes it).
+fn only_half_made_tags(node_dir: &Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(node_dir) else { return false };
+    let mut any = false;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let is_tag = name.ends_with(".service_tag") || name.ends_with(".port_tag");
+        let half_made =
+            entry.metadata().is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o777 == 0o600);
+        if !(is_tag && half_made) {
+            return false;
+        }
+        any = true;
+    }
+    any
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_dead_nodes_with_nothing_but_half_made_tags_are_removed() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("ft-gc-nodes-{}", std::process::id()));
+        let nodes = dir.join("nodes");
+        let file = |path: PathBuf, mode: u32| {
+            std::fs::write(&path, b"").unwrap();
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode)).unwrap();
+        };
+        // Node 1: killed as it made a service tag. Node 2: a finished tag. Node 3: details too.
+        // Node 4: no tag at all (a node iceoryx2 itself knows what to do with).
+        for (id, tags) in [
+            ("1", vec![("ft0_a.service_tag", 0o600), ("ft0_9.port_tag", 0o600)]),
+            ("2", vec![("ft0_a.service_tag", 0o600), ("ft0_b.service_tag", 0o400)]),
+            ("3", vec![("ft0_a.service_tag", 0o600), ("ft0_node.details", 0o600)]),
+            ("4", vec![]),
+        ] {
+            std::fs::create_dir_all(nodes.join(id)).unwrap();
+            for (tag, mode) in tags {
+                file(nodes.join(id).join(tag), mode);
+            }
+            for suffix in ["", "_context", "_owner_lock"] {
+                file(nodes.join(format!("ft0_{id}.node_monitor{suffix}")), 0o600);
+            }
+        }
+        assert_eq!(remove_half_made_nodes(&dir), 1);
+        assert!(!nodes.join("1").exists() && !nodes.join("ft0_1.node_monitor").exists());
+        assert!(!nodes.join("ft0_1.node_monitor_context").exists());
+        assert!(!nodes.join("ft0_1.node_monitor_owner_lock").exists());
+        for id in ["2", "3", "4"] {
+            assert!(nodes.join(id).exists() && nodes.join(format!("ft0_{id}.node_monitor")).exists(), "{id}");
+        }
+        assert_eq!(remove_half_made_nodes(&dir), 0, "nothing more to do");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn only_mirrors_nobody_holds_are_removed() {

@@ -33,7 +33,7 @@ pub use dir::{
     DirAccess, RUNTIME_DIR_ENV, RuntimeDirError, ensure_runtime_dir, runtime_dir, share_tree,
     share_with_group, tighten, uid,
 };
-pub use gc::{Freed, collect, collect_mirrors, mib};
+pub use gc::{Freed, collect, collect_mirrors, mib, remove_half_made_nodes};
 pub use memory::{ReserveError, files_in, free_bytes, reserve};
 pub use scrub::{Scrubbed, publisher_alive, scrub, server_alive, subscriber_alive, written_once};
 pub use watch::{DirWatch, Seen};

@@ -311,7 +311,7 @@ impl StaticConfig {
     }
 }
 
-fn read_dir(dir: &Path) -> impl Iterator<Item = std::fs::DirEntry> {
+pub(super) fn read_dir(dir: &Path) -> impl Iterator<Item = std::fs::DirEntry> {
     std::fs::read_dir(dir).into_iter().flatten().flatten()
 }
 
@@ -329,8 +329,10 @@ fn dead_pid_is(node_dir: &Path, pid: u32) -> bool {
     false
 }
 
-/// Whether a process holds a lock on `file` (`F_GETLK`: asks, takes nothing).
-fn locked(file: &Path) -> bool {
+/// Whether a process holds a lock on `file` (`F_GETLK`: asks, takes nothing). Never in a
+/// process that holds iceoryx2 node locks: closing the file drops this process's own locks on
+/// it, and its node would look dead to every other process.
+pub(super) fn locked(file: &Path) -> bool {
     let Ok(f) = std::fs::File::open(file) else { return false };
     // SAFETY: a zeroed flock is a valid argument; F_GETLK only writes into it.
     let mut lock: libc::flock = unsafe { std::mem::zeroed() };
