@@ -6,7 +6,8 @@
 //! never maps an iceoryx2 file. A child, `frametree __gateway` ([`process`]), holds every port,
 //! copies what arrives out of shared memory and hands it to the owner over a private
 //! `SOCK_SEQPACKET` socket pair ([`channel`], [`message`]); answers, acknowledgements and
-//! stream samples come back the same way. The owner checks every message as untrusted bytes,
+//! stream samples come back the same way, all of one pass of the owner's loop in one datagram
+//! ([`bundle`]). The owner checks every message as untrusted bytes,
 //! and when the child dies or hangs ([`supervisor`]) it starts another, which cleans up its
 //! predecessor's node before it opens the services: the tree and the mirror never stop
 //! answering, and what was in flight is counted and logged.
@@ -18,6 +19,7 @@
 //! Both loops spin only while spinning pays ([`spin`]), and block on events otherwise; after
 //! forwarding a batch or a request the gateway spins for the owner's answer.
 
+pub mod bundle;
 pub mod channel;
 pub mod message;
 pub(crate) mod ports;

@@ -59,7 +59,7 @@ pub(crate) struct Io {
     pub(crate) updates: Subscriber<domain::Service, [WireTransform], UpdateHeader>,
     pub(crate) _wake: EventFactory<domain::Service>,
     pub(crate) woken: Listener<domain::Service>,
-    pub(crate) _changed: EventFactory<domain::Service>,
+    pub(crate) changed_service: EventFactory<domain::Service>,
     pub(crate) changed: Notifier<domain::Service>,
 }
 
@@ -228,7 +228,7 @@ impl Io {
             updates: subscriber,
             _wake: wake,
             woken,
-            _changed: changed_service,
+            changed_service,
             changed,
         })
     }

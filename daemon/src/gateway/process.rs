@@ -28,6 +28,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use tracing::{debug, info, warn};
 
+use super::bundle;
 use super::channel::{Channel, MAX_MESSAGE, Received};
 use super::message::{Before, FailKind, ToGateway, ToOwner};
 use super::ports::{AckPort, Active, ClientWake, Io, StreamPorts, UpdateSample};
@@ -45,7 +46,7 @@ const PERIOD: Duration = Duration::from_secs(1);
 /// The longest housekeeping goes without looking for dead processes.
 const CLEANUP_EVERY: Duration = Duration::from_secs(30);
 
-/// Messages from the owner handled per pass at most.
+/// Messages from the owner handled per pass at most (whole bundles: one at least).
 const MESSAGES_PER_PASS: usize = 256;
 
 /// A request whose answer is being received from the owner, chunk by chunk.
@@ -91,9 +92,10 @@ pub(crate) struct Gate {
     forwarded: u64,
     /// Of them, handled by the owner (as it last said).
     caught: u64,
-    /// When the last was forwarded: the loop spins for the owner's answer until
-    /// `await_limit` after it.
-    forwarded_at: Instant,
+    /// When the last request was forwarded: the loop spins for the owner's answer until
+    /// `await_limit` after it (a client waits for it; nobody waits for a batch's
+    /// acknowledgement, which the owner's message wakes the loop for).
+    asked_at: Instant,
     await_limit: Duration,
 }
 
@@ -172,7 +174,7 @@ pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<
         mirror: None,
         forwarded: 0,
         caught: 0,
-        forwarded_at: Instant::now(),
+        asked_at: Instant::now(),
         await_limit: spin,
     };
     gate.serve(Spin::new(spin));
@@ -188,23 +190,36 @@ impl Gate {
         let mut spinning = false;
         loop {
             let mut work = self.forward_updates(UPDATES_PER_PASS);
-            work += self.forward_requests();
-            match self.owner_messages() {
-                Some(n) => work += n,
-                None => return,
-            }
+            let requests = self.forward_requests();
+            let messages = match self.owner_messages() {
+                Some(n) => n,
+                None => {
+                    spin.tally().log("gateway");
+                    return;
+                }
+            };
+            work += requests + messages;
+            // Nothing left that a budget kept for the next pass.
+            let drained =
+                self.taken.is_empty() && requests < REQUESTS_PER_PASS && messages < MESSAGES_PER_PASS;
             let now = Instant::now();
             if now >= next_housekeeping {
                 self.housekeeping(now);
                 next_housekeeping = now + PERIOD;
             }
-            if work == 0 && self.awaiting() {
-                // The owner's answer comes within microseconds: caught spinning, it costs
-                // the gateway no wake-up.
-                std::thread::yield_now();
+            if self.awaiting() {
+                // The owner's answer to a request comes within microseconds: caught spinning,
+                // it costs the gateway no wake-up and the client no wait for one.
+                if work == 0 {
+                    std::thread::yield_now();
+                }
                 continue;
             }
-            spinning = (work > 0 || spinning) && spin.after_pass(work > 0);
+            spinning = if work > 0 && drained {
+                spin.after_drained()
+            } else {
+                (work > 0 || spinning) && spin.after_pass(work > 0)
+            };
             if spinning {
                 continue;
             }
@@ -216,20 +231,21 @@ impl Gate {
                 // Publishers and clients notify it: the notifications only say "look".
                 let _ = self.io.woken.try_wait(|_| {});
             }
-            spin.woken();
+            // Only publishers' and clients' news says whether a spin would have paid: the
+            // owner's answer to a batch comes after every batch, and nobody waits for it.
+            spin.woken(ready.other);
         }
     }
 
-    /// Whether the owner has not yet handled what was forwarded to it, forwarded just now.
+    /// Whether the owner has not yet answered a request forwarded just now.
     fn awaiting(&self) -> bool {
-        self.forwarded != self.caught && self.forwarded_at.elapsed() < self.await_limit
+        !self.pending.is_empty() && self.asked_at.elapsed() < self.await_limit
     }
 
     /// Sends a batch or a request to the owner, counted as forwarded.
     fn forward(&mut self, message: &ToOwner) {
         self.send(message);
         self.forwarded += 1;
-        self.forwarded_at = Instant::now();
     }
 
     fn send(&mut self, message: &ToOwner) {
@@ -322,6 +338,7 @@ impl Gate {
             self.next_token += 1;
             self.pending.insert(token, Pending { active, chunks: Vec::new() });
             self.forward(&ToOwner::Request { token, request });
+            self.asked_at = Instant::now();
         }
         forwarded
     }
@@ -362,17 +379,21 @@ impl Gate {
         }
     }
 
-    /// Handles what the owner sent; their number, or `None` when the owner is gone.
+    /// Handles what the owner sent (bundles of messages, see [`bundle`]); their number, or
+    /// `None` when the owner is gone.
     fn owner_messages(&mut self) -> Option<usize> {
         let mut handled = 0;
         let mut buf = std::mem::take(&mut self.buf);
         while handled < MESSAGES_PER_PASS {
             match self.channel.recv(&mut buf) {
                 Received::Message(len) => {
-                    handled += 1;
-                    match ToGateway::decode(&buf[..len.min(buf.len())]) {
-                        Some(message) => self.handle(message),
-                        None => warn!(len, "a message of the owner not understood"),
+                    for message in bundle::split(&buf[..len.min(buf.len())]) {
+                        handled += 1;
+                        match message.map(ToGateway::decode) {
+                            Ok(Some(message)) => self.handle(message),
+                            Ok(None) => warn!(len, "a message of the owner not understood"),
+                            Err(left) => warn!(left, "the end of a bundle of the owner's messages cut"),
+                        }
                     }
                 }
                 Received::Empty => break,
@@ -408,7 +429,10 @@ impl Gate {
                 }
             }
             ToGateway::Changed => {
-                let _ = self.io.changed.notify();
+                // Nobody waits for a transform most of the time: no notice to go through.
+                if self.io.changed_service.dynamic_config().number_of_listeners() > 0 {
+                    let _ = self.io.changed.notify();
+                }
             }
             ToGateway::CheckPublisher(id) => {
                 if self.publisher_gone(id) {

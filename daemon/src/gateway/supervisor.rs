@@ -22,6 +22,7 @@ use frametree::ipc::domain;
 use frametree::ipc::names::{Limits, Names};
 use tracing::{info, warn};
 
+use super::bundle;
 use super::channel::{Channel, MAX_MESSAGE, Received};
 use super::message::{FailKind, ToGateway, ToOwner};
 use super::process::FD_ENV;
@@ -99,6 +100,9 @@ struct Link {
     ready: bool,
     started: Instant,
     heard: Instant,
+    /// The messages of this pass, bundled ([`bundle`]).
+    outbox: Vec<u8>,
+    /// Bundles the channel did not take yet, and their bytes.
     queue: VecDeque<Vec<u8>>,
     queued: usize,
     /// The files iceoryx2 writes once, as they began when it started serving (see
@@ -219,21 +223,27 @@ impl Gateway {
         }
     }
 
-    /// Sends `message` (queued if the channel is full); dropped while no gateway serves.
+    /// Puts `message` into the bundle of this pass, which [`Gateway::flush`] sends (queued
+    /// while the channel is full); dropped while no gateway serves.
     pub fn send(&mut self, message: &ToGateway) {
         let Some(link) = self.link.as_mut().filter(|l| l.ready) else { return };
         let encoded = message.encode();
-        if link.queue.is_empty() {
-            match link.channel.send(&encoded.parts(), false) {
-                Ok(true) => return,
-                Ok(false) => {}
-                Err(_) => {
-                    // Its end is closed: `hear` reads what is left, then the end.
-                    return;
-                }
-            }
+        let parts = encoded.parts();
+        if !bundle::fits(&link.outbox, parts.iter().map(|p| p.len()).sum()) {
+            self.seal();
         }
-        let bytes = encoded.to_vec();
+        if let Some(link) = self.link.as_mut() {
+            bundle::push(&mut link.outbox, &parts);
+        }
+    }
+
+    /// Queues the bundle being filled.
+    fn seal(&mut self) {
+        let Some(link) = self.link.as_mut() else { return };
+        if link.outbox.is_empty() {
+            return;
+        }
+        let bytes = std::mem::take(&mut link.outbox);
         link.queued += bytes.len();
         link.queue.push_back(bytes);
         if link.queued > MAX_QUEUED {
@@ -241,8 +251,9 @@ impl Gateway {
         }
     }
 
-    /// Sends what is queued, as far as the channel takes it.
+    /// Sends this pass's bundle and what is queued, as far as the channel takes it.
     pub fn flush(&mut self) {
+        self.seal();
         let Some(link) = self.link.as_mut() else { return };
         while let Some(bytes) = link.queue.front() {
             match link.channel.send(&[bytes], false) {
@@ -430,6 +441,7 @@ fn spawn(launch: &Launch, recover: bool) -> Result<Link, ServeError> {
         ready: false,
         started: now,
         heard: now,
+        outbox: Vec::new(),
         queue: VecDeque::new(),
         queued: 0,
         written_once: Vec::new(),

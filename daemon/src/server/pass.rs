@@ -55,7 +55,7 @@ impl Server {
         let mut spin = Spin::new(self.spin);
         let mut spinning = false;
         while !stop.load(Ordering::Relaxed) {
-            let work = self.core.pass(&mut self.gateway);
+            let (work, drained) = self.core.pass(&mut self.gateway);
             // The streams' new samples first: they are what a reader waits for, while
             // acknowledgements and change notices are not.
             self.core.publish_streams(&mut self.gateway);
@@ -70,8 +70,12 @@ impl Server {
                 next_housekeeping = now + fallback;
             }
             // Batches and requests come in bursts: spin for more after them (while it pays),
-            // not after a tick or other news.
-            spinning = (work > 0 || spinning) && spin.after_pass(work > 0);
+            // not after a tick or other news; a pass cut by its budgets goes on at once.
+            spinning = if work > 0 && drained {
+                spin.after_drained()
+            } else {
+                (work > 0 || spinning) && spin.after_pass(work > 0)
+            };
             if spinning {
                 continue;
             }
@@ -86,10 +90,12 @@ impl Server {
             }
             let wait = until.saturating_duration_since(now);
             let wait = if self.core.waiting.is_empty() { wait } else { wait.min(SAVE_POLL) };
-            self.gateway.wait(wait);
-            spin.woken();
+            let woken = self.gateway.wait(wait);
+            spin.woken(woken);
         }
         self.core.finish_saving(&mut self.gateway);
+        self.gateway.flush();
+        spin.tally().log("owner");
         info!(root = self.core.names.root(), "stopped");
         Ok(())
     }
@@ -97,11 +103,11 @@ impl Server {
 
 impl Core {
     /// Handles what the gateway sent while the pass's budgets last; the number of batches and
-    /// requests among them.
-    fn pass(&mut self, gateway: &mut Gateway) -> usize {
+    /// requests among them, and whether nothing is left to hear.
+    fn pass(&mut self, gateway: &mut Gateway) -> (usize, bool) {
         let (mut updates, mut requests, mut handled) = (UPDATES_PER_PASS, REQUESTS_PER_PASS, 0);
         while updates > 0 && requests > 0 {
-            let Some(heard) = gateway.hear() else { break };
+            let Some(heard) = gateway.hear() else { return (handled, true) };
             match heard {
                 Heard::Message(ToOwner::Batch { header, records }) => {
                     handled += 1;
@@ -155,7 +161,7 @@ impl Core {
                 }
             }
         }
-        handled
+        (handled, false)
     }
 
     /// The gateway died: the answers waiting for a save can no longer be sent.
@@ -222,7 +228,7 @@ impl Core {
         wall: i64,
     ) -> Result<String, wire::Refusal> {
         let t = record.decode().map_err(wire::Refusal::Malformed)?;
-        let child = t.child.to_string();
+        let child = t.child.as_str().to_owned();
         let is_static = record.is_static().map_err(wire::Refusal::Malformed)?;
         let stored = if is_static {
             self.ingest.static_link(&self.buffer, from, t).map(|_| ())
@@ -285,7 +291,7 @@ impl Core {
             Effect::None => {}
             Effect::Stored { child, statics_changed } => {
                 self.streams.changed(child, 0);
-                gateway.send(&ToGateway::Changed);
+                self.changed = true;
                 // A static stored again unchanged is in the state file once the save of the
                 // current generation is: its answer says so, as a changed one's does.
                 if *statics_changed || req.transform.kind == wire::kind::STATIC {
@@ -297,7 +303,7 @@ impl Core {
                     self.buffer.links().into_iter().map(|l| l.child.to_string()).collect();
                 self.stats.retain_feeds(|child| held.contains(child));
                 self.streams.all_changed();
-                gateway.send(&ToGateway::Changed);
+                self.changed = true;
                 if *statics_changed {
                     wait_for_save = Some(false);
                 }
