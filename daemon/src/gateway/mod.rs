@@ -17,7 +17,8 @@
 //! hop and never wakes the owner.
 //!
 //! Both loops spin only while spinning pays ([`spin`]), and block on events otherwise; after
-//! forwarding a batch or a request the gateway spins for the owner's answer.
+//! forwarding a request the gateway spins for the owner's answer (a client waits for it; the
+//! acknowledgement of a batch wakes it instead).
 
 pub mod bundle;
 pub mod channel;
