@@ -133,6 +133,8 @@ pub enum ToOwner {
         answers_refused: u64,
         /// Batches dropped since the last tick (too large for the channel).
         dropped: u64,
+        /// Whether someone waits for a change of the tree (listens to its change notices).
+        watched: bool,
     },
     /// Requests the gateway answered itself (from the mirror) since it last said so: sent
     /// before it forwards a request, and with each tick, so the owner's counters stay true.
@@ -201,6 +203,21 @@ pub enum ToGateway {
     Mirror,
 }
 
+impl ToGateway {
+    /// Whether the gateway should hear it at once (`false`: on its next pass, at most
+    /// [`LAZY_WAIT`](super::process::LAZY_WAIT) later): nobody waits for a publisher's
+    /// acknowledgement (it reads them as it sends) nor for the count of what was handled, nor
+    /// for a change notice that nobody listens to (`watched`: someone does, as the gateway
+    /// last said).
+    pub fn prompt(&self, watched: bool) -> bool {
+        match self {
+            ToGateway::Ack { .. } | ToGateway::Caught(_) => false,
+            ToGateway::Changed => watched,
+            _ => true,
+        }
+    }
+}
+
 /// A message, encoded: its head and its body parts, to be gathered by the channel.
 pub struct Encoded<'a> {
     head: Head,
@@ -261,9 +278,12 @@ impl ToOwner {
             }
             ToOwner::PublisherGone(id) => Encoded::new(tag::PUBLISHER_GONE, 0, [*id, 0, 0], [&[], &[]]),
             ToOwner::StreamClosed(id) => Encoded::new(tag::STREAM_CLOSED, 0, [*id, 0, 0], [&[], &[]]),
-            ToOwner::Tick { cleaned, answers_refused, dropped } => {
-                Encoded::new(tag::TICK, 0, [*cleaned, *answers_refused, *dropped], [&[], &[]])
-            }
+            ToOwner::Tick { cleaned, answers_refused, dropped, watched } => Encoded::new(
+                tag::TICK,
+                u32::from(*watched),
+                [*cleaned, *answers_refused, *dropped],
+                [&[], &[]],
+            ),
             ToOwner::Answered { requests, bad_requests } => {
                 Encoded::new(tag::ANSWERED, 0, [*requests, *bad_requests, 0], [&[], &[]])
             }
@@ -291,7 +311,12 @@ impl ToOwner {
             tag::REQUEST => ToOwner::Request { token: head.a, request: value_of(body)? },
             tag::PUBLISHER_GONE if empty => ToOwner::PublisherGone(head.a),
             tag::STREAM_CLOSED if empty => ToOwner::StreamClosed(head.a),
-            tag::TICK if empty => ToOwner::Tick { cleaned: head.a, answers_refused: head.b, dropped: head.c },
+            tag::TICK if empty && head.small <= 1 => ToOwner::Tick {
+                cleaned: head.a,
+                answers_refused: head.b,
+                dropped: head.c,
+                watched: head.small == 1,
+            },
             tag::ANSWERED if empty => ToOwner::Answered { requests: head.a, bad_requests: head.b },
             _ => return None,
         })
@@ -389,8 +414,19 @@ mod tests {
         round_trip_to_owner(ToOwner::Request { token: 9, request: Request::default() });
         round_trip_to_owner(ToOwner::PublisherGone(4));
         round_trip_to_owner(ToOwner::StreamClosed(5));
-        round_trip_to_owner(ToOwner::Tick { cleaned: 1, answers_refused: 2, dropped: 3 });
+        round_trip_to_owner(ToOwner::Tick { cleaned: 1, answers_refused: 2, dropped: 3, watched: false });
+        round_trip_to_owner(ToOwner::Tick { cleaned: 0, answers_refused: 0, dropped: 0, watched: true });
         round_trip_to_owner(ToOwner::Answered { requests: 4, bad_requests: 1 });
+    }
+
+    #[test]
+    fn only_what_nobody_waits_for_is_not_prompt() {
+        let ack = ToGateway::Ack { publisher_id: 1, ack: Ack::default() };
+        assert!(!ack.prompt(true) && !ToGateway::Caught(3).prompt(true));
+        assert!(ToGateway::Changed.prompt(true) && !ToGateway::Changed.prompt(false));
+        for prompt in [ToGateway::Mirror, ToGateway::CheckPublisher(1), ToGateway::OpenStream(2)] {
+            assert!(prompt.prompt(false), "{prompt:?}");
+        }
     }
 
     #[test]

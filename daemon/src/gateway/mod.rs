@@ -7,7 +7,9 @@
 //! copies what arrives out of shared memory and hands it to the owner over a private
 //! `SOCK_SEQPACKET` socket pair ([`channel`], [`message`]); answers, acknowledgements and
 //! stream samples come back the same way, all of one pass of the owner's loop in one datagram
-//! ([`bundle`]). The owner checks every message as untrusted bytes,
+//! ([`bundle`]); a bundle that holds only what nobody waits for (acknowledgements, the count
+//! of what the owner handled) goes over a second socket pair, which the gateway reads on each
+//! pass but does not wait on, so a batch costs it one wake-up, not two. The owner checks every message as untrusted bytes,
 //! and when the child dies or hangs ([`supervisor`]) it starts another, which cleans up its
 //! predecessor's node before it opens the services: the tree and the mirror never stop
 //! answering, and what was in flight is counted and logged.

@@ -40,6 +40,16 @@ use crate::server::{REQUESTS_PER_PASS, ServeError, UPDATES_PER_PASS};
 /// The environment variable that carries the channel's descriptor to the child.
 pub const FD_ENV: &str = "FRAMETREE_GATEWAY_FD";
 
+/// The environment variable that carries the lazy channel's descriptor: the owner's messages
+/// that nobody waits for (acknowledgements, the count of what it handled), which the gateway
+/// reads on each pass without waking for them.
+pub const LAZY_FD_ENV: &str = "FRAMETREE_GATEWAY_LAZY_FD";
+
+/// The longest the gateway blocks while the owner may have left messages in the lazy channel
+/// (it has not said yet that it handled everything forwarded): longer than a 100 Hz
+/// publisher's period, so that its next batch, not this wait, wakes the gateway.
+pub const LAZY_WAIT: Duration = Duration::from_millis(20);
+
 /// The longest the gateway goes without housekeeping (and a tick to the owner).
 const PERIOD: Duration = Duration::from_secs(1);
 
@@ -61,6 +71,8 @@ pub(crate) struct Gate {
     pub(crate) names: Names,
     pub(crate) limits: Limits,
     channel: Channel,
+    /// The owner's messages that nobody waits for: read on each pass, never waited on.
+    lazy: Channel,
     pub(crate) stream_ports: HashMap<u64, StreamPorts>,
     pub(crate) clients: HashMap<u64, Option<ClientWake>>,
     /// The acknowledgement port of each publisher (`None`: it has no feedback service).
@@ -127,9 +139,12 @@ pub enum GatewayError {
 /// # Errors
 /// [`GatewayError`].
 pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<(), GatewayError> {
-    let fd: i32 = std::env::var(FD_ENV).ok().and_then(|v| v.parse().ok()).ok_or(GatewayError::NoChannel)?;
-    // SAFETY: the owner made this descriptor a SEQPACKET socket for us alone.
-    let channel = unsafe { Channel::from_raw(fd) };
+    let fd_of = |name: &str| -> Result<i32, GatewayError> {
+        std::env::var(name).ok().and_then(|v| v.parse().ok()).ok_or(GatewayError::NoChannel)
+    };
+    let (fd, lazy_fd) = (fd_of(FD_ENV)?, fd_of(LAZY_FD_ENV)?);
+    // SAFETY: the owner made these descriptors SEQPACKET sockets for us alone.
+    let (channel, lazy) = unsafe { (Channel::from_raw(fd), Channel::from_raw(lazy_fd)) };
     for signal in [libc::SIGINT, libc::SIGTERM] {
         // SAFETY: ignoring a signal has no preconditions.
         unsafe { libc::signal(signal, libc::SIG_IGN) };
@@ -156,6 +171,7 @@ pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<
         names,
         limits,
         channel,
+        lazy,
         stream_ports: HashMap::new(),
         clients: HashMap::new(),
         acks: HashMap::new(),
@@ -223,7 +239,11 @@ impl Gate {
             if spinning {
                 continue;
             }
-            let wait = next_housekeeping.saturating_duration_since(Instant::now());
+            let mut wait = next_housekeeping.saturating_duration_since(Instant::now());
+            if self.forwarded != self.caught {
+                // The owner's acknowledgements may be waiting in the lazy channel.
+                wait = wait.min(LAZY_WAIT);
+            }
             // SAFETY: the listener's descriptor, only polled while the listener lives.
             let woken = unsafe { self.io.woken.file_descriptor().native_handle() };
             let ready = self.channel.wait(Some(woken), false, wait);
@@ -384,20 +404,27 @@ impl Gate {
     fn owner_messages(&mut self) -> Option<usize> {
         let mut handled = 0;
         let mut buf = std::mem::take(&mut self.buf);
-        while handled < MESSAGES_PER_PASS {
-            match self.channel.recv(&mut buf) {
-                Received::Message(len) => {
-                    for message in bundle::split(&buf[..len.min(buf.len())]) {
-                        handled += 1;
-                        match message.map(ToGateway::decode) {
-                            Ok(Some(message)) => self.handle(message),
-                            Ok(None) => warn!(len, "a message of the owner not understood"),
-                            Err(left) => warn!(left, "the end of a bundle of the owner's messages cut"),
+        // The lazy channel first: what is in it was sent before what the other holds now.
+        for lazy in [true, false] {
+            while handled < MESSAGES_PER_PASS {
+                let channel = if lazy { &self.lazy } else { &self.channel };
+                match channel.recv(&mut buf) {
+                    Received::Message(len) => {
+                        for message in bundle::split(&buf[..len.min(buf.len())]) {
+                            handled += 1;
+                            match message.map(ToGateway::decode) {
+                                Ok(Some(message)) => self.handle(message),
+                                Ok(None) => warn!(len, "a message of the owner not understood"),
+                                Err(left) => warn!(left, "the end of a bundle of the owner's messages cut"),
+                            }
                         }
                     }
+                    Received::Empty => break,
+                    Received::Closed => {
+                        self.buf = buf;
+                        return None;
+                    }
                 }
-                Received::Empty => break,
-                Received::Closed => return None,
             }
         }
         self.buf = buf;
@@ -445,7 +472,8 @@ impl Gate {
                     self.send(&ToOwner::StreamClosed(id));
                 }
             }
-            ToGateway::Caught(n) => self.caught = n,
+            // The two channels' bundles may be read out of their order: the count only grows.
+            ToGateway::Caught(n) => self.caught = self.caught.max(n),
             ToGateway::Mirror => match MirrorReader::open(&self.names.mirror_path()) {
                 Ok(mirror) => self.mirror = Some(mirror),
                 Err(e) => warn!(error = %e, "cannot read the mirror: every request goes to the owner"),
@@ -603,6 +631,7 @@ impl Gate {
             cleaned: counts.cleaned,
             answers_refused: counts.answers_refused,
             dropped: counts.dropped,
+            watched: self.io.changed_service.dynamic_config().number_of_listeners() > 0,
         });
     }
 }

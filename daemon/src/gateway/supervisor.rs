@@ -25,7 +25,7 @@ use tracing::{info, warn};
 use super::bundle;
 use super::channel::{Channel, MAX_MESSAGE, Received};
 use super::message::{FailKind, ToGateway, ToOwner};
-use super::process::FD_ENV;
+use super::process::{FD_ENV, LAZY_FD_ENV};
 use crate::server::ServeError;
 
 /// How the gateway child is started.
@@ -97,6 +97,11 @@ const STARTING: Duration = Duration::from_secs(20);
 struct Link {
     child: Child,
     channel: Channel,
+    /// The second channel, which the gateway reads on each pass but does not wait on: what
+    /// nobody waits for goes there, so it costs the gateway no wake-up of its own.
+    lazy: Channel,
+    /// Whether the bundle being filled holds a message the gateway should hear at once.
+    prompt: bool,
     ready: bool,
     started: Instant,
     heard: Instant,
@@ -121,6 +126,9 @@ pub struct Gateway {
     failed_starts: u32,
     /// Children that died or were ended.
     pub restarts: u64,
+    /// Whether someone waits for a change of the tree, as the gateway last said (change
+    /// notices are prompt then).
+    pub watched: bool,
     buf: Vec<u8>,
 }
 
@@ -138,6 +146,7 @@ impl Gateway {
             pause: Duration::ZERO,
             failed_starts: 0,
             restarts: 0,
+            watched: true,
             buf: Vec::with_capacity(MAX_MESSAGE),
         };
         let deadline = Instant::now() + STARTING;
@@ -232,18 +241,26 @@ impl Gateway {
         if !bundle::fits(&link.outbox, parts.iter().map(|p| p.len()).sum()) {
             self.seal();
         }
+        let prompt = message.prompt(self.watched);
         if let Some(link) = self.link.as_mut() {
             bundle::push(&mut link.outbox, &parts);
+            link.prompt |= prompt;
         }
     }
 
-    /// Queues the bundle being filled.
+    /// Queues the bundle being filled; one that holds nothing prompt goes to the lazy
+    /// channel instead, while nothing waits in the queue before it and that channel has room
+    /// (else it is queued, and so heard at once).
     fn seal(&mut self) {
         let Some(link) = self.link.as_mut() else { return };
         if link.outbox.is_empty() {
             return;
         }
         let bytes = std::mem::take(&mut link.outbox);
+        let prompt = std::mem::take(&mut link.prompt);
+        if !prompt && link.queue.is_empty() && matches!(link.lazy.send(&[&bytes], false), Ok(true)) {
+            return;
+        }
         link.queued += bytes.len();
         link.queue.push_back(bytes);
         if link.queued > MAX_QUEUED {
@@ -420,24 +437,32 @@ impl Drop for Gateway {
 fn spawn(launch: &Launch, recover: bool) -> Result<Link, ServeError> {
     let gateway = |what: &str, e: std::io::Error| ServeError::Gateway(format!("{what}: {e}"));
     let (ours, theirs) = Channel::pair().map_err(|e| gateway("cannot make the gateway's channel", e))?;
-    let fd = theirs.inheritable();
+    let (lazy, theirs_lazy) = Channel::pair().map_err(|e| gateway("cannot make the gateway's channel", e))?;
+    let (fd, lazy_fd) = (theirs.inheritable(), theirs_lazy.inheritable());
     let mut command = Command::new(&launch.exe);
-    command.args(launch.args(recover)).env(FD_ENV, fd.to_string()).stdin(Stdio::null());
+    command
+        .args(launch.args(recover))
+        .env(FD_ENV, fd.to_string())
+        .env(LAZY_FD_ENV, lazy_fd.to_string())
+        .stdin(Stdio::null());
     // SAFETY: only async-signal-safe calls (fcntl, prctl, getppid) between fork and exec.
     unsafe {
         command.pre_exec(move || {
             Channel::inherit_in_child(fd)?;
+            Channel::inherit_in_child(lazy_fd)?;
             // The child never outlives the owner (a SIGKILLed daemon takes it along).
             libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
             Ok(())
         });
     }
     let child = command.spawn().map_err(|e| gateway("cannot start the gateway", e))?;
-    drop(theirs);
+    drop((theirs, theirs_lazy));
     let now = Instant::now();
     Ok(Link {
         child,
         channel: ours,
+        lazy,
+        prompt: false,
         ready: false,
         started: now,
         heard: now,

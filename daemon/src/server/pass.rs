@@ -126,8 +126,9 @@ impl Core {
                     self.checked.remove(&id);
                 }
                 Heard::Message(ToOwner::StreamClosed(id)) => self.streams.close(id),
-                Heard::Message(ToOwner::Tick { cleaned, answers_refused, dropped }) => {
+                Heard::Message(ToOwner::Tick { cleaned, answers_refused, dropped, watched }) => {
                     self.ticked = true;
+                    gateway.watched = watched;
                     let totals = &mut self.stats.totals;
                     totals.dead_nodes_cleaned = totals.dead_nodes_cleaned.saturating_add(cleaned);
                     totals.answers_refused = totals.answers_refused.saturating_add(answers_refused);
@@ -142,8 +143,11 @@ impl Core {
                 Heard::Message(ToOwner::Ready | ToOwner::Failed { .. }) => {}
                 Heard::Lost => self.gateway_lost(),
                 Heard::Up => {
-                    // A new gateway has forwarded nothing yet, and reads the mirror too.
+                    // A new gateway has forwarded nothing yet, and reads the mirror too. Who
+                    // waits for changes it says with its first tick: until then, change
+                    // notices are prompt.
                     (self.heard, self.told) = (0, 0);
+                    gateway.watched = true;
                     gateway.send(&ToGateway::Mirror);
                     // The new gateway holds no stream ports: it makes those of every open
                     // stream, and each gets its current pose.
