@@ -205,8 +205,8 @@ impl Gate {
         // so a housekeeping wake-up costs one pass.
         let mut spinning = false;
         loop {
-            let mut work = self.forward_updates(UPDATES_PER_PASS);
-            let requests = self.forward_requests();
+            // The owner's messages first: a request that comes after a batch is answered from
+            // the mirror once the owner's count (in the lazy channel) says the batch is in.
             let messages = match self.owner_messages() {
                 Some(n) => n,
                 None => {
@@ -214,6 +214,8 @@ impl Gate {
                     return;
                 }
             };
+            let mut work = self.forward_updates(UPDATES_PER_PASS);
+            let requests = self.forward_requests();
             work += requests + messages;
             // Nothing left that a budget kept for the next pass.
             let drained =
