@@ -28,6 +28,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use tracing::{debug, info, warn};
 
+use super::bundle;
 use super::channel::{Channel, MAX_MESSAGE, Received};
 use super::message::{Before, FailKind, ToGateway, ToOwner};
 use super::ports::{AckPort, Active, ClientWake, Io, StreamPorts, UpdateSample};
@@ -39,13 +40,23 @@ use crate::server::{REQUESTS_PER_PASS, ServeError, UPDATES_PER_PASS};
 /// The environment variable that carries the channel's descriptor to the child.
 pub const FD_ENV: &str = "FRAMETREE_GATEWAY_FD";
 
+/// The environment variable that carries the lazy channel's descriptor: the owner's messages
+/// that nobody waits for (acknowledgements, the count of what it handled), which the gateway
+/// reads on each pass without waking for them.
+pub const LAZY_FD_ENV: &str = "FRAMETREE_GATEWAY_LAZY_FD";
+
+/// The longest the gateway blocks while the owner may have left messages in the lazy channel
+/// (it has not said yet that it handled everything forwarded): longer than a 100 Hz
+/// publisher's period, so that its next batch, not this wait, wakes the gateway.
+pub const LAZY_WAIT: Duration = Duration::from_millis(20);
+
 /// The longest the gateway goes without housekeeping (and a tick to the owner).
 const PERIOD: Duration = Duration::from_secs(1);
 
 /// The longest housekeeping goes without looking for dead processes.
 const CLEANUP_EVERY: Duration = Duration::from_secs(30);
 
-/// Messages from the owner handled per pass at most.
+/// Messages from the owner handled per pass at most (whole bundles: one at least).
 const MESSAGES_PER_PASS: usize = 256;
 
 /// A request whose answer is being received from the owner, chunk by chunk.
@@ -60,6 +71,8 @@ pub(crate) struct Gate {
     pub(crate) names: Names,
     pub(crate) limits: Limits,
     channel: Channel,
+    /// The owner's messages that nobody waits for: read on each pass, never waited on.
+    lazy: Channel,
     pub(crate) stream_ports: HashMap<u64, StreamPorts>,
     pub(crate) clients: HashMap<u64, Option<ClientWake>>,
     /// The acknowledgement port of each publisher (`None`: it has no feedback service).
@@ -91,9 +104,10 @@ pub(crate) struct Gate {
     forwarded: u64,
     /// Of them, handled by the owner (as it last said).
     caught: u64,
-    /// When the last was forwarded: the loop spins for the owner's answer until
-    /// `await_limit` after it.
-    forwarded_at: Instant,
+    /// When the last request was forwarded: the loop spins for the owner's answer until
+    /// `await_limit` after it (a client waits for it; nobody waits for a batch's
+    /// acknowledgement, which the owner's message wakes the loop for).
+    asked_at: Instant,
     await_limit: Duration,
 }
 
@@ -125,9 +139,12 @@ pub enum GatewayError {
 /// # Errors
 /// [`GatewayError`].
 pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<(), GatewayError> {
-    let fd: i32 = std::env::var(FD_ENV).ok().and_then(|v| v.parse().ok()).ok_or(GatewayError::NoChannel)?;
-    // SAFETY: the owner made this descriptor a SEQPACKET socket for us alone.
-    let channel = unsafe { Channel::from_raw(fd) };
+    let fd_of = |name: &str| -> Result<i32, GatewayError> {
+        std::env::var(name).ok().and_then(|v| v.parse().ok()).ok_or(GatewayError::NoChannel)
+    };
+    let (fd, lazy_fd) = (fd_of(FD_ENV)?, fd_of(LAZY_FD_ENV)?);
+    // SAFETY: the owner made these descriptors SEQPACKET sockets for us alone.
+    let (channel, lazy) = unsafe { (Channel::from_raw(fd), Channel::from_raw(lazy_fd)) };
     for signal in [libc::SIGINT, libc::SIGTERM] {
         // SAFETY: ignoring a signal has no preconditions.
         unsafe { libc::signal(signal, libc::SIG_IGN) };
@@ -154,6 +171,7 @@ pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<
         names,
         limits,
         channel,
+        lazy,
         stream_ports: HashMap::new(),
         clients: HashMap::new(),
         acks: HashMap::new(),
@@ -172,7 +190,7 @@ pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<
         mirror: None,
         forwarded: 0,
         caught: 0,
-        forwarded_at: Instant::now(),
+        asked_at: Instant::now(),
         await_limit: spin,
     };
     gate.serve(Spin::new(spin));
@@ -187,28 +205,47 @@ impl Gate {
         // so a housekeeping wake-up costs one pass.
         let mut spinning = false;
         loop {
+            // The owner's messages first: a request that comes after a batch is answered from
+            // the mirror once the owner's count (in the lazy channel) says the batch is in.
+            let messages = match self.owner_messages() {
+                Some(n) => n,
+                None => {
+                    spin.tally().log("gateway");
+                    return;
+                }
+            };
             let mut work = self.forward_updates(UPDATES_PER_PASS);
-            work += self.forward_requests();
-            match self.owner_messages() {
-                Some(n) => work += n,
-                None => return,
-            }
+            let requests = self.forward_requests();
+            work += requests + messages;
+            // Nothing left that a budget kept for the next pass.
+            let drained =
+                self.taken.is_empty() && requests < REQUESTS_PER_PASS && messages < MESSAGES_PER_PASS;
             let now = Instant::now();
             if now >= next_housekeeping {
                 self.housekeeping(now);
                 next_housekeeping = now + PERIOD;
             }
-            if work == 0 && self.awaiting() {
-                // The owner's answer comes within microseconds: caught spinning, it costs
-                // the gateway no wake-up.
-                std::thread::yield_now();
+            if self.awaiting() {
+                // The owner's answer to a request comes within microseconds: caught spinning,
+                // it costs the gateway no wake-up and the client no wait for one.
+                if work == 0 {
+                    std::thread::yield_now();
+                }
                 continue;
             }
-            spinning = (work > 0 || spinning) && spin.after_pass(work > 0);
+            spinning = if work > 0 && drained {
+                spin.after_drained()
+            } else {
+                (work > 0 || spinning) && spin.after_pass(work > 0)
+            };
             if spinning {
                 continue;
             }
-            let wait = next_housekeeping.saturating_duration_since(Instant::now());
+            let mut wait = next_housekeeping.saturating_duration_since(Instant::now());
+            if self.forwarded != self.caught {
+                // The owner's acknowledgements may be waiting in the lazy channel.
+                wait = wait.min(LAZY_WAIT);
+            }
             // SAFETY: the listener's descriptor, only polled while the listener lives.
             let woken = unsafe { self.io.woken.file_descriptor().native_handle() };
             let ready = self.channel.wait(Some(woken), false, wait);
@@ -216,20 +253,21 @@ impl Gate {
                 // Publishers and clients notify it: the notifications only say "look".
                 let _ = self.io.woken.try_wait(|_| {});
             }
-            spin.woken();
+            // Only publishers' and clients' news says whether a spin would have paid: the
+            // owner's answer to a batch comes after every batch, and nobody waits for it.
+            spin.woken(ready.other);
         }
     }
 
-    /// Whether the owner has not yet handled what was forwarded to it, forwarded just now.
+    /// Whether the owner has not yet answered a request forwarded just now.
     fn awaiting(&self) -> bool {
-        self.forwarded != self.caught && self.forwarded_at.elapsed() < self.await_limit
+        !self.pending.is_empty() && self.asked_at.elapsed() < self.await_limit
     }
 
     /// Sends a batch or a request to the owner, counted as forwarded.
     fn forward(&mut self, message: &ToOwner) {
         self.send(message);
         self.forwarded += 1;
-        self.forwarded_at = Instant::now();
     }
 
     fn send(&mut self, message: &ToOwner) {
@@ -322,6 +360,7 @@ impl Gate {
             self.next_token += 1;
             self.pending.insert(token, Pending { active, chunks: Vec::new() });
             self.forward(&ToOwner::Request { token, request });
+            self.asked_at = Instant::now();
         }
         forwarded
     }
@@ -362,21 +401,32 @@ impl Gate {
         }
     }
 
-    /// Handles what the owner sent; their number, or `None` when the owner is gone.
+    /// Handles what the owner sent (bundles of messages, see [`bundle`]); their number, or
+    /// `None` when the owner is gone.
     fn owner_messages(&mut self) -> Option<usize> {
         let mut handled = 0;
         let mut buf = std::mem::take(&mut self.buf);
-        while handled < MESSAGES_PER_PASS {
-            match self.channel.recv(&mut buf) {
-                Received::Message(len) => {
-                    handled += 1;
-                    match ToGateway::decode(&buf[..len.min(buf.len())]) {
-                        Some(message) => self.handle(message),
-                        None => warn!(len, "a message of the owner not understood"),
+        // The lazy channel first: what is in it was sent before what the other holds now.
+        for lazy in [true, false] {
+            while handled < MESSAGES_PER_PASS {
+                let channel = if lazy { &self.lazy } else { &self.channel };
+                match channel.recv(&mut buf) {
+                    Received::Message(len) => {
+                        for message in bundle::split(&buf[..len.min(buf.len())]) {
+                            handled += 1;
+                            match message.map(ToGateway::decode) {
+                                Ok(Some(message)) => self.handle(message),
+                                Ok(None) => warn!(len, "a message of the owner not understood"),
+                                Err(left) => warn!(left, "the end of a bundle of the owner's messages cut"),
+                            }
+                        }
+                    }
+                    Received::Empty => break,
+                    Received::Closed => {
+                        self.buf = buf;
+                        return None;
                     }
                 }
-                Received::Empty => break,
-                Received::Closed => return None,
             }
         }
         self.buf = buf;
@@ -408,7 +458,10 @@ impl Gate {
                 }
             }
             ToGateway::Changed => {
-                let _ = self.io.changed.notify();
+                // Nobody waits for a transform most of the time: no notice to go through.
+                if self.io.changed_service.dynamic_config().number_of_listeners() > 0 {
+                    let _ = self.io.changed.notify();
+                }
             }
             ToGateway::CheckPublisher(id) => {
                 if self.publisher_gone(id) {
@@ -421,7 +474,8 @@ impl Gate {
                     self.send(&ToOwner::StreamClosed(id));
                 }
             }
-            ToGateway::Caught(n) => self.caught = n,
+            // The two channels' bundles may be read out of their order: the count only grows.
+            ToGateway::Caught(n) => self.caught = self.caught.max(n),
             ToGateway::Mirror => match MirrorReader::open(&self.names.mirror_path()) {
                 Ok(mirror) => self.mirror = Some(mirror),
                 Err(e) => warn!(error = %e, "cannot read the mirror: every request goes to the owner"),
@@ -579,6 +633,7 @@ impl Gate {
             cleaned: counts.cleaned,
             answers_refused: counts.answers_refused,
             dropped: counts.dropped,
+            watched: self.io.changed_service.dynamic_config().number_of_listeners() > 0,
         });
     }
 }

@@ -55,7 +55,7 @@ impl Server {
         let mut spin = Spin::new(self.spin);
         let mut spinning = false;
         while !stop.load(Ordering::Relaxed) {
-            let work = self.core.pass(&mut self.gateway);
+            let (work, drained) = self.core.pass(&mut self.gateway);
             // The streams' new samples first: they are what a reader waits for, while
             // acknowledgements and change notices are not.
             self.core.publish_streams(&mut self.gateway);
@@ -70,8 +70,12 @@ impl Server {
                 next_housekeeping = now + fallback;
             }
             // Batches and requests come in bursts: spin for more after them (while it pays),
-            // not after a tick or other news.
-            spinning = (work > 0 || spinning) && spin.after_pass(work > 0);
+            // not after a tick or other news; a pass cut by its budgets goes on at once.
+            spinning = if work > 0 && drained {
+                spin.after_drained()
+            } else {
+                (work > 0 || spinning) && spin.after_pass(work > 0)
+            };
             if spinning {
                 continue;
             }
@@ -86,10 +90,12 @@ impl Server {
             }
             let wait = until.saturating_duration_since(now);
             let wait = if self.core.waiting.is_empty() { wait } else { wait.min(SAVE_POLL) };
-            self.gateway.wait(wait);
-            spin.woken();
+            let woken = self.gateway.wait(wait);
+            spin.woken(woken);
         }
         self.core.finish_saving(&mut self.gateway);
+        self.gateway.flush();
+        spin.tally().log("owner");
         info!(root = self.core.names.root(), "stopped");
         Ok(())
     }
@@ -97,11 +103,11 @@ impl Server {
 
 impl Core {
     /// Handles what the gateway sent while the pass's budgets last; the number of batches and
-    /// requests among them.
-    fn pass(&mut self, gateway: &mut Gateway) -> usize {
+    /// requests among them, and whether nothing is left to hear.
+    fn pass(&mut self, gateway: &mut Gateway) -> (usize, bool) {
         let (mut updates, mut requests, mut handled) = (UPDATES_PER_PASS, REQUESTS_PER_PASS, 0);
         while updates > 0 && requests > 0 {
-            let Some(heard) = gateway.hear() else { break };
+            let Some(heard) = gateway.hear() else { return (handled, true) };
             match heard {
                 Heard::Message(ToOwner::Batch { header, records }) => {
                     handled += 1;
@@ -120,8 +126,9 @@ impl Core {
                     self.checked.remove(&id);
                 }
                 Heard::Message(ToOwner::StreamClosed(id)) => self.streams.close(id),
-                Heard::Message(ToOwner::Tick { cleaned, answers_refused, dropped }) => {
+                Heard::Message(ToOwner::Tick { cleaned, answers_refused, dropped, watched }) => {
                     self.ticked = true;
+                    gateway.watched = watched;
                     let totals = &mut self.stats.totals;
                     totals.dead_nodes_cleaned = totals.dead_nodes_cleaned.saturating_add(cleaned);
                     if cleaned > 0 {
@@ -148,8 +155,11 @@ impl Core {
                 Heard::Message(ToOwner::Ready | ToOwner::Failed { .. }) => {}
                 Heard::Lost => self.gateway_lost(),
                 Heard::Up => {
-                    // A new gateway has forwarded nothing yet, and reads the mirror too.
+                    // A new gateway has forwarded nothing yet, and reads the mirror too. Who
+                    // waits for changes it says with its first tick: until then, change
+                    // notices are prompt.
                     (self.heard, self.told) = (0, 0);
+                    gateway.watched = true;
                     gateway.send(&ToGateway::Mirror);
                     // The new gateway holds no stream ports: it makes those of every open
                     // stream, and each gets its current pose.
@@ -167,7 +177,7 @@ impl Core {
                 }
             }
         }
-        handled
+        (handled, false)
     }
 
     /// The gateway died: the answers waiting for a save can no longer be sent.
@@ -234,7 +244,7 @@ impl Core {
         wall: i64,
     ) -> Result<String, wire::Refusal> {
         let t = record.decode().map_err(wire::Refusal::Malformed)?;
-        let child = t.child.to_string();
+        let child = t.child.as_str().to_owned();
         let is_static = record.is_static().map_err(wire::Refusal::Malformed)?;
         let stored = if is_static {
             self.ingest.static_link(&self.buffer, from, t).map(|_| ())
@@ -297,7 +307,7 @@ impl Core {
             Effect::None => {}
             Effect::Stored { child, statics_changed } => {
                 self.streams.changed(child, 0);
-                gateway.send(&ToGateway::Changed);
+                self.changed = true;
                 // A static stored again unchanged is in the state file once the save of the
                 // current generation is: its answer says so, as a changed one's does.
                 wait_for_save = *statics_changed || req.transform.kind == wire::kind::STATIC;
@@ -307,7 +317,7 @@ impl Core {
                     self.buffer.links().into_iter().map(|l| l.child.to_string()).collect();
                 self.stats.retain_feeds(|child| held.contains(child));
                 self.streams.all_changed();
-                gateway.send(&ToGateway::Changed);
+                self.changed = true;
                 wait_for_save = *statics_changed;
             }
             // The gateway makes the stream's ports before it answers (and says `Exhausted`
