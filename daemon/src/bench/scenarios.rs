@@ -177,7 +177,9 @@ fn streams(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
     let publisher = {
         let (root, stop, depth) = (daemon.root.clone(), Arc::clone(&stop), opts.depth);
         std::thread::spawn(move || -> anyhow::Result<()> {
-            let mut p = PublisherBuilder::new().service(&root).build()?;
+            // The fill's publisher is gone, but owns the links until the daemon notices (its
+            // housekeeping, within a second): this one takes them over.
+            let mut p = PublisherBuilder::new().service(&root).takeover(true).build()?;
             let mut k = SAMPLES as i64;
             while !stop.load(Ordering::Relaxed) {
                 p.send_batch(&chain_at(depth, k))?;
@@ -227,7 +229,7 @@ fn mirror_stream(daemon: &Daemon, opts: &Options) -> anyhow::Result<(Histogram<u
         let (root, stop, depth, sent_at) =
             (daemon.root.clone(), Arc::clone(&stop), opts.depth, Arc::clone(&sent_at));
         std::thread::spawn(move || -> anyhow::Result<()> {
-            let mut p = PublisherBuilder::new().service(&root).build()?;
+            let mut p = PublisherBuilder::new().service(&root).takeover(true).build()?;
             // Newer than every stamp of the pushed phase before, so nothing looks like a clock jump.
             let mut k = 1_000_000i64;
             while !stop.load(Ordering::Relaxed) {
