@@ -309,16 +309,19 @@ class CtrlC(InNativeCall):
     def __init__(self, delay: float, real_signal: bool) -> None:
         super().__init__("wait_for")
         self.delay, self.real_signal = delay, real_signal
+        self.pressed, self.handler = False, None
         self.presser = threading.Thread(target=self._press, daemon=True)
 
     def _press(self) -> None:
         if not self.entered.wait(timeout=60) or self.delay < 0:
             return
         time.sleep(self.delay)
+        self.handler = signal.getsignal(signal.SIGINT)
         if self.real_signal:
             os.kill(os.getpid(), signal.SIGINT)
         else:
             _thread.interrupt_main()
+        self.pressed = True
 
     def __enter__(self) -> "CtrlC":
         self.presser.start()
@@ -338,8 +341,20 @@ def test_ctrl_c_interrupts_a_blocking_wait(client):
     # client; every one ends its 20 s wait with KeyboardInterrupt.
     for i in range(40):
         with CtrlC(delay=(1 + i * 7 % 61) / 1000, real_signal=i % 2 == 1) as press:
-            with pytest.raises(KeyboardInterrupt):
+            try:
                 client.wait_for("map", "nowhere", timeout=20.0)
+            except KeyboardInterrupt:
+                pass
+            except ft.NotAvailableError:
+                # What a lost press looked like, for the one who reads the failure.
+                kind = "a real SIGINT" if press.real_signal else "interrupt_main()"
+                pytest.fail(
+                    f"press {i} ({kind}, {press.delay * 1000:.0f} ms after the call began) did not"
+                    f" end the wait: pressed={press.pressed}, Python's SIGINT handler then"
+                    f" {press.handler!r}"
+                )
+            else:
+                pytest.fail("the wait returned")
         assert press.entered.is_set(), i
     # The client still works afterwards.
     client.insert_static("map", "here", ft.Se2())
