@@ -336,7 +336,17 @@ class CtrlC(InNativeCall):
         assert not self.presser.is_alive()
 
 
-def test_ctrl_c_interrupts_a_blocking_wait(client):
+@pytest.fixture
+def ctrl_c_raises():
+    """Python's own Ctrl-C handler for the test. A process started in the background by a
+    non-interactive shell (`cmd &`, `nohup`) inherits SIGINT ignored, Python then installs no
+    handler, and neither a real SIGINT nor `interrupt_main()` does anything."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_ctrl_c_interrupts_a_blocking_wait(client, ctrl_c_raises):
     # Presses at many phases of the wait's 50 ms signal checks, simulated and real, on one
     # client; every one ends its 20 s wait with KeyboardInterrupt.
     for i in range(40):
