@@ -207,7 +207,12 @@ impl Gate {
         loop {
             // The owner's messages first: a request that comes after a batch is answered from
             // the mirror once the owner's count (in the lazy channel) says the batch is in.
-            let messages = match self.owner_messages() {
+            // The lazy channel holds the owner's answers to what was forwarded (and change
+            // notices nobody waits for): looked at while something forwarded is unanswered, and
+            // at housekeeping; not in the passes of a client's lookups, which the gateway
+            // answers itself.
+            let lazy_due = self.forwarded != self.caught || Instant::now() >= next_housekeeping;
+            let messages = match self.owner_messages(lazy_due) {
                 Some(n) => n,
                 None => {
                     spin.tally().log("gateway");
@@ -403,11 +408,12 @@ impl Gate {
 
     /// Handles what the owner sent (bundles of messages, see [`bundle`]); their number, or
     /// `None` when the owner is gone.
-    fn owner_messages(&mut self) -> Option<usize> {
+    fn owner_messages(&mut self, lazy_due: bool) -> Option<usize> {
         let mut handled = 0;
         let mut buf = std::mem::take(&mut self.buf);
         // The lazy channel first: what is in it was sent before what the other holds now.
-        for lazy in [true, false] {
+        let channels: &[bool] = if lazy_due { &[true, false] } else { &[false] };
+        for &lazy in channels {
             while handled < MESSAGES_PER_PASS {
                 let channel = if lazy { &self.lazy } else { &self.channel };
                 match channel.recv(&mut buf) {
