@@ -112,13 +112,15 @@ impl Waiter {
         let job = Job::new(target, source, at, timeout, Arc::clone(&cancel), Reply::Blocking(tx));
         self.submit(job).map_err(pyo3::exceptions::PyRuntimeError::new_err)?;
         let give_up = Instant::now() + timeout + GIVE_UP_MARGIN;
+        let mut rx = rx;
         loop {
             if let Err(interrupted) = py.check_signals() {
                 cancel.notify_one();
                 return Err(interrupted);
             }
             let slice = give_up.saturating_duration_since(Instant::now()).min(SIGNAL_CHECK_EVERY);
-            let received = detached_without_finalizers(py, || rx.recv_timeout(slice));
+            let (received, back) = py.detach(move || (rx.recv_timeout(slice), rx));
+            rx = back;
             match received {
                 Ok(outcome) => return outcome.map(PyStampedTransform).map_err(|e| errors::client(py, &e)),
                 Err(std_mpsc::RecvTimeoutError::Timeout) if Instant::now() >= give_up => {
@@ -250,28 +252,6 @@ fn drop_attached(reply: Reply) {
         // `None` when the interpreter is shutting down: nothing runs finalizers any more.
         Reply::Async { .. } => drop(Python::try_attach(move |_py| drop(reply))),
     }
-}
-
-/// Runs `wait` (which touches no Python object) with this thread detached from the interpreter.
-///
-/// Unlike `Python::detach`, re-attaching does not release the references other threads dropped
-/// while detached: that release can run a finalizer (a closed event loop's `__del__`, say) here,
-/// between two signal checks, and a pending Ctrl-C raised inside a finalizer is swallowed
-/// ("Exception ignored in"), so the wait would sit out its timeout. They are released at the
-/// next ordinary attach instead.
-fn detached_without_finalizers<T>(_attached: Python<'_>, wait: impl FnOnce() -> T) -> T {
-    /// Re-attaches the thread state when dropped, also if `wait` panics.
-    struct Reattach(*mut pyo3::ffi::PyThreadState);
-    impl Drop for Reattach {
-        fn drop(&mut self) {
-            // SAFETY: the state `PyEval_SaveThread` returned on this thread, not yet restored.
-            unsafe { pyo3::ffi::PyEval_RestoreThread(self.0) };
-        }
-    }
-    // SAFETY: this thread is attached (`_attached` proves it), and nothing until the restore
-    // uses the interpreter: `wait` touches no Python object.
-    let _reattach = Reattach(unsafe { pyo3::ffi::PyEval_SaveThread() });
-    wait()
 }
 
 /// Completes an asyncio future on its loop's thread, unless it is already done (cancelled).
