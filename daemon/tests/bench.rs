@@ -74,7 +74,7 @@ fn the_stack_scenario_measures_every_system_with_consistent_counts() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = report["stack"].as_array().unwrap();
-    let systems = ["frametree", "iceoryx2", "socket", "dds"];
+    let systems = ["frametree", "coalesced", "iceoryx2", "socket", "dds"];
     assert_eq!(rows.len(), systems.len() * 2, "N = 1 and 4 for every system: {rows:?}");
     for row in rows {
         let (system, n) = (row["system"].as_str().unwrap(), row["listeners"].as_u64().unwrap());
@@ -83,7 +83,7 @@ fn the_stack_scenario_measures_every_system_with_consistent_counts() {
         assert!(get("lookups") > 0 && get("failed_lookups") == 0, "every lookup answered: {row}");
         assert_eq!(get("lost"), 0, "nothing lost: {row}");
         assert!(get("sent") > 0 && get("pss_total_kib") > 0, "{row}");
-        if system == "frametree" {
+        if ["frametree", "coalesced"].contains(&system) {
             assert!(get("mirror_reserved_kib") > 0 && get("delivered") > 0, "{row}");
         } else {
             // Every listener receives every update: at least a batch each, at most all sent

@@ -74,7 +74,7 @@ pub(super) fn open_service<S, E: OpenError>(what: &str, opened: Result<S, E>) ->
     })
 }
 
-/// The daemon's wake-up event and a notifier on it.
+/// One of the daemon's wake-up events and a notifier on it.
 pub(super) struct DaemonWake {
     /// Held so that the service lives as long as the notifier.
     _service: EventFactory<domain::Service>,
@@ -90,6 +90,25 @@ impl DaemonWake {
     pub(super) fn open(node: &Node<domain::Service>, names: &Names) -> Result<DaemonWake, ConnectError> {
         let service =
             node.service_builder(&names.daemon_wake()).event().open().map_err(|_| ConnectError::NoDaemon)?;
+        DaemonWake::notifying(service)
+    }
+
+    /// Opens the event through which a publisher wakes the daemon of `names` for its batches
+    /// (the request event of a daemon that has none: an older build).
+    ///
+    /// # Errors
+    /// As [`DaemonWake::open`].
+    pub(super) fn open_for_updates(
+        node: &Node<domain::Service>,
+        names: &Names,
+    ) -> Result<DaemonWake, ConnectError> {
+        match node.service_builder(&names.updates_wake()).event().open() {
+            Ok(service) => DaemonWake::notifying(service),
+            Err(_) => DaemonWake::open(node, names),
+        }
+    }
+
+    fn notifying(service: EventFactory<domain::Service>) -> Result<DaemonWake, ConnectError> {
         let notifier = service
             .notifier_builder()
             .create()

@@ -4,7 +4,9 @@
 //! Under a root `R` (default `frametree`, or `FRAMETREE_SERVICE`):
 //! - `R/rpc`: request/response; lookups, inserts, introspection. One server: the daemon.
 //! - `R/updates`: publish/subscribe; batches of transforms from publishers to the daemon.
-//! - `R/daemon/wake`: event; publishers and clients wake the daemon after sending.
+//! - `R/daemon/wake`: event; clients wake the daemon after sending a request.
+//! - `R/updates/wake`: event; publishers wake the daemon after sending a batch (a daemon that
+//!   coalesces batches stops listening to it for a while: `serve --coalesce-ms`).
 //! - `R/client/<id>`: event, one per client; the daemon wakes the client when its answer is ready.
 //! - `R/stream/<id>` and `R/stream/<id>/wake`: publish/subscribe and event, one per pose stream.
 //! - `R/changed`: event; the daemon notifies it whenever the tree changed (`wait_for` listens).
@@ -14,7 +16,7 @@
 //! Who may attach: every service admits exactly the ports its users need, so that no other
 //! process can sit where it would slow the daemon or speak for it. The daemon is the only
 //! ([`DAEMON_ONLY`]) server of `R/rpc`, subscriber of `R/updates`, listener of
-//! `R/daemon/wake`, notifier of `R/changed` and of each stream's wake-up, and publisher of each
+//! `R/daemon/wake` and of `R/updates/wake`, notifier of `R/changed` and of each stream's wake-up, and publisher of each
 //! stream and of each publisher's acknowledgements; each publisher the only subscriber of its
 //! acknowledgements. Everyone else is a client, a publisher, a reader, bounded by [`Limits`].
 
@@ -150,6 +152,11 @@ impl Names {
     /// `R/daemon/wake`.
     pub fn daemon_wake(&self) -> ServiceName {
         self.name("daemon/wake")
+    }
+
+    /// `R/updates/wake`.
+    pub fn updates_wake(&self) -> ServiceName {
+        self.name("updates/wake")
     }
 
     /// `R/changed`.

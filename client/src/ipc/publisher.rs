@@ -528,7 +528,7 @@ impl Publisher {
             })
             .create()
             .map_err(|e| transport("cannot create a publisher port (too many publishers?)", &e))?;
-        let daemon = DaemonWake::open(&self.node, &self.names).map_err(connecting)?;
+        let daemon = DaemonWake::open_for_updates(&self.node, &self.names).map_err(connecting)?;
         // The daemon's loop connects a new port on its next pass: let that be now.
         daemon.wake();
         Ok(Connection { updates, port, daemon })

@@ -18,6 +18,9 @@ pub struct GatewayArgs {
     /// Microseconds the loop spins for more work before it blocks.
     #[arg(long, default_value_t = 200)]
     spin_us: u64,
+    /// Microseconds update batches wait after a forward, at most (0: each goes as it comes).
+    #[arg(long, default_value_t = 0)]
+    coalesce_us: u64,
     /// Make the daemon's services anew (the gateways before died as they opened them).
     #[arg(long)]
     recover: bool,
@@ -47,7 +50,10 @@ pub fn run(args: GatewayArgs) -> anyhow::Result<()> {
     match crate::gateway::run(
         &args.service.root,
         limits,
-        std::time::Duration::from_micros(args.spin_us),
+        crate::gateway::Pace {
+            spin: std::time::Duration::from_micros(args.spin_us),
+            coalesce: std::time::Duration::from_micros(args.coalesce_us),
+        },
         args.recover,
     ) {
         // The owner was told why, and says it (once, where the user looks): nothing to print.

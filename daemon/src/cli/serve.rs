@@ -36,6 +36,13 @@ pub struct ServeArgs {
     /// Microseconds the loop spins for more work before it blocks (0: block at once).
     #[arg(long, default_value_t = 200, value_name = "MICROS")]
     spin_us: u64,
+    /// Store publishers' batches at most this often: after one is stored, those that come
+    /// within this many milliseconds wait and are stored together (0: each as it comes). It
+    /// saves the daemon's wake-ups (most of its CPU at 100 Hz) for answers up to this much
+    /// older; a request (a lookup through the daemon, a `flush`) stores what came before it
+    /// at once.
+    #[arg(long, default_value_t = 0.0, value_name = "MS")]
+    coalesce_ms: f64,
     /// Most samples kept per link (each link of the shared-memory mirror holds this many).
     #[arg(long, default_value_t = crate::mirror::DEFAULT_MAX_SAMPLES, value_name = "N")]
     max_samples: usize,
@@ -94,6 +101,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         tracing::info!(path = %path.display(), "static links are saved in the state file");
     }
     opts.spin = Duration::from_micros(args.spin_us);
+    if !(args.coalesce_ms.is_finite() && (0.0..=1000.0).contains(&args.coalesce_ms)) {
+        anyhow::bail!("--coalesce-ms must be between 0 and 1000 milliseconds, not {}", args.coalesce_ms);
+    }
+    opts.coalesce = Duration::from_secs_f64(args.coalesce_ms / 1000.0);
     // The gateway serves at the owner's priority: both are on the path of every update.
     opts.realtime = args.realtime;
     // This binary runs the gateway (`frametree __gateway`), whatever its file is called.

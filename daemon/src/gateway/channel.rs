@@ -36,8 +36,8 @@ pub struct Ready {
     pub readable: bool,
     /// The channel has room for a message.
     pub writable: bool,
-    /// The other file descriptor waited on is readable.
-    pub other: bool,
+    /// Which of the other file descriptors waited on are readable.
+    pub others: [bool; 2],
 }
 
 impl Channel {
@@ -167,17 +167,21 @@ impl Channel {
         }
     }
 
-    /// Blocks until the channel is readable (or writable, with `write`), `other` is readable,
-    /// a signal arrives, or `timeout` passes.
-    pub fn wait(&self, other: Option<RawFd>, write: bool, timeout: Duration) -> Ready {
+    /// Blocks until the channel is readable (or writable, with `write`), one of `others` is
+    /// readable, a signal arrives, or `timeout` passes.
+    pub fn wait(&self, others: [Option<RawFd>; 2], write: bool, timeout: Duration) -> Ready {
         let events = libc::POLLIN | if write { libc::POLLOUT } else { 0 };
+        let other =
+            |fd: Option<RawFd>| libc::pollfd { fd: fd.unwrap_or(-1), events: libc::POLLIN, revents: 0 };
         let mut fds = [
             libc::pollfd { fd: self.fd.as_raw_fd(), events, revents: 0 },
-            libc::pollfd { fd: other.unwrap_or(-1), events: libc::POLLIN, revents: 0 },
+            other(others[0]),
+            other(others[1]),
         ];
-        let ms = timeout.as_millis().min(i32::MAX as u128) as i32;
-        // SAFETY: `fds` is a valid array of two pollfd (a negative fd is ignored by poll).
-        let n = unsafe { libc::poll(fds.as_mut_ptr(), 2, ms) };
+        // Rounded up: a deadline less than a millisecond away is waited for, not spun to.
+        let ms = timeout.as_micros().div_ceil(1000).min(i32::MAX as u128) as i32;
+        // SAFETY: `fds` is a valid array of three pollfd (a negative fd is ignored by poll).
+        let n = unsafe { libc::poll(fds.as_mut_ptr(), fds.len() as libc::nfds_t, ms) };
         if n <= 0 {
             return Ready::default();
         }
@@ -185,7 +189,7 @@ impl Channel {
         Ready {
             readable: fds[0].revents & (libc::POLLIN | gone) != 0,
             writable: fds[0].revents & libc::POLLOUT != 0,
-            other: fds[1].revents & libc::POLLIN != 0,
+            others: [fds[1].revents & libc::POLLIN != 0, fds[2].revents & libc::POLLIN != 0],
         }
     }
 }
@@ -204,9 +208,9 @@ mod tests {
         assert_eq!(&buf[..5], b"hello");
         assert_eq!(b.recv(&mut buf), Received::Message(1));
         assert_eq!(b.recv(&mut buf), Received::Empty);
-        assert!(b.wait(None, true, Duration::from_millis(10)).writable);
+        assert!(b.wait([None; 2], true, Duration::from_millis(10)).writable);
         drop(a);
-        assert!(b.wait(None, false, Duration::from_secs(5)).readable);
+        assert!(b.wait([None; 2], false, Duration::from_secs(5)).readable);
         assert_eq!(b.recv(&mut buf), Received::Closed);
     }
 }

@@ -20,15 +20,18 @@
 //!
 //! Both loops spin only while spinning pays ([`spin`]), and block on events otherwise; after
 //! forwarding a request the gateway spins for the owner's answer (a client waits for it; the
-//! acknowledgement of a batch wakes it instead).
+//! acknowledgement of a batch wakes it instead). With `serve --coalesce-ms` the gateway holds
+//! publishers' batches for a while after each forward ([`hold`]), so that the daemon wakes
+//! once a coalescing time rather than once a batch.
 
 pub mod bundle;
 pub mod channel;
+pub mod hold;
 pub mod message;
 pub(crate) mod ports;
 pub mod process;
 pub mod spin;
 pub mod supervisor;
 
-pub use process::{GatewayError, run};
+pub use process::{GatewayError, Pace, run};
 pub use supervisor::{Gateway, Heard, Launch};

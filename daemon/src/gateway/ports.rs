@@ -58,7 +58,11 @@ pub(crate) struct Io {
     pub(crate) _updates: UpdatesFactory,
     pub(crate) updates: Subscriber<domain::Service, [WireTransform], UpdateHeader>,
     pub(crate) _wake: EventFactory<domain::Service>,
+    /// Clients' wake-ups (and those of publishers of an older build).
     pub(crate) woken: Listener<domain::Service>,
+    pub(crate) _updates_wake: EventFactory<domain::Service>,
+    /// Publishers' wake-ups, after each batch.
+    pub(crate) updates_woken: Listener<domain::Service>,
     pub(crate) changed_service: EventFactory<domain::Service>,
     pub(crate) changed: Notifier<domain::Service>,
 }
@@ -198,6 +202,28 @@ impl Io {
             }
             Err(e) => return Err(ipc("listening for wake-ups")(&e)),
         };
+        let updates_wake = open_or_create(
+            &node,
+            names.updates_wake(),
+            MessagingPattern::Event,
+            "creating the update wake-up event",
+            || {
+                node.service_builder(&names.updates_wake())
+                    .event()
+                    .max_listeners(names::DAEMON_ONLY)
+                    .max_notifiers(limits.publishers)
+                    .max_nodes(nodes)
+                    .open_or_create()
+            },
+        )?;
+        admits(names.updates_wake(), "listeners", updates_wake.static_config().max_listeners())?;
+        let updates_woken = match updates_wake.listener_builder().create() {
+            Ok(listener) => listener,
+            Err(ListenerCreateError::ExceedsMaxSupportedListeners) => {
+                return Err(taken(names.updates_wake(), "listener", &updates_wake));
+            }
+            Err(e) => return Err(ipc("listening for update wake-ups")(&e)),
+        };
         let changed_service = open_or_create(
             &node,
             names.changed(),
@@ -228,13 +254,15 @@ impl Io {
             updates: subscriber,
             _wake: wake,
             woken,
+            _updates_wake: updates_wake,
+            updates_woken,
             changed_service,
             changed,
         })
     }
 }
 
-/// Removes the daemon's own services (requests, updates, wake-up, changes) by force, for a
+/// Removes the daemon's own services (requests, updates, wake-ups, changes) by force, for a
 /// gateway started after others died as they opened them: their files are damaged (iceoryx2
 /// then fails, panics or faults on them, in its dead-node cleanup first of all), so they are
 /// made anew. Processes attached to the old ones keep their mappings of removed files:
@@ -245,6 +273,7 @@ fn remove_daemon_services(node: &Node<domain::Service>, names: &Names) {
         (names.updates(), MessagingPattern::PublishSubscribe),
         (names.rpc(), MessagingPattern::RequestResponse),
         (names.daemon_wake(), MessagingPattern::Event),
+        (names.updates_wake(), MessagingPattern::Event),
         (names.changed(), MessagingPattern::Event),
     ] {
         force_remove(node, &name, pattern, "a damaged service");

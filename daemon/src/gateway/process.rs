@@ -30,6 +30,7 @@ use tracing::{debug, info, warn};
 
 use super::bundle;
 use super::channel::{Channel, MAX_MESSAGE, Received};
+use super::hold::Hold;
 use super::message::{Before, FailKind, ToGateway, ToOwner};
 use super::ports::{AckPort, Active, ClientWake, Io, StreamPorts, UpdateSample};
 use super::spin::Spin;
@@ -109,6 +110,8 @@ pub(crate) struct Gate {
     /// acknowledgement, which the owner's message wakes the loop for).
     asked_at: Instant,
     await_limit: Duration,
+    /// Whether update batches wait for others now (`serve --coalesce-ms`).
+    hold: Hold,
 }
 
 #[derive(Default)]
@@ -133,12 +136,23 @@ pub enum GatewayError {
     Serve(#[from] ServeError),
 }
 
+/// How the gateway's loop paces itself.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Pace {
+    /// How long it spins for more work before it blocks.
+    pub spin: Duration,
+    /// How long update batches wait after a forward, at most, so that those arriving
+    /// meanwhile go together (zero: each goes as it comes). A request forwards every batch
+    /// that came before it at once, so a client still sees them.
+    pub coalesce: Duration,
+}
+
 /// Runs the gateway of `root` with `limits`, on the channel its owner handed down, until the
 /// owner closes it.
 ///
 /// # Errors
 /// [`GatewayError`].
-pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<(), GatewayError> {
+pub fn run(root: &str, limits: Limits, pace: Pace, recover: bool) -> Result<(), GatewayError> {
     let fd_of = |name: &str| -> Result<i32, GatewayError> {
         std::env::var(name).ok().and_then(|v| v.parse().ok()).ok_or(GatewayError::NoChannel)
     };
@@ -191,9 +205,10 @@ pub fn run(root: &str, limits: Limits, spin: Duration, recover: bool) -> Result<
         forwarded: 0,
         caught: 0,
         asked_at: Instant::now(),
-        await_limit: spin,
+        await_limit: pace.spin,
+        hold: Hold::new(pace.coalesce),
     };
-    gate.serve(Spin::new(spin));
+    gate.serve(Spin::new(pace.spin));
     Ok(())
 }
 
@@ -219,7 +234,8 @@ impl Gate {
                     return;
                 }
             };
-            let mut work = self.forward_updates(UPDATES_PER_PASS);
+            let holding = self.hold.holding(Instant::now());
+            let mut work = if holding { 0 } else { self.forward_updates(UPDATES_PER_PASS) };
             let requests = self.forward_requests();
             work += requests + messages;
             // Nothing left that a budget kept for the next pass.
@@ -246,21 +262,35 @@ impl Gate {
             if spinning {
                 continue;
             }
-            let mut wait = next_housekeeping.saturating_duration_since(Instant::now());
-            if self.forwarded != self.caught {
+            let now = Instant::now();
+            let mut wait = next_housekeeping.saturating_duration_since(now);
+            // While batches wait, publishers' wake-ups are not listened to: the hold's end is,
+            // and the lazy channel is read then.
+            let holding = self.hold.holding(now);
+            if let Some(left) = self.hold.wait_limit(now) {
+                wait = wait.min(left);
+            } else if self.forwarded != self.caught {
                 // The owner's acknowledgements may be waiting in the lazy channel.
                 wait = wait.min(LAZY_WAIT);
             }
-            // SAFETY: the listener's descriptor, only polled while the listener lives.
-            let woken = unsafe { self.io.woken.file_descriptor().native_handle() };
-            let ready = self.channel.wait(Some(woken), false, wait);
-            if ready.other {
-                // Publishers and clients notify it: the notifications only say "look".
+            // SAFETY: the listeners' descriptors, only polled while the listeners live.
+            let (woken, updates_woken) = unsafe {
+                (
+                    self.io.woken.file_descriptor().native_handle(),
+                    self.io.updates_woken.file_descriptor().native_handle(),
+                )
+            };
+            let ready = self.channel.wait([Some(woken), (!holding).then_some(updates_woken)], false, wait);
+            // Clients and publishers notify it: the notifications only say "look".
+            if ready.others[0] {
                 let _ = self.io.woken.try_wait(|_| {});
+            }
+            if ready.others[1] {
+                let _ = self.io.updates_woken.try_wait(|_| {});
             }
             // Only publishers' and clients' news says whether a spin would have paid: the
             // owner's answer to a batch comes after every batch, and nobody waits for it.
-            spin.woken(ready.other);
+            spin.woken(ready.others[0] || ready.others[1]);
         }
     }
 
@@ -312,6 +342,13 @@ impl Gate {
                 self.open_acks(header.publisher_id);
             }
             self.forward(&message);
+        }
+        if batches > 0 {
+            self.hold.forwarded(Instant::now());
+            if self.hold.holding(Instant::now()) {
+                // The hold's end looks at the queue: the wake-ups of those that came are spent.
+                let _ = self.io.updates_woken.try_wait(|_| {});
+            }
         }
         batches
     }

@@ -25,7 +25,7 @@ use tracing::{info, warn};
 use super::bundle;
 use super::channel::{Channel, MAX_MESSAGE, Received};
 use super::message::{FailKind, ToGateway, ToOwner};
-use super::process::{FD_ENV, LAZY_FD_ENV};
+use super::process::{FD_ENV, LAZY_FD_ENV, Pace};
 use crate::server::ServeError;
 
 /// How the gateway child is started.
@@ -37,8 +37,8 @@ pub struct Launch {
     pub root: String,
     /// The services' limits.
     pub limits: Limits,
-    /// How long its loop spins for more work before it blocks.
-    pub spin: Duration,
+    /// How its loop spins and coalesces update batches.
+    pub pace: Pace,
     /// `SCHED_FIFO` priority of its loop, as the owner's (`serve --realtime`).
     pub realtime: Option<u8>,
 }
@@ -56,7 +56,9 @@ impl Launch {
                 l.clients, l.publishers, l.update_queue, l.streams, l.stream_subscribers, l.answer_records
             ),
             "--spin-us".into(),
-            self.spin.as_micros().to_string(),
+            self.pace.spin.as_micros().to_string(),
+            "--coalesce-us".into(),
+            self.pace.coalesce.as_micros().to_string(),
         ];
         if recover {
             args.push("--recover".into());
@@ -152,7 +154,7 @@ impl Gateway {
         let deadline = Instant::now() + STARTING;
         loop {
             let Some(link) = &gateway.link else { unreachable!("the link is only taken on death") };
-            link.channel.wait(None, false, Duration::from_millis(100));
+            link.channel.wait([None; 2], false, Duration::from_millis(100));
             match link.channel.recv(&mut gateway.buf) {
                 Received::Message(len) => match ToOwner::decode(&gateway.buf[..len.min(MAX_MESSAGE)]) {
                     Some(ToOwner::Ready) => break,
@@ -288,7 +290,7 @@ impl Gateway {
     pub fn wait(&mut self, timeout: Duration) -> bool {
         match &self.link {
             Some(link) => {
-                let ready = link.channel.wait(None, !link.queue.is_empty(), timeout);
+                let ready = link.channel.wait([None; 2], !link.queue.is_empty(), timeout);
                 ready.readable || ready.writable
             }
             None => {
@@ -398,7 +400,8 @@ impl Gateway {
     /// The names of the services every gateway makes at start, and the prefix of its streams'.
     fn services(&self) -> (Vec<String>, Option<String>) {
         let Ok(names) = Names::new(&self.launch.root) else { return (Vec::new(), None) };
-        let fixed = [names.rpc(), names.updates(), names.daemon_wake(), names.changed()];
+        let fixed =
+            [names.rpc(), names.updates(), names.daemon_wake(), names.updates_wake(), names.changed()];
         (fixed.iter().map(|n| n.to_string()).collect(), Some(format!("{}/stream/", names.root())))
     }
 }
@@ -415,7 +418,7 @@ impl Drop for Gateway {
                         link.queue.pop_front();
                     }
                     Ok(false) => {
-                        link.channel.wait(None, true, Duration::from_millis(10));
+                        link.channel.wait([None; 2], true, Duration::from_millis(10));
                     }
                     Err(_) => break,
                 }

@@ -39,7 +39,7 @@ use crate::persist::{self, StateError};
 use crate::stats::Stats;
 use crate::streams::Streams;
 
-use crate::gateway::{Gateway, Launch};
+use crate::gateway::{Gateway, Launch, Pace};
 pub use pass::{REQUESTS_PER_PASS, UPDATES_PER_PASS};
 use statics::{Saver, Waiting};
 
@@ -54,6 +54,10 @@ pub struct ServeOptions {
     pub state: Option<PathBuf>,
     /// How long the loop spins for more work before it blocks.
     pub spin: Duration,
+    /// How long publishers' update batches wait after one is forwarded to the tree, at most,
+    /// so that those arriving meanwhile are stored together (`serve --coalesce-ms`; zero: each
+    /// is stored as it comes).
+    pub coalesce: Duration,
     /// How many peers the services are made for.
     pub limits: Limits,
     /// How often housekeeping runs when the gateway is silent (it runs with each of the
@@ -95,6 +99,7 @@ impl ServeOptions {
             },
             state: None,
             spin: Duration::from_micros(200),
+            coalesce: Duration::ZERO,
             limits: Limits::default(),
             housekeeping: Duration::from_secs(1),
             rules: Rules::default(),
@@ -276,8 +281,8 @@ impl Server {
             Some(exe) => exe.clone(),
             None => frametree_binary()?,
         };
-        let launch =
-            Launch { exe, root: opts.root.clone(), limits, spin: opts.spin, realtime: opts.realtime };
+        let pace = Pace { spin: opts.spin, coalesce: opts.coalesce };
+        let launch = Launch { exe, root: opts.root.clone(), limits, pace, realtime: opts.realtime };
         // A daemon killed just now may hold the root a moment longer: its gateway ends when
         // the kernel tells it its owner died (PR_SET_PDEATHSIG), not at once.
         let since = std::time::Instant::now();

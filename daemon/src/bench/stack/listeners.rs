@@ -130,7 +130,7 @@ pub fn run(system: System, root: &str, out: &std::path::Path, stop: &AtomicBool)
     let probe = Probe::new(recording);
     let ready = || std::fs::write(ready_marker(out), b"").map_err(|e| e.to_string());
     match system {
-        System::Frametree => {
+        System::Frametree | System::Coalesced => {
             // Many listeners start at once: the daemon may take longer than a lookup's timeout
             // to greet them all.
             let client = frametree::ipc::ClientBuilder::new()

@@ -124,7 +124,7 @@ pub fn run(system: System, root: &str, out: &std::path::Path, stop: &AtomicBool)
     signal_hook::flag::register(signal_hook::consts::SIGUSR1, Arc::clone(&recording))
         .map_err(|e| e.to_string())?;
     let mut sender: Box<dyn Sender> = match system {
-        System::Frametree => Box::new(Frametree(
+        System::Frametree | System::Coalesced => Box::new(Frametree(
             frametree::ipc::PublisherBuilder::new().service(root).build().map_err(|e| e.to_string())?,
         )),
         System::Iceoryx2 => Box::new(Iceoryx2Publisher::new(root)?),

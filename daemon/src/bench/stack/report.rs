@@ -93,24 +93,35 @@ pub fn break_even(points: &[(usize, f64, f64)]) -> Option<f64> {
     None
 }
 
-/// frametree's break-even against `other` on `rows`.
-pub fn break_even_against(rows: &[Row], other: System) -> Option<f64> {
+/// The break-even of `ours` (one of frametree's systems) against `other` on `rows`.
+pub fn break_even_against(rows: &[Row], ours: System, other: System) -> Option<f64> {
     let mut ns: Vec<usize> = rows.iter().map(|r| r.listeners).collect();
     ns.sort_unstable();
     ns.dedup();
     let points: Vec<(usize, f64, f64)> = ns
         .into_iter()
-        .filter_map(|n| Some((n, find(rows, System::Frametree, n)?.cpu_pct, find(rows, other, n)?.cpu_pct)))
+        .filter_map(|n| Some((n, find(rows, ours, n)?.cpu_pct, find(rows, other, n)?.cpu_pct)))
         .collect();
     break_even(&points)
 }
 
-/// The baselines (every system but frametree) that `rows` hold.
-fn measured_baselines(rows: &[Row]) -> Vec<System> {
+/// The systems of kind `frametree` (frametree's own, or else the baselines) that `rows` hold.
+fn measured(rows: &[Row], frametree: bool) -> Vec<System> {
     System::all()
         .into_iter()
-        .filter(|&s| s != System::Frametree && rows.iter().any(|r| r.system == s))
+        .filter(|&s| s.is_frametree() == frametree && rows.iter().any(|r| r.system == s))
         .collect()
+}
+
+/// Each of frametree's systems against each baseline that `rows` hold, with the break-even.
+fn break_evens(rows: &[Row]) -> Vec<(System, System, Option<f64>)> {
+    let mut out = Vec::new();
+    for ours in measured(rows, true) {
+        for other in measured(rows, false) {
+            out.push((ours, other, break_even_against(rows, ours, other)));
+        }
+    }
+    out
 }
 
 /// The table and the break-even points, as text.
@@ -162,59 +173,22 @@ pub fn text(rows: &[Row]) -> String {
             r.publisher_us_per_batch,
         );
     }
-    for other in measured_baselines(rows) {
-        let _ = match break_even_against(rows, other) {
-            Some(n) => writeln!(out, "break-even against {}: {n:.1} listeners", other.label()),
+    for (ours, other, at) in break_evens(rows) {
+        let (ours, other) = (ours.name(), other.label());
+        let _ = match at {
+            Some(n) => writeln!(out, "break-even of {ours} against {other}: {n:.1} listeners"),
             None => {
-                writeln!(out, "break-even against {}: not within the measured listener counts", other.label())
+                writeln!(out, "break-even of {ours} against {other}: not within the measured listener counts")
             }
         };
     }
     out
 }
 
-/// The goals of #29 on this run's rows.
+/// The goals of #29 on this run's rows, for each of frametree's systems.
 pub fn judge(rows: &[Row], goals: &mut Vec<Goal>) {
-    let at = |s: System, n: usize| find(rows, s, n);
-    if let Some(f) =
-        rows.iter().filter(|r| r.system == System::Frametree).map(|r| r.daemon_pct).reduce(f64::max)
-    {
-        goals.push(Goal {
-            goal: "stack: daemon ≤ 0.5 % of a core (worst N)".into(),
-            measured: format!("{f:.2} %"),
-            met: f <= 0.5,
-        });
-    }
-    let mut ratio = |goal: &str, a: Option<&Row>, b: Option<&Row>, limit: f64| {
-        if let (Some(a), Some(b)) = (a, b) {
-            let r = a.cpu_pct / b.cpu_pct.max(1e-9);
-            goals.push(Goal {
-                goal: goal.to_owned(),
-                measured: format!("{r:.2}× ({:.2} % / {:.2} %)", a.cpu_pct, b.cpu_pct),
-                met: r <= limit,
-            });
-        }
-    };
-    let f = System::Frametree;
-    ratio("stack, N = 4: host CPU ≤ tf2's model over iceoryx2", at(f, 4), at(System::Iceoryx2, 4), 1.0);
-    ratio(
-        "stack, N = 16: host CPU ≤ 0.5 × tf2's model over iceoryx2",
-        at(f, 16),
-        at(System::Iceoryx2, 16),
-        0.5,
-    );
-    ratio("stack, N = 4: host CPU ≤ 0.1 × tf2's model over DDS", at(f, 4), at(System::Dds, 4), 0.1);
-    if let (Some(ours), Some(raw)) = (at(f, 1), at(System::Iceoryx2, 1)) {
-        let r = ours.publisher_us_per_batch / raw.publisher_us_per_batch.max(1e-9);
-        goals.push(Goal {
-            goal: "stack, N = 1: publisher CPU per batch ≤ 1.2 × a raw iceoryx2 publisher's (same bytes)"
-                .into(),
-            measured: format!(
-                "{r:.2}× ({:.1} µs / {:.1} µs)",
-                ours.publisher_us_per_batch, raw.publisher_us_per_batch
-            ),
-            met: r <= 1.2,
-        });
+    for ours in measured(rows, true) {
+        judge_one(rows, ours, goals);
     }
     for r in rows {
         if r.lost > 0 || r.failed_lookups > 0 {
@@ -228,6 +202,44 @@ pub fn judge(rows: &[Row], goals: &mut Vec<Goal>) {
                 met: false,
             });
         }
+    }
+}
+
+fn judge_one(rows: &[Row], f: System, goals: &mut Vec<Goal>) {
+    let at = |s: System, n: usize| find(rows, s, n);
+    let name = f.name();
+    if let Some(worst) = rows.iter().filter(|r| r.system == f).map(|r| r.daemon_pct).reduce(f64::max) {
+        goals.push(Goal {
+            goal: format!("stack, {name}: daemon ≤ 0.5 % of a core (worst N)"),
+            measured: format!("{worst:.2} %"),
+            met: worst <= 0.5,
+        });
+    }
+    let mut ratio = |goal: &str, a: Option<&Row>, b: Option<&Row>, limit: f64| {
+        if let (Some(a), Some(b)) = (a, b) {
+            let r = a.cpu_pct / b.cpu_pct.max(1e-9);
+            goals.push(Goal {
+                goal: format!("stack, {name}, {goal}"),
+                measured: format!("{r:.2}× ({:.2} % / {:.2} %)", a.cpu_pct, b.cpu_pct),
+                met: r <= limit,
+            });
+        }
+    };
+    ratio("N = 4: host CPU ≤ tf2's model over iceoryx2", at(f, 4), at(System::Iceoryx2, 4), 1.0);
+    ratio("N = 16: host CPU ≤ 0.5 × tf2's model over iceoryx2", at(f, 16), at(System::Iceoryx2, 16), 0.5);
+    ratio("N = 4: host CPU ≤ 0.1 × tf2's model over DDS", at(f, 4), at(System::Dds, 4), 0.1);
+    if let (Some(ours), Some(raw)) = (at(f, 1), at(System::Iceoryx2, 1)) {
+        let r = ours.publisher_us_per_batch / raw.publisher_us_per_batch.max(1e-9);
+        goals.push(Goal {
+            goal: format!(
+                "stack, {name}, N = 1: publisher CPU per batch ≤ 1.2 × a raw iceoryx2 publisher's (same bytes)"
+            ),
+            measured: format!(
+                "{r:.2}× ({:.1} µs / {:.1} µs)",
+                ours.publisher_us_per_batch, raw.publisher_us_per_batch
+            ),
+            met: r <= 1.2,
+        });
     }
 }
 
@@ -245,11 +257,12 @@ pub fn plot(rows: &[Row]) -> String {
         .filter(|(_, p)| !p.is_empty())
         .map(|(s, p)| crate::svg::Line { label: s.label(), points: p })
         .collect();
-    let note: Vec<String> = measured_baselines(rows)
+    let most = rows.iter().map(|r| r.listeners).max().unwrap_or(0);
+    let note: Vec<String> = break_evens(rows)
         .into_iter()
-        .map(|s| match break_even_against(rows, s) {
-            Some(n) => format!("{}: {n:.1}", s.name()),
-            None => format!("{}: beyond {}", s.name(), rows.iter().map(|r| r.listeners).max().unwrap_or(0)),
+        .map(|(ours, other, at)| match at {
+            Some(n) => format!("{} / {}: {n:.1}", ours.name(), other.name()),
+            None => format!("{} / {}: beyond {most}", ours.name(), other.name()),
         })
         .collect();
     crate::svg::lines(

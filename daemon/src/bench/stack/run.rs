@@ -105,9 +105,9 @@ fn measure(system: System, n: usize, index: usize, opts: &Options) -> anyhow::Re
     let tag = format!("stack-{}-{n}", system.name());
     let dir = std::env::temp_dir().join(format!("frametree-bench-{}-{tag}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot make {}", dir.display()))?;
-    let daemon = match system {
-        System::Frametree => Some(Daemon::start(&tag, &[])?),
-        _ => None,
+    let daemon = match system.serve_args() {
+        Some(args) => Some(Daemon::start(&tag, &args.iter().map(String::as_str).collect::<Vec<_>>())?),
+        None => None,
     };
     let root = match (system, &daemon) {
         (_, Some(d)) => d.root.clone(),
