@@ -22,7 +22,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 use transforms::geometry::{Quaternion, Transform, Vector3};
 use transforms::time::Stamp as TfStamp;
 

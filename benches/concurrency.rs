@@ -40,7 +40,7 @@ use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
 use std::sync::{Barrier, RwLock};
 use std::time::{Duration, Instant};
 
-use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
+use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
 use transforms::Registry;
 use transforms::geometry::{Transform, Vector3};
 use transforms::time::Stamp as TfStamp;

@@ -21,7 +21,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
-use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
+use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
 use transforms::Registry;
 use transforms::geometry::{Transform, Vector3};
 use transforms::time::Stamp as TfStamp;

@@ -17,7 +17,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use frametree::mirror::{Capacity, MirrorWriter};
-use frametree::{At, Buffer, BufferConfig, Se2, Stamp, StampedTransform, Storage};
+use frametree::{At, Buffer, BufferConfig, Se2, Stamp, StampedTransform, Storage, TransformSource};
 
 use common::{SAMPLES, expected, frame, ft_sample, index_of, link_pose, query_stamps, stamp_ns, window};
 

@@ -34,7 +34,7 @@ use common::{
     SAMPLES, build_frametree, build_transforms, expected, frame, index_of, link_pose, query_stamps, stamp_ns,
     tf_time, tf_to_se2, window, yaw_quaternion,
 };
-use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
+use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
 use transforms::Registry;
 use transforms::geometry::{Transform, Vector3};
 use transforms::time::Stamp as TfStamp;

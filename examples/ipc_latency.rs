@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use frametree::ipc::names::monotonic_ns;
 use frametree::ipc::{ClientBuilder, PublisherBuilder};
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 use frametree_daemon::{ServeOptions, Server};
 use hdrhistogram::Histogram;
 

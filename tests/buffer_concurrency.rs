@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::thread;
 use std::time::Duration;
 
-use frametree::{At, Buffer, Extrapolation, LookupError, Se2, Stamp, StampedTransform};
+use frametree::{At, Buffer, Extrapolation, LookupError, Se2, Stamp, StampedTransform, TransformSource};
 
 const DEPTH: usize = 4;
 const STEP_NS: i64 = 100_000;
@@ -118,7 +118,7 @@ fn readers_see_whole_samples_while_a_writer_inserts() {
     let links = buffer.links();
     let spin = links.iter().find(|l| l.child == "spin").unwrap();
     assert_eq!(spin.samples, 501);
-    assert_eq!(buffer.frames().len(), DEPTH + 2 + (SAMPLES as usize - 1) / 400);
+    assert_eq!(buffer.frames().unwrap().len(), DEPTH + 2 + (SAMPLES as usize - 1) / 400);
 }
 
 #[test]
@@ -155,8 +155,8 @@ fn many_writers_and_readers_do_not_deadlock() {
             buffer.insert(StampedTransform::new("root", &child, t, Se2::identity())).unwrap();
         }
     }
-    assert_eq!(buffer.frames().len(), 1 + 4 * 7);
-    assert!(buffer.can_lookup("w0_c0", "w3_c6", At::Latest));
+    assert_eq!(buffer.frames().unwrap().len(), 1 + 4 * 7);
+    assert!(buffer.can_lookup("w0_c0", "w3_c6", At::Latest).unwrap());
 }
 
 #[test]

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use frametree::{At, Buffer, LookupError, Se2, Stamp, StampedTransform};
+use frametree::{At, Buffer, LookupError, Se2, Stamp, StampedTransform, TransformSource};
 
 fn s(secs: f64) -> Stamp {
     Stamp::from_secs_f64(secs)
@@ -29,7 +29,7 @@ fn remove_link_makes_the_child_a_root_static_or_dynamic() {
     assert!(matches!(b.lookup("map", "odom", At::Latest), Err(LookupError::NotConnected { .. })));
     assert!(!b.remove_link("map"), "a root holds nothing");
     assert!(!b.remove_link("never_seen"));
-    assert!(b.frames().is_empty());
+    assert!(b.frames().unwrap().is_empty());
     // Removed links take new data again, of either kind.
     b.insert(StampedTransform::new("map", "odom", s(3.0), Se2::new(2.0, 0.0, 0.0))).unwrap();
     assert_eq!(b.lookup("map", "odom", At::Latest).unwrap().transform.x(), 2.0);
@@ -51,7 +51,7 @@ fn remove_all_empties_every_link_and_keeps_the_frames_known() {
     let b = tree();
     b.remove_all();
     assert!(b.links().is_empty());
-    assert!(b.frames().is_empty());
+    assert!(b.frames().unwrap().is_empty());
     // Known, so not connected rather than unknown.
     assert!(matches!(b.lookup("map", "base", At::Latest), Err(LookupError::NotConnected { .. })));
     assert!(!b.remove_link("odom"));
@@ -89,7 +89,7 @@ fn a_hundred_thousand_new_frames_while_lookups_keep_answering() {
     // x99999 is 17 links below x0: 18 links of y = 1 below base.
     let deep = b.lookup("base", "x99999", At::Latest).unwrap();
     assert!(deep.transform.approx_eq(&Se2::new(0.0, 18.0, 0.0), 1e-9), "{}", deep.transform);
-    assert_eq!(b.frames().len(), n + 3);
+    assert_eq!(b.frames().unwrap().len(), n + 3);
 }
 
 /// A cleared, removed or static-made link keeps its ring (rings only grow): the samples that

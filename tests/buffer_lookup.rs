@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use frametree::{
     At, Buffer, BufferConfig, Extrapolation, FrameIdError, InsertError, LinkKind, LookupError, Se2, Stamp,
-    StampedTransform,
+    StampedTransform, TransformSource,
 };
 
 fn s(secs: f64) -> Stamp {
@@ -215,9 +215,9 @@ fn no_extrapolation_past_future_or_beside_a_single_sample() {
     expect("odom", "base", 2.000_000_001, Extrapolation::Future, (1.0, 2.0));
     expect("base", "odom", 2.5, Extrapolation::Future, (1.0, 2.0));
     expect("odom", "single", 4.0, Extrapolation::SingleSample, (5.0, 5.0));
-    assert!(b.can_lookup("odom", "single", at(5.0)));
-    assert!(!b.can_lookup("odom", "base", at(0.999)));
-    assert!(b.can_lookup("odom", "base", at(1.0)));
+    assert!(b.can_lookup("odom", "single", at(5.0)).unwrap());
+    assert!(!b.can_lookup("odom", "base", at(0.999)).unwrap());
+    assert!(b.can_lookup("odom", "base", at(1.0)).unwrap());
 }
 
 #[test]
@@ -257,7 +257,7 @@ fn static_links_hold_at_every_stamp_and_survive_clear() {
     assert_eq!(b.lookup("base", "laser", At::Latest).unwrap().transform, base_laser);
     // the cleared link no longer joins odom and base: not connected, not unknown
     assert!(matches!(b.lookup("odom", "laser", At::Latest), Err(LookupError::NotConnected { .. })));
-    assert_eq!(b.frames(), ["base", "laser"]);
+    assert_eq!(b.frames().unwrap(), ["base", "laser"]);
 }
 
 #[test]
@@ -366,7 +366,7 @@ fn disconnected_trees_are_not_connected_whatever_the_stamps() {
             }
             other => panic!("at {when}: {other:?}"),
         }
-        assert!(!b.can_lookup("odom", "gps", when));
+        assert!(!b.can_lookup("odom", "gps", when).unwrap());
     }
 }
 
@@ -382,7 +382,7 @@ fn unknown_and_same_frames() {
     let r = b.lookup("unseen", "unseen", at(4.0)).unwrap();
     assert_eq!((r.transform, r.stamp), (Se2::identity(), s(4.0)));
     assert_eq!(b.chain("unseen", "unseen", At::Latest).unwrap(), ["unseen"]);
-    assert!(b.can_lookup("map", "map", at(-1.0)));
+    assert!(b.can_lookup("map", "map", at(-1.0)).unwrap());
 }
 
 #[test]
@@ -447,7 +447,7 @@ fn bad_ids_are_refused_on_insert_and_on_lookup() {
         ));
     }
     // nothing refused was stored, not even the names
-    assert_eq!(b.frames(), ["map", "odom"]);
+    assert_eq!(b.frames().unwrap(), ["map", "odom"]);
     assert_eq!(b.links()[0].samples, 1);
     assert!(matches!(b.lookup("map", "new", At::Latest), Err(LookupError::UnknownFrame { .. })));
 }

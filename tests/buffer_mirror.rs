@@ -83,7 +83,7 @@ fn compare<S: Storage>(
         );
         checked += 1;
     }
-    assert_eq!(buffer.frames(), reader.frames().unwrap());
+    assert_eq!(buffer.frames().unwrap(), reader.frames().unwrap());
     checked
 }
 
@@ -247,7 +247,7 @@ fn past_its_capacity_the_mirrored_buffer_refuses_new_frames_and_changes_nothing(
     let refused = buffer.insert(StampedTransform::new("c", "d", s, Se2::identity()));
     assert_eq!(refused, Err(InsertError::TooManyFrames { frame: "d".into(), limit: 3 }));
     assert!(refused.unwrap_err().to_string().contains("limit of 3 frames"));
-    assert_eq!(buffer.frames(), ["a", "b", "c"]);
+    assert_eq!(buffer.frames().unwrap(), ["a", "b", "c"]);
     assert_eq!(reader.frames().unwrap(), ["a", "b", "c"]);
     assert!(buffer.lookup("a", "d", At::Latest).is_err());
     // Known frames still take samples; the ring's count bound is the mirror's.

@@ -9,7 +9,9 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use frametree::{At, Buffer, BufferConfig, InsertError, LookupError, Se2, Stamp, StampedTransform};
+use frametree::{
+    At, Buffer, BufferConfig, InsertError, LookupError, Se2, Stamp, StampedTransform, TransformSource,
+};
 use proptest::prelude::*;
 
 const FRAMES: usize = 7;
@@ -240,7 +242,8 @@ proptest! {
             let got = outcome(buffer.lookup(&name(target), &name(source), when));
             let expected = model.lookup(target, source, at);
             prop_assert!(same(&got, &expected), "f{target} <- f{source} at {when}: buffer {got:?}, model {expected:?}");
-            prop_assert_eq!(buffer.can_lookup(&name(target), &name(source), when), matches!(expected, Outcome::Pose(..)));
+            let can = buffer.can_lookup(&name(target), &name(source), when).unwrap();
+            prop_assert_eq!(can, matches!(expected, Outcome::Pose(..)));
         }
     }
 }

@@ -13,7 +13,7 @@ use std::sync::Barrier;
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 
 use common::{SAMPLES, STEP_NS, build_frametree, expected, frame, ft_sample, index_of, stamp_ns, window};
-use frametree::{At, Buffer, LookupError};
+use frametree::{At, Buffer, LookupError, TransformSource};
 
 const DEPTH: usize = 5;
 /// Rounds the writer appends (every link gets one new sample per round).

@@ -8,7 +8,7 @@
 use std::f64::consts::PI;
 
 use frametree::nalgebra::Point2;
-use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
+use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let buffer = Buffer::new();
@@ -26,7 +26,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         buffer.insert(StampedTransform::new("odom", "base_link", ms(i * 20), pose))?;
     }
 
-    println!("frames: {:?}", buffer.frames());
+    println!("frames: {:?}", buffer.frames()?);
     let latest = buffer.lookup("map", "laser", At::Latest)?;
     println!("laser in map at the latest common time {} s: {:.4}", latest.stamp, latest.transform);
 

@@ -20,7 +20,7 @@ pub enum Extrapolation {
     SingleSample,
 }
 
-/// Why [`Buffer::lookup`](crate::Buffer::lookup) (or a lookup through the daemon) failed.
+/// Why a [lookup](crate::TransformSource::lookup) (or a lookup through the daemon) failed.
 #[derive(Clone, Debug, PartialEq)]
 pub enum LookupError {
     /// A frame id in the request is not valid (empty, too long, leading '/', whitespace...).

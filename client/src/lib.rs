@@ -11,9 +11,10 @@
 //! - [`Buffer`]: the frame tree, `Send + Sync`; readers take no lock and never block each
 //!   other (a read waits only for a write in progress on a link it reads).
 //! - [`odometry`]: differential-drive kinematics and an exact odometry integrator.
-//! - [`ipc`]: the daemon's [`ipc::Client`] and [`ipc::Publisher`] over iceoryx2 shared memory;
-//!   [`TransformSource`] is the one lookup API a `Buffer`, a `Client` and a
-//!   [`mirror::MirrorReader`] implement.
+//! - [`ipc`]: the daemon's [`ipc::Client`] and [`ipc::Publisher`] over iceoryx2 shared memory.
+//! - [`TransformSource`]: the one lookup API (`lookup`, `chain`, `frames`, ...), which a
+//!   `Buffer`, a `Client` and a [`mirror::MirrorReader`] implement: `use
+//!   frametree::TransformSource;` wherever they are looked up in.
 //! - [`velocity`]: tf2's velocity lookup, and [`filter`]: tf2's message filter, both written
 //!   once over [`TransformSource`].
 //! - [`mirror`]: the daemon's tree in read-only shared memory, where a `Client`'s lookups run.
@@ -21,7 +22,7 @@
 //! - `bag` (cargo feature `mcap`): the tree read from and written to MCAP files (ROS 2 bags).
 //!
 //! ```
-//! use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
+//! use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
 //! use std::f64::consts::FRAC_PI_2;
 //!
 //! let buffer = Buffer::new();
@@ -73,10 +74,3 @@ pub use source::TransformSource;
 pub use stamped::StampedTransform;
 pub use time::{At, Stamp};
 pub use velocity::{StampedVelocity, Velocity, VelocityError, VelocityQuery};
-
-/// The names most programs need: `use frametree::prelude::*;`.
-pub mod prelude {
-    pub use crate::{
-        At, Buffer, InsertError, LookupError, MessageFilter, Se2, Stamp, StampedTransform, TransformSource,
-    };
-}

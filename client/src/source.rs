@@ -1,13 +1,13 @@
-//! [`TransformSource`]: the one lookup API. The in-process [`Buffer`], the daemon's
-//! [`Client`](crate::ipc::Client) and the [`MirrorReader`](crate::mirror::MirrorReader) of a
-//! daemon's mirror implement it, so code is written once against any of them: the velocity
-//! lookup ([`TransformSource::lookup_velocity`]), the [`MessageFilter`](crate::MessageFilter)
-//! and the daemon's answers to read-only requests are.
+//! [`TransformSource`]: the one lookup API. The in-process [`Buffer`](crate::Buffer), the
+//! daemon's [`Client`](crate::ipc::Client) and the [`MirrorReader`](crate::mirror::MirrorReader)
+//! of a daemon's mirror implement it, and none of them has lookups of its own: a lookup is
+//! this trait's call (`use frametree::TransformSource;`). Code is written once against any of
+//! them: the velocity lookup ([`TransformSource::lookup_velocity`]), the
+//! [`MessageFilter`](crate::MessageFilter) and the daemon's answers to read-only requests are.
 
 use std::sync::Arc;
 use std::time::Duration;
 
-use crate::buffer::{Buffer, Storage};
 use crate::error::LookupError;
 use crate::filter::ChangeSignal;
 use crate::se2::Se2;
@@ -17,12 +17,12 @@ use crate::velocity::{self, StampedVelocity, VelocityError, VelocityQuery};
 
 /// Something that answers lookups in a frame tree.
 ///
-/// Every method takes `&self`: a [`Buffer`] is read by many threads at once (behind an `Arc`),
-/// and a filter or a helper borrows its source. The one source that learns as it reads, the
-/// [`MirrorReader`](crate::mirror::MirrorReader) (the frame names published so far, its path
-/// cache), keeps that in a `RefCell`: one borrow flag set and cleared per query, under 1 % of
-/// a lookup's instructions (BENCHMARKS.md, "In process"). `&mut self` everywhere would
-/// forbid sharing a buffer between readers.
+/// Every method takes `&self`: a [`Buffer`](crate::Buffer) is read by many threads at once
+/// (behind an `Arc`), and a filter or a helper borrows its source. The one source that learns
+/// as it reads, the [`MirrorReader`](crate::mirror::MirrorReader) (the frame names published so
+/// far, its path cache), keeps that in a `RefCell`: one borrow flag set and cleared per query,
+/// under 1 % of a lookup's instructions (BENCHMARKS.md, "In process"). `&mut self` everywhere
+/// would forbid sharing a buffer between readers.
 ///
 /// The three give the same answers on one tree:
 ///
@@ -61,10 +61,39 @@ pub trait TransformSource {
     /// wrap it beside their transport's own errors, for a client and a mirror reader.
     type Error: std::error::Error + From<LookupError>;
 
-    /// `target_from_source` at `at`.
+    /// The pose of `source` in `target` at `at`: `target_from_source`, as tf2's
+    /// `lookupTransform(target, source, time)`.
+    ///
+    /// The result has `parent == target`, `child == source` and the stamp actually used
+    /// ([`At::Latest`] resolved to the latest common time of the path).
+    ///
+    /// # Errors
+    /// [`LookupError`] (inside `Self::Error`): an invalid or unknown frame, frames in
+    /// different trees, a link on the path without data at the time (never extrapolated), or
+    /// a loop in old history; or the source's own transport error.
     fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, Self::Error>;
 
-    /// tf2's time-travel lookup through `fixed`.
+    /// tf2's time-travel lookup: the pose at `source_at` of `source`, in `target` as it was at
+    /// `target_at`, assuming `fixed` does not move between the two times:
+    /// `target_from_fixed(target_at) * fixed_from_source(source_at)`. The result carries the
+    /// target's time.
+    ///
+    /// ```
+    /// use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
+    /// let buffer = Buffer::new();
+    /// let s = Stamp::from_secs_f64;
+    /// for (t, x) in [(1.0, 0.0), (2.0, 1.0)] {
+    ///     buffer.insert(StampedTransform::new("odom", "base", s(t), Se2::new(x, 0.0, 0.0)))?;
+    /// }
+    /// // Where was the robot at t = 1, seen from where it is at t = 2? One metre behind.
+    /// let r = buffer.lookup_between("base", At::Stamp(s(2.0)), "base", At::Stamp(s(1.0)), "odom")?;
+    /// assert!(r.transform.approx_eq(&Se2::new(-1.0, 0.0, 0.0), 1e-12));
+    /// assert_eq!(r.stamp, s(2.0));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`TransformSource::lookup`], for either of the two lookups.
     fn lookup_between(
         &self,
         target: &str,
@@ -75,8 +104,9 @@ pub trait TransformSource {
     ) -> Result<StampedTransform, Self::Error>;
 
     /// `target_from_source` at each of two stamps: the transforms two
-    /// [`TransformSource::lookup`]s answer, or the first failing one's error. A [`Buffer`]
-    /// finds the pair's path once for both (the velocity lookup makes this call).
+    /// [`TransformSource::lookup`]s answer, or the first failing one's error. A
+    /// [`Buffer`](crate::Buffer) finds the pair's path once for both (the velocity lookup makes
+    /// this call).
     fn lookup_pair(&self, target: &str, source: &str, stamps: [Stamp; 2]) -> Result<[Se2; 2], Self::Error> {
         let [first, second] = stamps.map(At::Stamp);
         Ok([self.lookup(target, source, first)?.transform, self.lookup(target, source, second)?.transform])
@@ -94,13 +124,32 @@ pub trait TransformSource {
 
     /// The latest common time of the path between the two frames: the minimum over its
     /// dynamic links of each one's newest stamp ([`Stamp::ZERO`] for static links only).
+    ///
+    /// # Errors
+    /// An invalid or unknown frame, frames not connected, or the source's transport error.
     fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, Self::Error>;
 
     /// The frames the lookup from `source` to `target` at `at` passes through, from `source`
     /// up to the common ancestor and down to `target`, both included.
+    ///
+    /// ```
+    /// use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
+    /// let buffer = Buffer::new();
+    /// for (parent, child) in [("map", "odom"), ("odom", "base"), ("map", "dock")] {
+    ///     buffer.insert_static(StampedTransform::new(parent, child, Stamp::ZERO, Se2::identity()))?;
+    /// }
+    /// assert_eq!(buffer.chain("dock", "base", At::Latest)?, ["base", "odom", "map", "dock"]);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`TransformSource::lookup`].
     fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, Self::Error>;
 
-    /// The frames in the tree, sorted.
+    /// The frames in the tree (those with a link, or the parent of one), sorted.
+    ///
+    /// # Errors
+    /// Only the source's transport error: a [`Buffer`](crate::Buffer)'s never fails.
     fn frames(&self) -> Result<Vec<String>, Self::Error>;
 
     /// The buffer's own error inside `error`, when it is one (and not, say, a transport error).
@@ -234,46 +283,3 @@ macro_rules! forward_source {
 }
 
 forward_source!(&T, Arc<T>, std::rc::Rc<T>);
-
-impl<S: Storage> TransformSource for Buffer<S> {
-    type Error = LookupError;
-
-    fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
-        Buffer::lookup(self, target, source, at)
-    }
-
-    fn lookup_between(
-        &self,
-        target: &str,
-        target_at: At,
-        source: &str,
-        source_at: At,
-        fixed: &str,
-    ) -> Result<StampedTransform, LookupError> {
-        Buffer::lookup_between(self, target, target_at, source, source_at, fixed)
-    }
-
-    fn lookup_pair(&self, target: &str, source: &str, stamps: [Stamp; 2]) -> Result<[Se2; 2], LookupError> {
-        Buffer::lookup_pair(self, target, source, stamps)
-    }
-
-    fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, LookupError> {
-        Ok(Buffer::can_lookup(self, target, source, at))
-    }
-
-    fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, LookupError> {
-        Buffer::latest_common_time(self, target, source)
-    }
-
-    fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, LookupError> {
-        Buffer::chain(self, target, source, at)
-    }
-
-    fn frames(&self) -> Result<Vec<String>, LookupError> {
-        Ok(Buffer::frames(self))
-    }
-
-    fn lookup_error(error: &LookupError) -> Option<&LookupError> {
-        Some(error)
-    }
-}

@@ -1,7 +1,7 @@
 //! The link removal calls of `Buffer` (issue 9 stopgap): remove a link, clear one link's
 //! dynamic samples, remove every link.
 
-use frametree::{At, Buffer, LinkKind, LookupError, Se2, Stamp, StampedTransform};
+use frametree::{At, Buffer, LinkKind, LookupError, Se2, Stamp, StampedTransform, TransformSource};
 
 fn t(parent: &str, child: &str, s: i64) -> StampedTransform {
     StampedTransform::new(parent, child, Stamp::from_nanos(s), Se2::new(s as f64, 0.0, 0.0))
@@ -29,7 +29,7 @@ fn clear_link_keeps_a_static_and_remove_all_drops_everything() {
     b.insert_static(t("base", "laser", 0)).unwrap();
     b.insert(t("odom", "base", 1)).unwrap();
     assert!(!b.clear_link("laser"), "a static has no samples");
-    assert!(b.can_lookup("base", "laser", At::Latest));
+    assert!(b.can_lookup("base", "laser", At::Latest).unwrap());
     assert!(b.clear_link("base"));
     assert_eq!(b.links().len(), 1);
     b.insert(t("odom", "base", 1)).unwrap();

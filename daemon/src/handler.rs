@@ -217,7 +217,7 @@ fn links<S: Storage>(ctx: &Context<'_, S>) -> Answer {
 mod tests {
     use super::*;
     use frametree::wire::{Decoded, WireAt, kind};
-    use frametree::{At, Extrapolation, InsertError, Se2, Stamp, StampedTransform};
+    use frametree::{At, Extrapolation, InsertError, Se2, Stamp, StampedTransform, TransformSource};
 
     struct Fixture {
         buffer: Buffer,
@@ -315,7 +315,7 @@ mod tests {
             (status(&a), &a.effect),
             (Status::Ok, &Effect::Stored { child: "laser".into(), statics_changed: true })
         );
-        assert!(f.buffer.can_lookup("odom", "laser", At::Latest));
+        assert!(f.buffer.can_lookup("odom", "laser", At::Latest).unwrap());
 
         let refusals = [
             (StampedTransform::new("laser", "odom", Stamp::ZERO, Se2::identity()), Status::InsertLoop),

@@ -585,7 +585,7 @@ pub fn refusal_reply(r: &Refusal) -> Reply {
 mod tests {
     use super::*;
     use frametree::wire::UpdateHeader;
-    use frametree::{At, Se2};
+    use frametree::{At, Se2, TransformSource};
 
     const SEC: i64 = 1_000_000_000;
 

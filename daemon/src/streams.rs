@@ -10,7 +10,7 @@ use std::collections::{BTreeMap, HashMap};
 
 use frametree::Storage;
 use frametree::wire::{self, Reply, StreamSample, WireTransform};
-use frametree::{At, Buffer};
+use frametree::{At, Buffer, TransformSource};
 
 /// The daemon has no room for another stream.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -8,7 +8,7 @@ use std::os::unix::process::ExitStatusExt;
 use std::process::{Command, Stdio};
 
 use common::{Daemon, HANG_GUARD, client, eventually, run, unique_root};
-use frametree::{Se2, Stamp, StampedTransform};
+use frametree::{Se2, Stamp, StampedTransform, TransformSource};
 
 #[test]
 fn echo_into_a_closed_pipe_ends_quietly() {

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use common::{Daemon, HANG_GUARD, TempDir, client, eventually, run, unique_root};
 use frametree::ipc::{ClientError, PublisherBuilder, PublisherError};
 use frametree::wire::Refusal;
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 
 fn odom(stamp: Stamp, x: f64) -> StampedTransform {
     StampedTransform::new("odom", "base_link", stamp, Se2::new(x, 0.0, 0.0))

@@ -7,7 +7,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::Receiver;
 
 use common::{Daemon, HANG_GUARD, TempDir, binary, client, eventually, lines_of, unique_root};
-use frametree::{At, Se2};
+use frametree::{At, Se2, TransformSource};
 
 #[test]
 fn the_demo_runs_for_a_second_prints_poses_and_draws_the_path() {

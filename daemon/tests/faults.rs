@@ -15,7 +15,7 @@ use frametree::wire::{
     PROTOCOL_VERSION, Record, Reply, Request, RequestKind, Status, UpdateHeader, WireAt, WireName,
     WireTransform, kind,
 };
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 use iceoryx2::node::{NodeState, NodeView};
 use iceoryx2::prelude::*;
 

@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use common::{Daemon, client, unique_root};
 use frametree::ipc::PublisherBuilder;
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 
 #[test]
 fn a_flooded_daemon_answers_lookups_and_ends_at_sigterm() {

@@ -6,7 +6,7 @@ mod common;
 
 use common::{Daemon, client, unique_root};
 use frametree::ipc::PublisherBuilder;
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 
 fn signal(pid: i32, signal: i32) {
     // SAFETY: kill(2) on the test's own daemon child.

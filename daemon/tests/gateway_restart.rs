@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use common::{Daemon, HANG_GUARD, client, eventually, unique_root};
 use frametree::ipc::PublisherBuilder;
-use frametree::{Se2, Stamp, StampedTransform};
+use frametree::{Se2, Stamp, StampedTransform, TransformSource};
 
 /// The pid of the daemon's gateway child, once it has one.
 fn gateway_of(daemon: i32) -> Option<i32> {

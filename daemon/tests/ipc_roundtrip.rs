@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use common::{Daemon, client, eventually, run, unique_root};
 use frametree::ipc::{ClientBuilder, ClientError, PublisherBuilder};
-use frametree::{At, Buffer, LookupError, Se2, Stamp, StampedTransform};
+use frametree::{At, Buffer, LookupError, Se2, Stamp, StampedTransform, TransformSource};
 
 fn s(secs: f64) -> Stamp {
     Stamp::from_secs_f64(secs)
@@ -83,7 +83,7 @@ fn lookups_through_the_daemon_equal_the_in_process_buffer() {
     let between = client.lookup_between("laser", At::Latest, "laser", At::Stamp(s(0.5)), "odom").unwrap();
     let expected = local.lookup_between("laser", At::Latest, "laser", At::Stamp(s(0.5)), "odom").unwrap();
     assert_eq!((between.stamp, between.transform), (expected.stamp, expected.transform));
-    assert_eq!(client.frames().unwrap(), local.frames());
+    assert_eq!(client.frames().unwrap(), local.frames().unwrap());
 
     let links = client.links().unwrap();
     let base = links.iter().find(|l| l.info.child == "base_link").unwrap();

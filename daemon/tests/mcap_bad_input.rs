@@ -8,8 +8,8 @@ mod mcap_common;
 use std::path::{Path, PathBuf};
 
 use common::{Daemon, TempDir, client, run, unique_root};
-use frametree::At;
 use frametree::bag::{BagReader, ReadError, ReadOptions};
+use frametree::{At, TransformSource};
 use mcap_common::{ForeignBag, cdr, transform};
 
 const SAMPLES: i64 = 400;

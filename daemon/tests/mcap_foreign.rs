@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use common::{Daemon, TempDir, client, run, unique_root};
 use frametree::ipc::PublisherBuilder;
-use frametree::{At, LinkKind, Se2, Stamp, StampedTransform};
+use frametree::{At, LinkKind, Se2, Stamp, StampedTransform, TransformSource};
 use mcap_common::{ForeignBag, cdr, transform};
 
 const YEAR_NS: i64 = 365 * 24 * 3600 * 1_000_000_000;

@@ -11,7 +11,7 @@ use std::time::Duration;
 use common::{Daemon, TempDir, binary, client, eventually, stdout, unique_root};
 use foxglove::schemas::FrameTransforms;
 use frametree::bag::{self, BagReader, ReadOptions};
-use frametree::{At, LinkKind, Stamp};
+use frametree::{At, LinkKind, Stamp, TransformSource};
 use prost::Message as _;
 
 #[test]

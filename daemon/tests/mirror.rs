@@ -14,7 +14,10 @@ use std::time::{Duration, Instant};
 use common::{Daemon, client, eventually, unique_root};
 use frametree::ipc::names::Names;
 use frametree::ipc::{ClientError, PublisherBuilder};
-use frametree::{At, Buffer, BufferConfig, InsertError, LinkKind, LookupError, Se2, Stamp, StampedTransform};
+use frametree::{
+    At, Buffer, BufferConfig, InsertError, LinkKind, LookupError, Se2, Stamp, StampedTransform,
+    TransformSource,
+};
 
 fn mirror_path(root: &str) -> std::path::PathBuf {
     Names::new(root).unwrap().mirror_path()
@@ -130,10 +133,10 @@ fn every_read_of_the_mirror_equals_an_in_process_buffer_fed_the_same_transforms(
             }
             assert_eq!(c.chain(&a, &b, at).map_err(lookup_error), local.chain(&a, &b, at));
             assert_eq!(c.latest_common_time(&a, &b).map_err(lookup_error), local.latest_common_time(&a, &b));
-            assert_eq!(c.can_lookup(&a, &b, at).unwrap(), local.can_lookup(&a, &b, at));
+            assert_eq!(c.can_lookup(&a, &b, at).unwrap(), local.can_lookup(&a, &b, at).unwrap());
             checked += 1;
         }
-        assert_eq!(c.frames().unwrap(), local.frames());
+        assert_eq!(c.frames().unwrap(), local.frames().unwrap());
     }
     println!("{checked} reads compared ({answered} with a transform), all equal");
     assert!(answered > checked / 10, "the trees were connected often enough to mean something");

@@ -19,7 +19,7 @@ use std::time::Duration;
 use common::{Daemon, HANG_GUARD, TempDir, client, eventually, run, unique_root};
 use frametree::ipc::PublisherBuilder;
 use frametree::ipc::names::Names;
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 
 #[path = "../../tests/support/rng.rs"]
 #[allow(dead_code)] // only part of it is used here

@@ -9,7 +9,7 @@ use std::time::Duration;
 use common::{Daemon, client, eventually, stdout, unique_root};
 use frametree::ipc::PublisherBuilder;
 use frametree::wire::Refusal;
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 
 fn base(parent: &str, x: f64) -> StampedTransform {
     StampedTransform::new(parent, "base_link", Stamp::now(), Se2::new(x, 0.0, 0.0))

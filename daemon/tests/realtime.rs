@@ -6,7 +6,7 @@ mod common;
 use std::process::{Command, Stdio};
 
 use common::{Daemon, binary, client, unique_root};
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 
 /// The scheduling policy and real-time priority of a thread, from `/proc/PID/task/TID/stat`.
 fn policy_and_priority(pid: i32, tid: i32) -> (u32, u32) {

@@ -19,7 +19,7 @@ use std::time::Duration;
 
 use common::{Daemon, TempDir, client, eventually, unique_root};
 use frametree::ipc::PublisherBuilder;
-use frametree::{At, LookupError, Se2, Stamp, StampedTransform};
+use frametree::{At, LookupError, Se2, Stamp, StampedTransform, TransformSource};
 use frametree_daemon::ros2::dds::{self, TF_QOS, TF_STATIC_QOS, TfTopics};
 use frametree_daemon::ros2::msgs::{Header, Quaternion, TfMessage, Transform, TransformStamped, Vector3};
 use futures::StreamExt;

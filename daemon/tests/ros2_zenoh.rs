@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use common::{Daemon, TempDir, client, eventually, unique_root};
 use frametree::ipc::PublisherBuilder;
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 
 /// A free TCP port on loopback (bound once, then released for the bridge to take).
 fn free_port() -> u16 {

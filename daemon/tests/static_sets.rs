@@ -7,7 +7,7 @@ mod common;
 use std::time::Duration;
 
 use common::{Daemon, TempDir, client, eventually, run, unique_root};
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 
 const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/planar_robot.urdf");
 

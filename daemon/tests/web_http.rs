@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use common::{Daemon, client, eventually, run, unique_root};
 use frametree::ipc::PublisherBuilder;
-use frametree::{Se2, Stamp, StampedTransform};
+use frametree::{Se2, Stamp, StampedTransform, TransformSource};
 use web_common::{Events, Served, get_json, http, http_as};
 
 /// map -> odom (static), odom -> base_link (dynamic, one update), base_link -> laser (static).

@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use frametree::{At, Buffer, BufferConfig};
+use frametree::{At, Buffer, BufferConfig, TransformSource};
 use numpy::PyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -136,8 +136,14 @@ impl PyBuffer {
 
     /// Whether ``lookup`` would succeed now (never raises for a failed lookup).
     #[pyo3(signature = (target, source, at = None))]
-    fn can_lookup(&self, target: &str, source: &str, at: Option<&Bound<'_, PyAny>>) -> PyResult<bool> {
-        Ok(self.0.can_lookup(target, source, args::at(at)?))
+    fn can_lookup(
+        &self,
+        py: Python<'_>,
+        target: &str,
+        source: &str,
+        at: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<bool> {
+        self.0.can_lookup(target, source, args::at(at)?).map_err(|e| errors::lookup(py, &e))
     }
 
     /// The frames the lookup passes through, from ``source`` up to the common ancestor and
@@ -161,8 +167,8 @@ impl PyBuffer {
     }
 
     /// Every frame named by a link, sorted.
-    fn frames(&self) -> Vec<String> {
-        self.0.frames()
+    fn frames(&self, py: Python<'_>) -> PyResult<Vec<String>> {
+        self.0.frames().map_err(|e| errors::lookup(py, &e))
     }
 
     /// Drops every dynamic sample, as tf2's ``clear``: static links stay, and frames stay known
@@ -186,7 +192,7 @@ impl PyBuffer {
         batch::run(py, stamps, on_error, |at: At| self.0.lookup(target, source, at), errors::lookup)
     }
 
-    fn __repr__(&self) -> String {
-        format!("Buffer(frames={})", self.0.frames().len())
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        Ok(format!("Buffer(frames={})", self.frames(py)?.len()))
     }
 }

@@ -12,7 +12,7 @@ use std::sync::{Arc, Weak};
 use std::time::Duration;
 
 use frametree::ipc::{self, ClientError};
-use frametree::{At, StampedTransform};
+use frametree::{At, StampedTransform, TransformSource};
 use numpy::PyArray2;
 use pyo3::prelude::*;
 

@@ -69,7 +69,7 @@ impl TransformSource for Source {
     }
 
     fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, ClientError> {
-        self.on(|b| Ok(b.can_lookup(target, source, at)), |c| c.can_lookup(target, source, at))
+        self.on(|b| b.can_lookup(target, source, at), |c| c.can_lookup(target, source, at))
     }
 
     fn latest_common_time(&self, target: &str, source: &str) -> Result<frametree::Stamp, ClientError> {
@@ -81,7 +81,7 @@ impl TransformSource for Source {
     }
 
     fn frames(&self) -> Result<Vec<String>, ClientError> {
-        self.on(|b| Ok(b.frames()), |c| c.frames())
+        self.on(|b| b.frames(), |c| c.frames())
     }
 
     fn lookup_error(error: &ClientError) -> Option<&LookupError> {

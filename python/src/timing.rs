@@ -5,7 +5,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use frametree::{At, Stamp};
+use frametree::{At, Stamp, TransformSource};
 use pyo3::prelude::*;
 
 use crate::args;

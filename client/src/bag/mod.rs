@@ -10,7 +10,7 @@
 //!
 //! ```
 //! use frametree::bag::{self, BagWriter, ReadOptions};
-//! use frametree::{At, Se2, Stamp, StampedTransform};
+//! use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 //! let path = std::env::temp_dir().join(format!("frametree-bag-doc-{}.mcap", std::process::id()));
 //! let mut writer = BagWriter::create(&path)?;
 //! for i in 0..=10 {

@@ -1,6 +1,6 @@
 //! [`Buffer`]: the frame tree. Transforms go in with [`Buffer::insert`] and
-//! [`Buffer::insert_static`]; [`Buffer::lookup`] answers "the pose of `source` in `target` at
-//! a time" by composing and inverting the links along the path between them.
+//! [`Buffer::insert_static`]; its [`TransformSource::lookup`] answers "the pose of `source` in
+//! `target` at a time" by composing and inverting the links along the path between them.
 //!
 //! No transport here. Where the links live is the buffer's [`Storage`]: [`Heap`] for a
 //! process's own tree (`Buffer::new()`), or the daemon's shared-memory mirror
@@ -48,6 +48,7 @@ use self::write::Writer;
 use crate::error::{InsertError, LookupError};
 use crate::frame::{FrameId, FrameName};
 use crate::se2::Se2;
+use crate::source::TransformSource;
 use crate::stamped::StampedTransform;
 use crate::time::{At, Stamp};
 
@@ -103,7 +104,7 @@ pub struct LinkInfo {
 /// The time-stamped tree of SE(2) transforms.
 ///
 /// ```
-/// use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
+/// use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
 /// let buffer = Buffer::new();
 /// let s = Stamp::from_secs_f64;
 /// buffer.insert_static(StampedTransform::new("base_link", "laser", s(0.0), Se2::new(0.2, 0.0, 0.0)))?;
@@ -372,11 +373,6 @@ impl<S: Storage> Buffer<S> {
         }
     }
 
-    /// The frames in the tree now (those with a link, or the parent of one), sorted.
-    pub fn frames(&self) -> Vec<String> {
-        reader::with(|guard, _| query::frames(&self.view(guard)))
-    }
-
     /// Every link with data, sorted by child frame.
     pub fn links(&self) -> Vec<LinkInfo> {
         reader::with(|guard, _| self.links_under(guard))
@@ -410,55 +406,19 @@ impl<S: Storage> Buffer<S> {
         links.sort_by(|a, b| a.child.cmp(&b.child));
         links
     }
+}
 
-    /// The pose of `source` in `target` at `at`: `target_from_source`, as tf2's
-    /// `lookupTransform(target, source, time)`.
-    ///
-    /// The result has `parent == target`, `child == source` and the stamp actually used
-    /// ([`At::Latest`] resolved to the latest common time of the path).
-    ///
-    /// # Errors
-    /// [`LookupError`]: an invalid or unknown frame, frames in different trees, a link on the
-    /// path without data at the time (never extrapolated), or a loop in old history.
-    pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
+/// The in-process tree's answers, read in the caller's thread. A buffer reads its own memory:
+/// only a lookup's own [`LookupError`] fails a call, so [`TransformSource::can_lookup`] and
+/// [`TransformSource::frames`] never fail.
+impl<S: Storage> TransformSource for Buffer<S> {
+    type Error = LookupError;
+
+    fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, LookupError> {
         reader::with(|guard, paths| query::lookup(&self.view(guard), paths, target, source, at))
     }
 
-    /// `target_from_source` at each of two stamps: the transforms of two [`Buffer::lookup`]s, in
-    /// one read that finds the pair's path once for both (what a velocity lookup makes).
-    ///
-    /// # Errors
-    /// As [`Buffer::lookup`]: the first failing lookup's error.
-    pub(crate) fn lookup_pair(
-        &self,
-        target: &str,
-        source: &str,
-        stamps: [Stamp; 2],
-    ) -> Result<[Se2; 2], LookupError> {
-        reader::with(|guard, paths| query::lookup_pair(&self.view(guard), paths, target, source, stamps))
-    }
-
-    /// tf2's time-travel lookup: the pose at `source_at` of `source`, in `target` as it was at
-    /// `target_at`, assuming `fixed` does not move between the two times:
-    /// `target_from_fixed(target_at) * fixed_from_source(source_at)`. The result carries the
-    /// target's time.
-    ///
-    /// ```
-    /// use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
-    /// let buffer = Buffer::new();
-    /// let s = Stamp::from_secs_f64;
-    /// for (t, x) in [(1.0, 0.0), (2.0, 1.0)] {
-    ///     buffer.insert(StampedTransform::new("odom", "base", s(t), Se2::new(x, 0.0, 0.0)))?;
-    /// }
-    /// // Where was the robot at t = 1, seen from where it is at t = 2? One metre behind.
-    /// let r = buffer.lookup_between("base", At::Stamp(s(2.0)), "base", At::Stamp(s(1.0)), "odom")?;
-    /// assert!(r.transform.approx_eq(&Se2::new(-1.0, 0.0, 0.0), 1e-12));
-    /// # Ok::<(), Box<dyn std::error::Error>>(())
-    /// ```
-    ///
-    /// # Errors
-    /// As [`Buffer::lookup`], for either of the two lookups.
-    pub fn lookup_between(
+    fn lookup_between(
         &self,
         target: &str,
         target_at: At,
@@ -471,36 +431,26 @@ impl<S: Storage> Buffer<S> {
         })
     }
 
-    /// Whether [`Buffer::lookup`] would succeed now.
-    pub fn can_lookup(&self, target: &str, source: &str, at: At) -> bool {
-        self.lookup(target, source, at).is_ok()
+    /// In one read that finds the pair's path once for both stamps.
+    fn lookup_pair(&self, target: &str, source: &str, stamps: [Stamp; 2]) -> Result<[Se2; 2], LookupError> {
+        reader::with(|guard, paths| query::lookup_pair(&self.view(guard), paths, target, source, stamps))
     }
 
-    /// The latest common time of the path between the two frames: the minimum over its dynamic
-    /// links of each one's newest stamp ([`Stamp::ZERO`] for a path of static links only).
-    ///
-    /// # Errors
-    /// An invalid or unknown frame, or frames not connected.
-    pub fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, LookupError> {
+    fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, LookupError> {
         reader::with(|guard, _| query::latest_common_time(&self.view(guard), target, source))
     }
 
-    /// The frames the lookup from `source` to `target` at `at` passes through, from `source`
-    /// up to the common ancestor and down to `target`, both included.
-    ///
-    /// ```
-    /// use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
-    /// let buffer = Buffer::new();
-    /// for (parent, child) in [("map", "odom"), ("odom", "base"), ("map", "dock")] {
-    ///     buffer.insert_static(StampedTransform::new(parent, child, Stamp::ZERO, Se2::identity()))?;
-    /// }
-    /// assert_eq!(buffer.chain("dock", "base", At::Latest)?, ["base", "odom", "map", "dock"]);
-    /// # Ok::<(), Box<dyn std::error::Error>>(())
-    /// ```
-    ///
-    /// # Errors
-    /// As [`Buffer::lookup`].
-    pub fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, LookupError> {
+    fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, LookupError> {
         reader::with(|guard, _| query::chain(&self.view(guard), target, source, at))
+    }
+
+    /// The frames in the tree now (those with a link, or the parent of one), sorted. Never
+    /// fails.
+    fn frames(&self) -> Result<Vec<String>, LookupError> {
+        Ok(reader::with(|guard, _| query::frames(&self.view(guard))))
+    }
+
+    fn lookup_error(error: &LookupError) -> Option<&LookupError> {
+        Some(error)
     }
 }

@@ -15,7 +15,7 @@ use crate::time::{At, Stamp};
 /// pruned it between resolving and reading.
 const LATEST_RETRIES: u32 = 8;
 
-/// `target_from_source` at `at`, as [`Buffer::lookup`](crate::Buffer::lookup) documents it:
+/// `target_from_source` at `at`, as the [lookup](crate::TransformSource::lookup) documents it:
 /// along the path `paths` remembers for the pair in this graph when it still holds, else
 /// by the walk (remembering the path it found).
 #[inline]
@@ -145,7 +145,7 @@ fn lookup_walking<G: Graph>(
     }
 }
 
-/// tf2's time-travel lookup, as [`Buffer::lookup_between`](crate::Buffer::lookup_between).
+/// tf2's time-travel lookup, as [`lookup_between`](crate::TransformSource::lookup_between).
 pub(crate) fn lookup_between<G: Graph>(
     frames: &G,
     paths: &mut Paths,
@@ -178,7 +178,7 @@ pub(crate) fn latest_common_time<G: Graph>(
     resolve_at(frames, target_id, source_id, At::Latest)
 }
 
-/// The frames the lookup passes through, as [`Buffer::chain`](crate::Buffer::chain).
+/// The frames the lookup passes through, as [`chain`](crate::TransformSource::chain).
 pub(crate) fn chain<G: Graph>(
     frames: &G,
     target: &str,

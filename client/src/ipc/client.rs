@@ -1,13 +1,13 @@
 //! [`Client`]: lookups with the same arguments and the same errors as the in-process
 //! [`Buffer`](crate::Buffer), plus transport errors.
 //!
-//! Reads (`lookup`, `lookup_between`, `can_lookup`, `latest_common_time`, `chain`, `frames`)
-//! run in the caller's thread on the daemon's read-only shared-memory [mirror](crate::mirror),
-//! with the buffer's own query code: no message, no wake-up, nothing the daemon's loop can
-//! delay. A killed daemon is noticed within [`LIVENESS_PERIOD`](crate::mirror::LIVENESS_PERIOD)
-//! (those calls then fail with [`ClientError::DaemonUnavailable`]), and a restarted daemon's
-//! new mirror is picked up by the next call. Everything else (inserts, statistics, links,
-//! streams) is a request to the daemon:
+//! Reads (the [`TransformSource`] calls: `lookup`, `lookup_between`, `can_lookup`,
+//! `latest_common_time`, `chain`, `frames`) run in the caller's thread on the daemon's
+//! read-only shared-memory [mirror](crate::mirror), with the buffer's own query code: no
+//! message, no wake-up, nothing the daemon's loop can delay. A killed daemon is noticed within
+//! [`LIVENESS_PERIOD`](crate::mirror::LIVENESS_PERIOD) (those calls then fail with
+//! [`ClientError::DaemonUnavailable`]), and a restarted daemon's new mirror is picked up by the
+//! next call. Everything else (inserts, statistics, links, streams) is a request to the daemon:
 //!
 //! A client connects lazily and reconnects by itself: when the daemon is absent a call fails
 //! with [`ClientError::DaemonUnavailable`] at once; when it dies mid-call the call fails with
@@ -35,6 +35,7 @@ use super::error::ClientError;
 use super::names::{self, Names, REQUESTS_IN_FLIGHT};
 use crate::buffer::{LinkInfo, LinkKind};
 use crate::error::LookupError;
+use crate::filter::ChangeSignal;
 use crate::frame::{self, FrameName};
 use crate::mirror::{MirrorError, MirrorReader, ReadError};
 use crate::source::TransformSource;
@@ -58,7 +59,7 @@ pub const DEFAULT_SPIN: Duration = Duration::from_micros(50);
 ///
 /// ```no_run
 /// use frametree::ipc::ClientBuilder;
-/// use frametree::At;
+/// use frametree::{At, TransformSource};
 /// use std::time::Duration;
 /// let client = ClientBuilder::new().service("frametree").timeout(Duration::from_millis(200)).build()?;
 /// let map_from_base = client.lookup("map", "base_link", At::Latest)?;
@@ -158,7 +159,7 @@ pub(crate) struct Inner {
 ///
 /// ```no_run
 /// use frametree::ipc::Client;
-/// use frametree::At;
+/// use frametree::{At, TransformSource};
 /// let client = Client::new()?; // FRAMETREE_SERVICE or "frametree"
 /// match client.lookup("map", "laser", At::Latest) {
 ///     Ok(t) => println!("laser in map: {}", t.transform),
@@ -238,22 +239,10 @@ impl Client {
         })
     }
 
-    /// The pose of `source` in `target` at `at`: `target_from_source`, as
-    /// [`Buffer::lookup`](crate::Buffer::lookup) answers it, computed in this process on the
-    /// daemon's mirror.
-    ///
-    /// # Errors
-    /// [`ClientError::Lookup`] with the buffer's error, [`ClientError::DaemonUnavailable`], or
-    /// [`ClientError::Protocol`] (a mirror of another layout version).
-    #[inline]
-    pub fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, ClientError> {
-        validate_lookup(&[target, source])?;
-        self.on_mirror(|m| m.lookup(target, source, at))
-    }
-
     /// The same lookup answered by the daemon through a request: a round trip over iceoryx2
     /// request/response to the daemon's gateway, which answers it from its own read-only
-    /// mirror (or forwards it to the owner while it cannot). [`Client::lookup`] never needs it.
+    /// mirror (or forwards it to the owner while it cannot). A [`Client`]'s
+    /// [`TransformSource::lookup`] never needs it.
     ///
     /// It stays for those who measure or check that path: `frametree bench` (the "daemon
     /// request" path of the `sporadic` scenario and the spin / blocking lookup latencies, the
@@ -275,52 +264,6 @@ impl Client {
         self.call(req, |reply, records| self.transform_answer(reply, records, target, source))
     }
 
-    /// tf2's time-travel lookup, as [`Buffer::lookup_between`](crate::Buffer::lookup_between).
-    ///
-    /// # Errors
-    /// As [`Client::lookup`].
-    pub fn lookup_between(
-        &self,
-        target: &str,
-        target_at: At,
-        source: &str,
-        source_at: At,
-        fixed: &str,
-    ) -> Result<StampedTransform, ClientError> {
-        validate_lookup(&[target, source, fixed])?;
-        self.on_mirror(|m| m.lookup_between(target, target_at, source, source_at, fixed))
-    }
-
-    /// Whether the lookup would succeed now.
-    ///
-    /// # Errors
-    /// Only transport errors: a lookup that would fail is `Ok(false)`.
-    pub fn can_lookup(&self, target: &str, source: &str, at: At) -> Result<bool, ClientError> {
-        match self.lookup(target, source, at) {
-            Ok(_) => Ok(true),
-            Err(ClientError::Lookup(_)) => Ok(false),
-            Err(e) => Err(e),
-        }
-    }
-
-    /// The latest common time of the path between the two frames, as
-    /// [`Buffer::latest_common_time`](crate::Buffer::latest_common_time).
-    ///
-    /// # Errors
-    /// As [`Client::lookup`].
-    pub fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, ClientError> {
-        validate_lookup(&[target, source])?;
-        self.on_mirror(|m| m.latest_common_time(target, source))
-    }
-
-    /// The frames in the daemon's tree, sorted.
-    ///
-    /// # Errors
-    /// Transport errors.
-    pub fn frames(&self) -> Result<Vec<String>, ClientError> {
-        self.on_mirror(|m| m.frames())
-    }
-
     /// Every link in the daemon's tree with its statistics, sorted by child.
     ///
     /// # Errors
@@ -331,16 +274,6 @@ impl Client {
             self.check_reply(reply, "links")?;
             records.iter().map(|r| self.link_stats(r)).collect()
         })
-    }
-
-    /// The frames the lookup from `source` to `target` at `at` passes through, as
-    /// [`Buffer::chain`](crate::Buffer::chain) gives them.
-    ///
-    /// # Errors
-    /// [`ClientError::Lookup`] with the buffer's error, or a transport error.
-    pub fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, ClientError> {
-        validate_lookup(&[target, source])?;
-        self.on_mirror(|m| m.chain(target, source, at))
     }
 
     /// The daemon's counters, and each publisher's.
@@ -726,6 +659,59 @@ impl Client {
             delay_avg_ns: l.delay_avg_ns,
             delay_max_ns: l.delay_max_ns,
         })
+    }
+}
+
+/// Lookups with the same arguments and answers as a [`Buffer`](crate::Buffer)'s, computed in
+/// this process on the daemon's mirror; a call fails with [`ClientError::Lookup`] with the
+/// buffer's error, or with [`ClientError::DaemonUnavailable`] or [`ClientError::Protocol`] (a
+/// mirror of another layout version). Each checks its frame names first.
+impl TransformSource for Client {
+    type Error = ClientError;
+
+    #[inline]
+    fn lookup(&self, target: &str, source: &str, at: At) -> Result<StampedTransform, ClientError> {
+        validate_lookup(&[target, source])?;
+        self.on_mirror(|m| m.lookup(target, source, at))
+    }
+
+    fn lookup_between(
+        &self,
+        target: &str,
+        target_at: At,
+        source: &str,
+        source_at: At,
+        fixed: &str,
+    ) -> Result<StampedTransform, ClientError> {
+        validate_lookup(&[target, source, fixed])?;
+        self.on_mirror(|m| m.lookup_between(target, target_at, source, source_at, fixed))
+    }
+
+    fn latest_common_time(&self, target: &str, source: &str) -> Result<Stamp, ClientError> {
+        validate_lookup(&[target, source])?;
+        self.on_mirror(|m| m.latest_common_time(target, source))
+    }
+
+    fn chain(&self, target: &str, source: &str, at: At) -> Result<Vec<String>, ClientError> {
+        validate_lookup(&[target, source])?;
+        self.on_mirror(|m| m.chain(target, source, at))
+    }
+
+    /// The frames in the daemon's tree, sorted; only transport errors.
+    fn frames(&self) -> Result<Vec<String>, ClientError> {
+        self.on_mirror(|m| m.frames())
+    }
+
+    fn lookup_error(error: &ClientError) -> Option<&LookupError> {
+        match error {
+            ClientError::Lookup(e) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// The daemon's change announcements.
+    fn changes(&self) -> Option<ChangeSignal> {
+        Some(super::changes::watch(self.names()))
     }
 }
 

@@ -292,7 +292,7 @@ mod tests {
     use super::*;
     use crate::buffer::Slot;
     use crate::mirror::layout::CELLS_STRIDE;
-    use crate::{At, LinkKind, Se2, Stamp, StampedTransform};
+    use crate::{At, LinkKind, Se2, Stamp, StampedTransform, TransformSource};
 
     use super::rng::Rng;
 

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use frametree::ipc::PublisherBuilder;
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 
 use super::harness::{Daemon, frame, measure, query_stamp};
 use super::report::{Goal, Latency, Options, Report, Throughput};

@@ -15,7 +15,7 @@
 use std::time::{Duration, Instant};
 
 use frametree::ipc::PublisherBuilder;
-use frametree::{At, Buffer, Se2, Stamp, StampedTransform};
+use frametree::{At, Buffer, Se2, Stamp, StampedTransform, TransformSource};
 use serde::Serialize;
 
 use super::baseline;

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use frametree::ipc::domain;
 use frametree::ipc::names::{Names, REQUESTS_IN_FLIGHT};
 use frametree::wire::{self, LinkRecord, Record, Reply, Request, WireTransform};
-use frametree::{At, Buffer, Stamp};
+use frametree::{At, Buffer, Stamp, TransformSource};
 
 /// The size of a request and of an answer on the socket: as on shared memory.
 pub const REQUEST_BYTES: usize = std::mem::size_of::<Request>();

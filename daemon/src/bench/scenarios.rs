@@ -10,7 +10,7 @@ use frametree::ipc::domain;
 use frametree::ipc::names::{self, Names, monotonic_ns};
 use frametree::ipc::{ClientBuilder, PublisherBuilder};
 use frametree::wire::{Record, Reply, Request, RequestKind, WireAt, WireName};
-use frametree::{At, Buffer, Stamp};
+use frametree::{At, Buffer, Stamp, TransformSource};
 use hdrhistogram::Histogram;
 use indicatif::{ProgressBar, ProgressStyle};
 

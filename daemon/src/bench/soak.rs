@@ -6,7 +6,7 @@
 use std::time::{Duration, Instant};
 
 use frametree::ipc::{ClientBuilder, Delivery, PublisherBuilder, PublisherError};
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 use hdrhistogram::Histogram;
 
 use super::harness::{Daemon, frame, histogram, measure, query_stamp};

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use frametree::ipc::names::monotonic_ns;
-use frametree::{At, Buffer};
+use frametree::{At, Buffer, TransformSource};
 
 use super::harness::{Daemon, SAMPLES, frame, histogram, measure, publish_for, query_stamp, uds_peer};
 use super::peers;

@@ -14,7 +14,7 @@ use anyhow::Context as _;
 use clap::Args;
 use frametree::ipc::{ClientBuilder, ClientError, PublisherBuilder};
 use frametree::odometry::DiffDrive;
-use frametree::{At, Se2, Stamp, StampedTransform};
+use frametree::{At, Se2, Stamp, StampedTransform, TransformSource};
 use hdrhistogram::Histogram;
 
 use super::odometry::simulate;

@@ -13,7 +13,7 @@ use anyhow::Context as _;
 use clap::Args;
 use frametree::ipc::{ClientBuilder, ClientError, LinkStats};
 use frametree::wire::{DaemonStats, PublisherRecord};
-use frametree::{At, LinkKind, Stamp};
+use frametree::{At, LinkKind, Stamp, TransformSource};
 
 use super::Service;
 use crate::frame_rows::publisher_name;

@@ -13,7 +13,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use frametree::ipc::{Client, ClientBuilder, ClientError};
-use frametree::{At, Stamp};
+use frametree::{At, Stamp, TransformSource};
 use tokio::sync::watch;
 
 use super::view::{self, Lookup, Pair, Snapshot};

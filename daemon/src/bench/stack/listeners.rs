@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use frametree::ipc::names::monotonic_ns;
 use frametree::wire::WireTransform;
-use frametree::{At, Buffer, Stamp, StampedTransform};
+use frametree::{At, Buffer, Stamp, StampedTransform, TransformSource};
 use serde::{Deserialize, Serialize};
 
 use super::System;

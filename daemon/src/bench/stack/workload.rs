@@ -112,7 +112,7 @@ impl Arrivals {
 
 #[cfg(test)]
 mod tests {
-    use frametree::{At, Buffer};
+    use frametree::{At, Buffer, TransformSource};
 
     use super::*;
 
@@ -129,7 +129,7 @@ mod tests {
                 buffer.insert(t).unwrap();
             }
         }
-        assert_eq!(buffer.frames().len(), 24);
+        assert_eq!(buffer.frames().unwrap().len(), 24);
         for (target, source) in PAIRS {
             buffer.lookup(target, source, At::Latest).unwrap();
         }
