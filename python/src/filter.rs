@@ -85,10 +85,7 @@ impl TransformSource for Source {
     }
 
     fn lookup_error(error: &ClientError) -> Option<&LookupError> {
-        match error {
-            ClientError::Lookup(e) => Some(e),
-            _ => None,
-        }
+        <frametree::ipc::Client as TransformSource>::lookup_error(error)
     }
 
     fn changes(&self) -> Option<ChangeSignal> {
