@@ -104,6 +104,9 @@ pub struct Report {
     /// The `stack` scenario's rows.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub stack: Vec<super::stack::Row>,
+    /// What a wake-up costs on this host (with the `stack` scenario).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stack_floor: Option<super::stack::Floor>,
     /// The growth curves.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub curves: Vec<super::growth::Curve>,
@@ -212,7 +215,7 @@ impl Report {
             }
         }
         if !self.stack.is_empty() {
-            out.push_str(&super::stack::text(&self.stack));
+            out.push_str(&super::stack::text(&self.stack, self.stack_floor.as_ref()));
         }
         if !self.curves.is_empty() {
             out.push_str(&super::growth::text(&self.curves));

@@ -23,12 +23,12 @@ impl Hold {
         Hold { time, until: None }
     }
 
-    /// Batches were forwarded at `now`: those that come next wait (whether any did is the
-    /// caller's to say).
-    pub fn forwarded(&mut self, now: Instant) {
-        if !self.time.is_zero() {
-            self.until = Some(now + self.time);
-        }
+    /// Batches were forwarded at `now`, and with `drained` none is left waiting: those that
+    /// come next wait. While some are left (a pass's budget ran out), the next pass forwards
+    /// them at once: a hold after every budget's worth would let a queue that fills faster
+    /// than a budget a coalescing time fall behind for good.
+    pub fn forwarded(&mut self, now: Instant, drained: bool) {
+        self.until = (drained && !self.time.is_zero()).then(|| now + self.time);
     }
 
     /// Whether batches wait at `now`.
@@ -52,7 +52,7 @@ mod tests {
     fn without_a_coalescing_time_nothing_ever_waits() {
         let t0 = Instant::now();
         let mut hold = Hold::new(Duration::ZERO);
-        hold.forwarded(t0);
+        hold.forwarded(t0, true);
         assert!(!hold.holding(t0));
         assert_eq!(hold.wait_limit(t0), None);
     }
@@ -63,14 +63,14 @@ mod tests {
         let mut hold = Hold::new(33 * MS);
         // Nothing forwarded yet: the first batch goes at once.
         assert!(!hold.holding(t0));
-        hold.forwarded(t0);
+        hold.forwarded(t0, true);
         assert!(hold.holding(t0 + 10 * MS));
         assert_eq!(hold.wait_limit(t0 + 10 * MS), Some(23 * MS));
         assert!(hold.holding(t0 + 33 * MS - Duration::from_nanos(1)));
         // At its end the loop forwards what waited, and the next hold starts from there.
         assert!(!hold.holding(t0 + 33 * MS));
         assert_eq!(hold.wait_limit(t0 + 33 * MS), None);
-        hold.forwarded(t0 + 34 * MS);
+        hold.forwarded(t0 + 34 * MS, true);
         assert_eq!(hold.wait_limit(t0 + 40 * MS), Some(27 * MS));
     }
 
@@ -78,9 +78,23 @@ mod tests {
     fn a_hold_that_ended_with_nothing_forwarded_leaves_the_next_batch_free() {
         let t0 = Instant::now();
         let mut hold = Hold::new(33 * MS);
-        hold.forwarded(t0);
+        hold.forwarded(t0, true);
         // Quiet past the hold's end: a later batch goes as it comes.
         assert!(!hold.holding(t0 + 500 * MS));
         assert_eq!(hold.wait_limit(t0 + 500 * MS), None);
+    }
+
+    #[test]
+    fn batches_left_by_a_pass_go_in_the_next_without_a_hold() {
+        let t0 = Instant::now();
+        let mut hold = Hold::new(33 * MS);
+        hold.forwarded(t0, true);
+        // The hold's end: more waited than one pass takes.
+        hold.forwarded(t0 + 33 * MS, false);
+        assert!(!hold.holding(t0 + 33 * MS));
+        assert_eq!(hold.wait_limit(t0 + 33 * MS), None);
+        // The pass that takes the last of them starts the next hold.
+        hold.forwarded(t0 + 34 * MS, true);
+        assert!(hold.holding(t0 + 40 * MS));
     }
 }

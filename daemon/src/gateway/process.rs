@@ -344,7 +344,8 @@ impl Gate {
             self.forward(&message);
         }
         if batches > 0 {
-            self.hold.forwarded(Instant::now());
+            // `take_turns` ran after the last batch taken: none left means iceoryx2 had none.
+            self.hold.forwarded(Instant::now(), self.taken.is_empty());
             if self.hold.holding(Instant::now()) {
                 // The hold's end looks at the queue: the wake-ups of those that came are spent.
                 let _ = self.io.updates_woken.try_wait(|_| {});

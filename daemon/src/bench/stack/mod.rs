@@ -14,6 +14,7 @@
 
 #[cfg(feature = "ros2")]
 mod dds;
+pub mod floor;
 pub mod listeners;
 pub mod publishers;
 mod report;
@@ -21,6 +22,7 @@ mod run;
 pub mod transport;
 pub mod workload;
 
+pub use floor::Floor;
 pub use report::{Row, break_even, break_even_against, judge, plot, text};
 pub use run::{run, steps};
 

@@ -5,7 +5,8 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use super::System;
+use super::floor::Floor;
+use super::{System, workload};
 use crate::bench::Goal;
 
 /// One system at one listener count.
@@ -124,8 +125,8 @@ fn break_evens(rows: &[Row]) -> Vec<(System, System, Option<f64>)> {
     out
 }
 
-/// The table and the break-even points, as text.
-pub fn text(rows: &[Row]) -> String {
+/// The table, the break-even points and the wake-up floor, as text.
+pub fn text(rows: &[Row], floor: Option<&Floor>) -> String {
     let mut out = String::from("\nhost cost: one tree against every listener's own (CPU in % of one core)\n");
     let _ = writeln!(
         out,
@@ -181,6 +182,21 @@ pub fn text(rows: &[Row]) -> String {
                 writeln!(out, "break-even of {ours} against {other}: not within the measured listener counts")
             }
         };
+    }
+    if let Some(f) = floor {
+        let batches = 1.0 / workload::TICK.as_secs_f64();
+        let period = workload::LOOKUP_PERIOD.as_secs_f64();
+        let _ = writeln!(
+            out,
+            "wake-up floor: a thread woken every {:.0} ms costs {:.1} µs of CPU a wake-up here ({} wake-ups); \
+             two processes woken a batch ({batches:.0}/s) cost {:.2} % of a core, two every {:.0} ms {:.2} %",
+            f.period_ms,
+            f.us_per_wake,
+            f.wakes,
+            f.pct_at(2.0 * batches),
+            period * 1e3,
+            f.pct_at(2.0 / period),
+        );
     }
     out
 }

@@ -32,6 +32,10 @@ pub fn run(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::
             report.stack.push(row);
         }
     }
+    step("stack: what a wake-up costs here");
+    let window = opts.duration.clamp(Duration::from_millis(500), Duration::from_secs(10));
+    report.stack_floor =
+        Some(super::floor::measure(super::workload::TICK, window).context("stack: the wake-up floor")?);
     judge(&report.stack.clone(), &mut report.goals);
     Ok(())
 }
@@ -241,5 +245,6 @@ fn measure(system: System, n: usize, index: usize, opts: &Options) -> anyhow::Re
 
 /// The progress steps of a run of `opts`.
 pub fn steps(opts: &Options) -> u64 {
-    (LISTENERS.iter().filter(|&&n| n <= opts.max_listeners).count() * chosen(opts).len()) as u64
+    // Each system at each N, then the wake-up floor.
+    (LISTENERS.iter().filter(|&&n| n <= opts.max_listeners).count() * chosen(opts).len()) as u64 + 1
 }
