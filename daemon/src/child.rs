@@ -53,8 +53,25 @@ fn stat_fields(pid: u32) -> Option<Vec<String>> {
     Some(stat[stat.rfind(')')? + 2..].split_whitespace().map(str::to_owned).collect())
 }
 
-/// CPU time process `pid` used so far (user + system), from `/proc`.
+/// CPU time process `pid` used so far (user + system, every thread's, ended ones too): its
+/// CPU-time clock, to the nanosecond; `/proc/PID/stat`'s clock ticks (10 ms) where that clock
+/// cannot be read.
 pub fn cpu_time_of(pid: u32) -> Option<Duration> {
+    let mut clock: libc::clockid_t = 0;
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: valid pointers to fill; a pid that is gone is an error, not undefined behaviour.
+    let read = unsafe {
+        libc::clock_getcpuclockid(pid as libc::pid_t, &mut clock) == 0
+            && libc::clock_gettime(clock, &mut ts) == 0
+    };
+    if read {
+        return Some(Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32));
+    }
+    cpu_ticks_of(pid)
+}
+
+/// CPU time process `pid` used so far, in `/proc/PID/stat`'s clock ticks.
+fn cpu_ticks_of(pid: u32) -> Option<Duration> {
     let fields = stat_fields(pid)?;
     // utime is field 14 and stime 15 of the line, 11 and 12 after the command name.
     let ticks: u64 = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
@@ -85,5 +102,30 @@ impl Drop for ChildProcess {
         }
         let _ = self.0.kill();
         let _ = self.0.wait();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_process_cpu_time_is_read_to_the_nanosecond_and_agrees_with_the_ticks() {
+        let pid = std::process::id();
+        let before = cpu_time_of(pid).unwrap();
+        let start = Instant::now();
+        let mut x = 0u64;
+        while start.elapsed() < Duration::from_millis(50) {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let after = cpu_time_of(pid).unwrap();
+        assert!(after > before, "{before:?} then {after:?}");
+        // Not a multiple of a 10 ms tick: read from the process's CPU clock.
+        assert_ne!(after.subsec_nanos() % 1_000_000, 0, "{after:?}");
+        // The ticks count the same time, to within a few ticks.
+        let ticks = cpu_ticks_of(pid).unwrap();
+        assert!(after.abs_diff(ticks) < Duration::from_millis(100), "{after:?} against {ticks:?}");
+        // Beyond any pid_max (at most 2^22).
+        assert_eq!(cpu_time_of(99_999_999), None);
     }
 }

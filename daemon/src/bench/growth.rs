@@ -9,7 +9,9 @@
 //!   robot's batches of 21.
 //!
 //! The publisher of the last two is a thread of the harness that wakes every millisecond and
-//! sends what is due; only the daemon's CPU (from `/proc`) is reported. Each curve's slope is
+//! sends what is due; the daemon's CPU (from `/proc`) is reported beside that of one listener
+//! of tf2's model (the `stack` scenario's, fed the same batches on plain iceoryx2): what every
+//! listener pays there, against what the one daemon pays here. Each curve's slope is
 //! the least-squares fit of log y on log x: 0 is flat, 1 linear.
 
 use std::time::{Duration, Instant};
@@ -220,8 +222,48 @@ pub fn frames(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyho
     Ok(())
 }
 
-/// Publishes `rate` updates a second in batches of `batch` for `time` (waking every
-/// millisecond and sending what is due): the daemon's CPU in cores, and updates stored.
+/// The batches of `batch` updates of `tag`'s links, numbered on from `k`.
+fn batch_of(batch: usize, tag: &str, k: &mut i64) -> Vec<StampedTransform> {
+    (0..batch)
+        .map(|i| {
+            *k += 1;
+            let child = format!("{tag}_{}", i % batch.min(64));
+            StampedTransform::new(
+                "world",
+                &child,
+                Stamp::from_nanos(*k * 1000),
+                Se2::new(*k as f64, 0.0, 0.0),
+            )
+        })
+        .collect()
+}
+
+/// Sends `rate` updates a second in batches of `batch` for `time`, waking every millisecond
+/// and sending what is due (built before the window: only sending is in it); how long it took.
+fn paced(
+    batch: usize,
+    rate: f64,
+    time: Duration,
+    tag: &str,
+    mut send: impl FnMut(&[StampedTransform]) -> anyhow::Result<()>,
+) -> anyhow::Result<Duration> {
+    let mut k = 0i64;
+    let batches = (time.as_secs_f64() * rate / batch as f64).ceil() as usize + 1;
+    let all: Vec<Vec<StampedTransform>> = (0..batches).map(|_| batch_of(batch, tag, &mut k)).collect();
+    let start = Instant::now();
+    let mut sent = 0usize;
+    while start.elapsed() < time {
+        let due = ((start.elapsed().as_secs_f64() * rate / batch as f64) as usize).min(all.len());
+        while sent < due {
+            send(&all[sent])?;
+            sent += 1;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Ok(start.elapsed())
+}
+
+/// The daemon's CPU in cores, and the updates it stored, under [`paced`] batches.
 fn daemon_cpu_at(
     daemon: &Daemon,
     batch: usize,
@@ -231,84 +273,106 @@ fn daemon_cpu_at(
 ) -> anyhow::Result<(f64, u64, Duration)> {
     let client = daemon.client(Duration::ZERO)?;
     let mut p = PublisherBuilder::new().service(&daemon.root).timeout(Duration::from_secs(5)).build()?;
-    let children: Vec<String> = (0..batch.min(64)).map(|c| format!("{tag}_{c}")).collect();
-    let mut k = 0i64;
-    let send = |p: &mut frametree::ipc::Publisher, k: &mut i64| -> anyhow::Result<()> {
-        let b: Vec<StampedTransform> = (0..batch)
-            .map(|i| {
-                *k += 1;
-                StampedTransform::new(
-                    "world",
-                    &children[i % children.len()],
-                    Stamp::from_nanos(*k * 1000),
-                    Se2::new(*k as f64, 0.0, 0.0),
-                )
-            })
-            .collect();
-        Ok(p.send_batch(&b)?)
-    };
-    send(&mut p, &mut k)?; // connects
+    p.send_batch(&batch_of(batch, &format!("{tag}w"), &mut 0))?; // connects
     p.flush()?;
     let (before, _) = client.stats()?;
     let cpu_before = daemon.process.cpu_time_with_children().unwrap_or_default();
-    let start = Instant::now();
-    let mut batches = 0u64;
-    while start.elapsed() < time {
-        let due = (start.elapsed().as_secs_f64() * rate / batch as f64) as u64;
-        while batches < due {
-            send(&mut p, &mut k)?;
-            batches += 1;
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    let elapsed = start.elapsed();
+    let elapsed = paced(batch, rate, time, tag, |b| Ok(p.send_batch(b)?))?;
     p.flush()?;
     let cpu = daemon.process.cpu_time_with_children().unwrap_or_default().saturating_sub(cpu_before);
     let (after, _) = client.stats()?;
     Ok((cpu.as_secs_f64() / elapsed.as_secs_f64(), after.updates - before.updates, elapsed))
 }
 
-/// The daemon's CPU per update against batch size.
+/// One listener of tf2's model over iceoryx2 (the `stack` scenario's: it drains every update
+/// into its own `Buffer` before each round of lookups at 30 Hz) under [`paced`] batches on
+/// plain iceoryx2: its CPU in cores, and the updates it received.
+fn tf2_listener_cpu_at(
+    batch: usize,
+    rate: f64,
+    time: Duration,
+    tag: &str,
+) -> anyhow::Result<(f64, u64, Duration)> {
+    use super::stack::{
+        System, listeners::ListenerResult, listeners::ready_marker, transport::Iceoryx2Publisher,
+    };
+    let dir = std::env::temp_dir().join(format!("frametree-bench-{}-growth-{tag}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let root = format!("frametree-bench-{}-growth-{tag}", std::process::id());
+    let out = dir.join("listener.json");
+    let out_s = out.to_str().ok_or_else(|| anyhow::anyhow!("a temporary path that is not UTF-8"))?;
+    let listener = crate::child::ChildProcess::spawn_self(&[
+        "bench-peer",
+        "stack-listener",
+        "--system",
+        System::Iceoryx2.name(),
+        "--root",
+        &root,
+        "--out",
+        out_s,
+    ])?;
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !ready_marker(&out).exists() {
+        anyhow::ensure!(Instant::now() < deadline, "a tf2-model listener did not come up");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut publisher = Iceoryx2Publisher::new(&root).map_err(anyhow::Error::msg)?;
+    // SAFETY: kill(2) on our own child: its counts start now.
+    unsafe { libc::kill(listener.pid() as i32, libc::SIGUSR1) };
+    let cpu_before = listener.cpu_time().unwrap_or_default();
+    let elapsed = paced(batch, rate, time, tag, |b| {
+        publisher.send(b, frametree::wire::kind::DYNAMIC).map_err(anyhow::Error::msg)
+    })?;
+    // The last batches are drained at the listener's next round.
+    std::thread::sleep(super::stack::workload::LOOKUP_PERIOD * 2);
+    let cpu = listener.cpu_time().unwrap_or_default().saturating_sub(cpu_before);
+    drop(listener);
+    let heard: ListenerResult = serde_json::from_slice(&std::fs::read(&out)?)?;
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok((cpu.as_secs_f64() / elapsed.as_secs_f64(), heard.updates, elapsed))
+}
+
+/// CPU per update in ns from what a `*_cpu_at` measured.
+fn ns_per_update((cores, updates, elapsed): (f64, u64, Duration)) -> f64 {
+    cores * elapsed.as_secs_f64() * 1e9 / updates.max(1) as f64
+}
+
+/// The daemon's CPU per update against batch size, beside one listener of tf2's model.
 pub fn batch(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
     const SIZES: [usize; 4] = [1, 10, 100, 1_000];
     const RATE: f64 = 10_000.0;
     step("growth: daemon CPU per update against batch size");
     let daemon = Daemon::start("batch", &[])?;
     let time = (opts.duration / 2).max(Duration::from_secs(1));
-    let mut pts = Vec::new();
+    let (mut ours, mut tf2) = (Vec::new(), Vec::new());
     for b in SIZES {
-        let (cores, stored, elapsed) = daemon_cpu_at(&daemon, b, RATE, time, &format!("b{b}"))?;
-        pts.push((b as f64, cores * elapsed.as_secs_f64() * 1e9 / stored.max(1) as f64));
+        ours.push((b as f64, ns_per_update(daemon_cpu_at(&daemon, b, RATE, time, &format!("b{b}"))?)));
+        tf2.push((b as f64, ns_per_update(tf2_listener_cpu_at(b, RATE, time, &format!("b{b}"))?)));
     }
-    report.curves.push(curve(
-        "batch",
-        "frametree daemon, 10,000 updates/s",
-        "batch size (updates)",
-        "daemon CPU per update, ns",
-        pts,
-    ));
+    let (x, y) = ("batch size (updates)", "CPU per update received, ns");
+    report.curves.push(curve("batch", "frametree daemon, 10,000 updates/s", x, y, ours));
+    report.curves.push(curve("batch", "one listener of tf2's model (iceoryx2), 10,000 updates/s", x, y, tf2));
     Ok(())
 }
 
-/// The daemon's CPU against the update rate.
+/// The daemon's CPU against the update rate, beside one listener of tf2's model.
 pub fn rate(opts: &Options, report: &mut Report, step: &dyn Fn(&str)) -> anyhow::Result<()> {
     const RATES: [f64; 4] = [100.0, 1_000.0, 10_000.0, 100_000.0];
     step("growth: daemon CPU against the update rate");
     let daemon = Daemon::start("rate", &[])?;
     let time = (opts.duration / 2).max(Duration::from_secs(1));
-    let mut pts = Vec::new();
+    let (mut ours, mut tf2) = (Vec::new(), Vec::new());
+    // x is the rate received, which a loaded machine (or a full queue) may keep below the target.
+    let point = |(cores, updates, elapsed): (f64, u64, Duration)| {
+        (updates as f64 / elapsed.as_secs_f64(), (cores * 100.0).max(0.01))
+    };
     for r in RATES {
-        // x is the rate the daemon stored, which a loaded machine may keep below the target.
-        let (cores, stored, elapsed) = daemon_cpu_at(&daemon, 21, r, time, &format!("r{r}"))?;
-        pts.push((stored as f64 / elapsed.as_secs_f64(), (cores * 100.0).max(0.01)));
+        ours.push(point(daemon_cpu_at(&daemon, 21, r, time, &format!("r{r}"))?));
+        tf2.push(point(tf2_listener_cpu_at(21, r, time, &format!("r{r}"))?));
     }
-    report.curves.push(curve(
-        "rate",
-        "frametree daemon, batches of 21",
-        "updates per second",
-        "daemon CPU, % of a core",
-        pts,
-    ));
+    let (x, y) = ("updates per second", "CPU, % of a core");
+    report.curves.push(curve("rate", "frametree daemon, batches of 21", x, y, ours));
+    report.curves.push(curve("rate", "one listener of tf2's model (iceoryx2), batches of 21", x, y, tf2));
     Ok(())
 }
 
