@@ -12,7 +12,7 @@
 use std::io::Read as _;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use frametree::ipc::names::monotonic_ns;
 use frametree::wire::WireTransform;
@@ -20,7 +20,7 @@ use frametree::{At, Buffer, Stamp, StampedTransform, TransformSource};
 use serde::{Deserialize, Serialize};
 
 use super::System;
-use super::transport::{self, Frames};
+use super::transport::{self, CONNECT_TIMEOUT, Frames};
 use super::workload::{Arrivals, LOOKUP_PERIOD, PAIRS};
 
 /// What one listener measured while recording.
@@ -254,6 +254,3 @@ impl DdsProbe {
         self.0.finish(arrivals, out)
     }
 }
-
-/// How long a listener waits for its publisher or daemon at start.
-pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);

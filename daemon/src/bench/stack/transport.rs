@@ -7,14 +7,12 @@
 //!   (names, stamp, pose, kind), decoded by the listener as tf2 deserialises a message.
 
 use std::os::unix::net::UnixStream;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use frametree::ipc::domain;
 use frametree::wire::{UpdateHeader, WireTransform, kind};
 use frametree::{Se2, Stamp, StampedTransform};
 use iceoryx2::prelude::*;
-
-use super::listeners::CONNECT_TIMEOUT;
 
 type PubSub = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
     domain::Service,
@@ -24,6 +22,9 @@ type PubSub = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
 
 /// A listener's subscriber port.
 pub type Subscriber = iceoryx2::port::subscriber::Subscriber<domain::Service, [WireTransform], UpdateHeader>;
+
+/// How long a listener waits for its publisher or daemon at start.
+pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// The most listeners the iceoryx2 service is made for.
 const MAX_SUBSCRIBERS: usize = 128;
