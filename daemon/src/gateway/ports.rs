@@ -180,50 +180,20 @@ impl Io {
             }
             Err(e) => return Err(ipc("subscribing to updates")(&e)),
         };
-        let wake = open_or_create(
+        let (wake, woken) = wake_event(
             &node,
             names.daemon_wake(),
-            MessagingPattern::Event,
-            "creating the wake-up event",
-            || {
-                node.service_builder(&names.daemon_wake())
-                    .event()
-                    .max_listeners(names::DAEMON_ONLY)
-                    .max_notifiers(limits.clients + limits.publishers)
-                    .max_nodes(nodes)
-                    .open_or_create()
-            },
+            limits.clients + limits.publishers,
+            nodes,
+            "listening for wake-ups",
         )?;
-        admits(names.daemon_wake(), "listeners", wake.static_config().max_listeners())?;
-        let woken = match wake.listener_builder().create() {
-            Ok(listener) => listener,
-            Err(ListenerCreateError::ExceedsMaxSupportedListeners) => {
-                return Err(taken(names.daemon_wake(), "listener", &wake));
-            }
-            Err(e) => return Err(ipc("listening for wake-ups")(&e)),
-        };
-        let updates_wake = open_or_create(
+        let (updates_wake, updates_woken) = wake_event(
             &node,
             names.updates_wake(),
-            MessagingPattern::Event,
-            "creating the update wake-up event",
-            || {
-                node.service_builder(&names.updates_wake())
-                    .event()
-                    .max_listeners(names::DAEMON_ONLY)
-                    .max_notifiers(limits.publishers)
-                    .max_nodes(nodes)
-                    .open_or_create()
-            },
+            limits.publishers,
+            nodes,
+            "listening for update wake-ups",
         )?;
-        admits(names.updates_wake(), "listeners", updates_wake.static_config().max_listeners())?;
-        let updates_woken = match updates_wake.listener_builder().create() {
-            Ok(listener) => listener,
-            Err(ListenerCreateError::ExceedsMaxSupportedListeners) => {
-                return Err(taken(names.updates_wake(), "listener", &updates_wake));
-            }
-            Err(e) => return Err(ipc("listening for update wake-ups")(&e)),
-        };
         let changed_service = open_or_create(
             &node,
             names.changed(),
@@ -259,6 +229,31 @@ impl Io {
             changed_service,
             changed,
         })
+    }
+}
+
+/// One of the daemon's wake-up events, for `notifiers` peers, and the daemon's listener on it:
+/// the only one it admits (`listening` says what failed when it cannot be made).
+fn wake_event(
+    node: &Node<domain::Service>,
+    name: ServiceName,
+    notifiers: usize,
+    nodes: usize,
+    listening: &'static str,
+) -> Result<(EventFactory<domain::Service>, Listener<domain::Service>), ServeError> {
+    let event = open_or_create(node, name, MessagingPattern::Event, "creating a wake-up event", || {
+        node.service_builder(&name)
+            .event()
+            .max_listeners(names::DAEMON_ONLY)
+            .max_notifiers(notifiers)
+            .max_nodes(nodes)
+            .open_or_create()
+    })?;
+    admits(name, "listeners", event.static_config().max_listeners())?;
+    match event.listener_builder().create() {
+        Ok(listener) => Ok((event, listener)),
+        Err(ListenerCreateError::ExceedsMaxSupportedListeners) => Err(taken(name, "listener", &event)),
+        Err(e) => Err(ipc(listening)(&e)),
     }
 }
 
