@@ -40,7 +40,8 @@ pub struct ServeArgs {
     /// within this many milliseconds wait and are stored together (0: each as it comes). It
     /// saves the daemon's wake-ups (most of its CPU at 100 Hz) for answers up to this much
     /// older; a request (a lookup through the daemon, a `flush`) stores what came before it
-    /// at once.
+    /// at once. A publisher that sends more than its queue holds (512 batches) within one
+    /// hold waits in `send` for its end.
     #[arg(long, default_value_t = 0.0, value_name = "MS")]
     coalesce_ms: f64,
     /// Most samples kept per link (each link of the shared-memory mirror holds this many).

@@ -11,6 +11,10 @@
 //! them. What it answered it reports to the owner ([`ToOwner::Answered`]), whose counters
 //! stay true.
 //!
+//! With a coalescing time (`serve --coalesce-ms`, [`Hold`]) it holds the batches that come
+//! within it after a forward and stops listening to publishers' wake-ups (their own event,
+//! apart from clients') until the hold ends.
+//!
 //! It keeps no state of the tree: when it dies (a damaged iceoryx2 file can make iceoryx2
 //! panic or fault in here), the owner starts another and loses only what was in flight.
 //! It ends when the owner's end of the channel closes, and ignores SIGINT and SIGTERM (the
