@@ -129,7 +129,65 @@ fn scribble_in_a_private_namespace() {
             }
         }
     }
+    let wake = "the wake-up event's dynamic config";
+    if only.as_deref().is_none_or(|only| only.split(',').any(|w| wake.contains(w))) {
+        match std::panic::catch_unwind(|| a_broken_wake_up_event_is_made_anew(kinds.len())) {
+            Ok(()) => eprintln!("scribble: {wake}: ok"),
+            Err(_) => {
+                eprintln!("scribble: {wake}: FAILED");
+                failed.push(wake);
+            }
+        }
+    }
     assert!(failed.is_empty(), "garbage took the tree's service down in: {failed:?}");
+}
+
+/// Garbage over the head of the clients' wake-up event's dynamic config: iceoryx2 then refuses
+/// every new peer (`VersionMismatch`), while the gateway, which opened the event before, runs
+/// on unharmed. New clients must be served again all the same: the gateway finds the service
+/// it can no longer open as a peer, and the next one makes it anew.
+fn a_broken_wake_up_event_is_made_anew(n: usize) {
+    let dir = PathBuf::from(TMPFS).join(format!("ft-scribble-{n}"));
+    std::fs::create_dir(&dir).unwrap();
+    std::fs::set_permissions(&dir, std::os::unix::fs::PermissionsExt::from_mode(0o700)).unwrap();
+    // SAFETY: as in `scenario`: no other thread of this process reads the environment now.
+    unsafe { std::env::set_var("FRAMETREE_RUNTIME_DIR", &dir) };
+    let root = unique_root("scribble-wake");
+    let _daemon = Reaped(
+        Command::new(binary())
+            .args(["serve", "--service", &root, "--no-state", "--max-frames", "16", "--max-samples", "256"])
+            .stdin(Stdio::null())
+            .spawn()
+            .expect("start the daemon"),
+    );
+    let frames = || Command::new(binary()).args(["frames", "--json", "--service", &root]).output().ok();
+    let served = |what: &str| {
+        common::eventually(HANG_GUARD, || frames().filter(|o| o.status.success()).map(|_| ()))
+            .unwrap_or_else(|| panic!("{what}, a client's request is answered"))
+    };
+    served("before the garbage");
+    // The wake-up event's dynamic config is the one file that a new notifier on it changes.
+    let dynamic = || -> Vec<(PathBuf, Vec<u8>)> {
+        let files = files_in(&dir).into_iter().filter(|p| has_extension(p, "dynamic"));
+        files.filter_map(|p| Some((p.clone(), std::fs::read(&p).ok()?))).collect()
+    };
+    let before = dynamic();
+    let node = frametree::ipc::domain::node("scribble-wake").unwrap();
+    let event = node.service_builder(&Names::new(&root).unwrap().daemon_wake()).event().open().unwrap();
+    let notifier = event.notifier_builder().create().unwrap();
+    let changed: Vec<PathBuf> = dynamic()
+        .into_iter()
+        .filter(|(p, bytes)| before.iter().any(|(q, old)| q == p && old != bytes))
+        .map(|(p, _)| p)
+        .collect();
+    drop((notifier, event, node));
+    let [wake] = &changed[..] else {
+        panic!("one dynamic config changed by a new notifier, not {changed:?}")
+    };
+    let mut f = std::fs::OpenOptions::new().write(true).open(wake).unwrap();
+    f.write_all(&[0xff; 16]).unwrap();
+    drop(f);
+    served("after garbage over the wake-up event's dynamic config");
 }
 
 /// Whether a file of the runtime directory is of a kind.

@@ -5,6 +5,7 @@
 
 use iceoryx2::node::Node;
 use iceoryx2::port::notifier::Notifier;
+use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
@@ -86,10 +87,18 @@ impl DaemonWake {
     ///
     /// # Errors
     /// [`ConnectError::NoDaemon`] when it does not exist (the daemon is gone),
-    /// [`ConnectError::Transport`] when no notifier can be made.
+    /// [`ConnectError::Transport`] when it is damaged (its daemon makes it anew) or no notifier
+    /// can be made.
     pub(super) fn open(node: &Node<domain::Service>, names: &Names) -> Result<DaemonWake, ConnectError> {
-        let service =
-            node.service_builder(&names.daemon_wake()).event().open().map_err(|_| ConnectError::NoDaemon)?;
+        let service = node.service_builder(&names.daemon_wake()).event().open().map_err(|e| match e {
+            EventOpenError::VersionMismatch
+            | EventOpenError::ServiceInCorruptedState
+            | EventOpenError::InternalFailure => {
+                ConnectError::transport("cannot open the daemon's wake-up event", &e)
+            }
+            // Gone, or being made anew: no daemon serves now.
+            _ => ConnectError::NoDaemon,
+        })?;
         DaemonWake::notifying(service)
     }
 

@@ -26,6 +26,7 @@
 
 pub mod bundle;
 pub mod channel;
+mod health;
 pub mod hold;
 pub mod message;
 pub(crate) mod ports;

@@ -34,6 +34,7 @@ use tracing::{debug, info, warn};
 
 use super::bundle;
 use super::channel::{Channel, MAX_MESSAGE, Received};
+use super::health;
 use super::hold::Hold;
 use super::message::{Before, FailKind, ToGateway, ToOwner};
 use super::ports::{AckPort, Active, ClientWake, Io, StreamPorts, UpdateSample};
@@ -116,6 +117,9 @@ pub(crate) struct Gate {
     await_limit: Duration,
     /// Whether update batches wait for others now (`serve --coalesce-ms`).
     hold: Hold,
+    /// A service of the daemon was found that new peers cannot open (see [`health`]): the
+    /// loop ends, so that the owner starts a gateway that makes it anew.
+    damaged: bool,
 }
 
 #[derive(Default)]
@@ -211,6 +215,7 @@ pub fn run(root: &str, limits: Limits, pace: Pace, recover: bool) -> Result<(), 
         asked_at: Instant::now(),
         await_limit: pace.spin,
         hold: Hold::new(pace.coalesce),
+        damaged: false,
     };
     gate.serve(Spin::new(pace.spin));
     Ok(())
@@ -249,6 +254,10 @@ impl Gate {
             if now >= next_housekeeping {
                 self.housekeeping(now);
                 next_housekeeping = now + PERIOD;
+                if self.damaged {
+                    spin.tally().log("gateway");
+                    return;
+                }
             }
             if self.awaiting() {
                 // The owner's answer to a request comes within microseconds: caught spinning,
@@ -618,6 +627,16 @@ impl Gate {
         // tightened; a process that ends closes its node's lock file, so dead nodes are looked
         // for then, and once every CLEANUP_EVERY whatever the watch said.
         let seen = self.dir_watch.take();
+        if (seen.made || seen.closed)
+            && let Some(why) = health::damaged_service(&self.io.node, &self.names)
+        {
+            warn!(
+                service = %why,
+                "a service of the daemon cannot be opened by new peers: this gateway ends, the next makes it anew"
+            );
+            self.damaged = true;
+            return;
+        }
         let dir = domain::runtime_dir();
         if seen.made {
             domain::tighten(&dir);

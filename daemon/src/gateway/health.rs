@@ -1,0 +1,109 @@
+//! Whether a new peer can still open the daemon's own services. Garbage written into a
+//! service's dynamic config (by a buggy process of the same user) can leave the gateway, which
+//! has the service open already, running as before while every new client or publisher fails
+//! to open it, for as long as the gateway lives. So after the runtime directory saw a file
+//! written ([`DirWatch`](frametree::ipc::domain::DirWatch)), the gateway opens each of them as
+//! a peer would; one that it cannot open for damage (not for being busy or full) ends the
+//! gateway, and the owner starts the next one after scrubbing the services (made anew).
+
+use frametree::ipc::domain;
+use frametree::ipc::names::Names;
+use frametree::wire::{Record, Reply, Request, UpdateHeader, WireTransform};
+use iceoryx2::node::Node;
+use iceoryx2::service::builder::event::EventOpenError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+
+/// An error of opening a service that says a new peer cannot open it for good: not one of
+/// being interrupted, in creation or removal, or full.
+trait Damage: std::fmt::Debug {
+    fn damaged(&self) -> bool;
+}
+
+impl Damage for EventOpenError {
+    fn damaged(&self) -> bool {
+        !matches!(
+            self,
+            Self::Interrupt
+                | Self::HangsInCreation
+                | Self::ExceedsMaxNumberOfNodes
+                | Self::InsufficientPermissions
+        )
+    }
+}
+
+impl Damage for PublishSubscribeOpenError {
+    fn damaged(&self) -> bool {
+        !matches!(
+            self,
+            Self::Interrupt
+                | Self::HangsInCreation
+                | Self::IsMarkedForDestruction
+                | Self::ExceedsMaxNumberOfNodes
+                | Self::UnableToCreateServiceTag
+                | Self::InsufficientPermissions
+        )
+    }
+}
+
+impl Damage for RequestResponseOpenError {
+    fn damaged(&self) -> bool {
+        !matches!(
+            self,
+            Self::Interrupt
+                | Self::HangsInCreation
+                | Self::IsMarkedForDestruction
+                | Self::ExceedsMaxNumberOfNodes
+                | Self::UnableToCreateServiceTag
+                | Self::InsufficientPermissions
+        )
+    }
+}
+
+/// The first of the daemon's services that a new peer cannot open for damage, and why.
+pub(crate) fn damaged_service(node: &Node<domain::Service>, names: &Names) -> Option<String> {
+    fn check<S, E: Damage>(name: impl std::fmt::Display, opened: Result<S, E>) -> Option<String> {
+        match opened {
+            Err(e) if e.damaged() => Some(format!("{name}: {e:?}")),
+            _ => None,
+        }
+    }
+    let event =
+        |name: iceoryx2::prelude::ServiceName| check(name, node.service_builder(&name).event().open());
+    check(
+        names.rpc(),
+        node.service_builder(&names.rpc())
+            .request_response::<Request, [Record]>()
+            .response_user_header::<Reply>()
+            .open(),
+    )
+    .or_else(|| {
+        check(
+            names.updates(),
+            node.service_builder(&names.updates())
+                .publish_subscribe::<[WireTransform]>()
+                .user_header::<UpdateHeader>()
+                .open(),
+        )
+    })
+    .or_else(|| event(names.daemon_wake()))
+    .or_else(|| event(names.updates_wake()))
+    .or_else(|| event(names.changed()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn busy_or_full_services_are_not_damaged_and_corrupted_or_missing_ones_are() {
+        assert!(!EventOpenError::HangsInCreation.damaged());
+        assert!(!EventOpenError::ExceedsMaxNumberOfNodes.damaged());
+        assert!(EventOpenError::ServiceInCorruptedState.damaged());
+        assert!(EventOpenError::DoesNotExist.damaged());
+        assert!(!PublishSubscribeOpenError::IsMarkedForDestruction.damaged());
+        assert!(PublishSubscribeOpenError::InternalFailure.damaged());
+        assert!(!RequestResponseOpenError::Interrupt.damaged());
+        assert!(RequestResponseOpenError::ServiceInCorruptedState.damaged());
+    }
+}
