@@ -1,10 +1,12 @@
-//! Whether a new peer can still open the daemon's own services. Garbage written into a
-//! service's dynamic config (by a buggy process of the same user) can leave the gateway, which
-//! has the service open already, running as before while every new client or publisher fails
-//! to open it, for as long as the gateway lives. So after the runtime directory saw a file
-//! written ([`DirWatch`](frametree::ipc::domain::DirWatch)), the gateway opens each of them as
-//! a peer would; one that it cannot open for damage (not for being busy or full) ends the
-//! gateway, and the owner starts the next one after scrubbing the services (made anew).
+//! Whether a new peer can still open the daemon's own services and make an iceoryx2 node.
+//! Garbage written into a service's dynamic config, or into iceoryx2's node-id generator (by a
+//! buggy process of the same user), can leave the gateway, which has its services open and
+//! its node made already, running as before while every new client or publisher fails, for as
+//! long as the gateway lives. So after the runtime directory saw a file written
+//! ([`DirWatch`](frametree::ipc::domain::DirWatch)), the gateway opens each service as a peer
+//! would and makes a node; a service it cannot open for damage (not for being busy or full),
+//! or a node it cannot make, ends the gateway, and the owner starts the next one after
+//! scrubbing the daemon's services and the node counter (made anew).
 
 use frametree::ipc::domain;
 use frametree::ipc::names::Names;
@@ -89,6 +91,13 @@ pub(crate) fn damaged_service(node: &Node<domain::Service>, names: &Names) -> Op
     .or_else(|| event(names.daemon_wake()))
     .or_else(|| event(names.updates_wake()))
     .or_else(|| event(names.changed()))
+}
+
+/// Why a new peer cannot make an iceoryx2 node in the runtime directory, if it cannot:
+/// garbage in iceoryx2's node-id generator leaves every existing node working while no new one
+/// can be made (`UnableToGenerateUniqueNodeId`).
+pub(crate) fn no_new_node() -> Option<String> {
+    domain::node("frametree-health").err().map(|e| e.to_string())
 }
 
 #[cfg(test)]

@@ -627,15 +627,19 @@ impl Gate {
         // tightened; a process that ends closes its node's lock file, so dead nodes are looked
         // for then, and once every CLEANUP_EVERY whatever the watch said.
         let seen = self.dir_watch.take();
-        if (seen.made || seen.closed)
-            && let Some(why) = health::damaged_service(&self.io.node, &self.names)
-        {
-            warn!(
-                service = %why,
-                "a service of the daemon cannot be opened by new peers: this gateway ends, the next makes it anew"
-            );
-            self.damaged = true;
-            return;
+        if seen.made || seen.closed {
+            let damage = health::damaged_service(&self.io.node, &self.names)
+                .map(|why| format!("a service of the daemon cannot be opened by new peers ({why})"))
+                .or_else(|| {
+                    health::no_new_node().map(|why| format!("no new iceoryx2 node can be made ({why})"))
+                });
+            if let Some(damage) = damage {
+                warn!("{damage}: this gateway ends, the next makes the daemon's files anew");
+                self.damaged = true;
+                return;
+            }
+            // The check's own node made and removed files: not news for the next housekeeping.
+            let _ = self.dir_watch.take();
         }
         let dir = domain::runtime_dir();
         if seen.made {
