@@ -93,11 +93,24 @@ pub(crate) fn damaged_service(node: &Node<domain::Service>, names: &Names) -> Op
     .or_else(|| event(names.changed()))
 }
 
-/// Why a new peer cannot make an iceoryx2 node in the runtime directory, if it cannot:
-/// garbage in iceoryx2's node-id generator leaves every existing node working while no new one
-/// can be made (`UnableToGenerateUniqueNodeId`).
+/// Whether a new peer cannot make an iceoryx2 node in the runtime directory because its
+/// node ids cannot be made: garbage in iceoryx2's node-id generator leaves every existing node
+/// working while no new one can be made. Other failures (a full file system, say) are not
+/// damage a new gateway would mend.
 pub(crate) fn no_new_node() -> Option<String> {
-    domain::node("frametree-health").err().map(|e| e.to_string())
+    use iceoryx2::node::{NodeBuilder, NodeCreationFailure};
+    use iceoryx2::prelude::SignalHandlingMode;
+    let config = domain::config_in(&domain::runtime_dir());
+    // As every node of frametree's: no signal handlers of iceoryx2's (the gateway ignores
+    // SIGINT and SIGTERM).
+    let made = NodeBuilder::new()
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<domain::Service>();
+    match made {
+        Err(e @ NodeCreationFailure::UnableToGenerateUniqueNodeId) => Some(format!("{e:?}")),
+        _ => None,
+    }
 }
 
 #[cfg(test)]
