@@ -22,45 +22,22 @@ trait Damage: std::fmt::Debug {
     fn damaged(&self) -> bool;
 }
 
-impl Damage for EventOpenError {
-    fn damaged(&self) -> bool {
-        !matches!(
-            self,
-            Self::Interrupt
-                | Self::HangsInCreation
-                | Self::ExceedsMaxNumberOfNodes
-                | Self::InsufficientPermissions
-        )
-    }
+/// `Damage` for an iceoryx2 open error: every variant but the transient ones named.
+macro_rules! damage_but {
+    ($error:ty: $($transient:ident)|+) => {
+        impl Damage for $error {
+            fn damaged(&self) -> bool {
+                !matches!(self, $(Self::$transient)|+)
+            }
+        }
+    };
 }
 
-impl Damage for PublishSubscribeOpenError {
-    fn damaged(&self) -> bool {
-        !matches!(
-            self,
-            Self::Interrupt
-                | Self::HangsInCreation
-                | Self::IsMarkedForDestruction
-                | Self::ExceedsMaxNumberOfNodes
-                | Self::UnableToCreateServiceTag
-                | Self::InsufficientPermissions
-        )
-    }
-}
-
-impl Damage for RequestResponseOpenError {
-    fn damaged(&self) -> bool {
-        !matches!(
-            self,
-            Self::Interrupt
-                | Self::HangsInCreation
-                | Self::IsMarkedForDestruction
-                | Self::ExceedsMaxNumberOfNodes
-                | Self::UnableToCreateServiceTag
-                | Self::InsufficientPermissions
-        )
-    }
-}
+damage_but!(EventOpenError: Interrupt | HangsInCreation | ExceedsMaxNumberOfNodes | InsufficientPermissions);
+damage_but!(PublishSubscribeOpenError: Interrupt | HangsInCreation | IsMarkedForDestruction
+    | ExceedsMaxNumberOfNodes | UnableToCreateServiceTag | InsufficientPermissions);
+damage_but!(RequestResponseOpenError: Interrupt | HangsInCreation | IsMarkedForDestruction
+    | ExceedsMaxNumberOfNodes | UnableToCreateServiceTag | InsufficientPermissions);
 
 /// The first of the daemon's services that a new peer cannot open for damage, and why.
 pub(crate) fn damaged_service(node: &Node<domain::Service>, names: &Names) -> Option<String> {
