@@ -358,8 +358,9 @@ impl Gate {
         }
         if batches > 0 {
             // `take_turns` ran after the last batch taken: none left means iceoryx2 had none.
-            self.hold.forwarded(Instant::now(), self.taken.is_empty());
-            if self.hold.holding(Instant::now()) {
+            let now = Instant::now();
+            self.hold.forwarded(now, self.taken.is_empty());
+            if self.hold.holding(now) {
                 // The hold's end looks at the queue: the wake-ups of those that came are spent.
                 let _ = self.io.updates_woken.try_wait(|_| {});
             }
